@@ -1,0 +1,307 @@
+"""The five contracts every plugin implements: Human, Device, Interface, Controller, Objective
+(plus Task, which supplies the reference motion).
+
+Conventions shared by all of them
+---------------------------------
+* World frame: z up, floor plane at z = 0.  Models may face any direction; a Human says which.
+* Canonical joint names (OpenSim style, radians, flexion positive):
+  ``hip_flexion_r, hip_adduction_r, hip_rotation_r, knee_angle_r (flexion > 0), ankle_angle_r
+  (dorsiflexion > 0), lumbar_extension, lumbar_bending, lumbar_rotation, shoulder_elevation_r,
+  elbow_flexion_r`` and the ``_l`` twins.  A Human maps them to its own joints.
+* Canonical segment names: ``pelvis, torso, femur_r, tibia_r, calcn_r, humerus_r, ulna_r, radius_r``
+  and ``_l`` twins.  A Human maps them to its own bodies.
+* Canonical pelvis coordinates (OpenSim): ``pelvis_tx`` forward, ``pelvis_ty`` up, ``pelvis_tz``
+  right (m); ``pelvis_tilt, pelvis_list, pelvis_rotation`` (rad).  A Human turns them into root qpos.
+
+Human motor controllers and device controllers share the one :class:`Controller` contract; they
+differ only in ``role`` ("human" or "device"), which tells the rollout which actuators they own.
+"""
+from __future__ import annotations
+
+import abc
+import dataclasses
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+MAJOR_JOINTS = (
+    "hip_flexion_r", "hip_adduction_r", "hip_rotation_r", "knee_angle_r", "ankle_angle_r",
+    "hip_flexion_l", "hip_adduction_l", "hip_rotation_l", "knee_angle_l", "ankle_angle_l",
+    "lumbar_extension", "lumbar_bending", "lumbar_rotation",
+    "shoulder_elevation_r", "elbow_flexion_r", "shoulder_elevation_l", "elbow_flexion_l",
+)
+SEGMENTS = (
+    "pelvis", "torso", "femur_r", "tibia_r", "calcn_r", "humerus_r", "ulna_r", "radius_r",
+    "femur_l", "tibia_l", "calcn_l", "humerus_l", "ulna_l", "radius_l",
+)
+PELVIS_COORDS = ("pelvis_tx", "pelvis_ty", "pelvis_tz", "pelvis_tilt", "pelvis_list", "pelvis_rotation")
+
+
+class CodesignError(Exception):
+    """An error the CLI reports as one line (bad input, unknown plugin, diverged simulation)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Dimension:
+    """One named, bounded design dimension.  ``kind`` is "structure" or "control"."""
+    name: str
+    unit: str
+    lower: float
+    upper: float
+    default: float
+    kind: str
+    doc: str = ""
+
+    def __post_init__(self):
+        if not (self.lower <= self.default <= self.upper):
+            raise ValueError(f"{self.name}: default {self.default} outside [{self.lower}, {self.upper}]")
+
+
+@dataclasses.dataclass(frozen=True)
+class Pose:
+    """A whole-body pose in canonical coordinates (radians, metres); missing joints stay neutral."""
+    joints: Mapping[str, float]
+    pelvis: Mapping[str, float]
+    joint_velocities: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    pelvis_velocities: Mapping[str, float] = dataclasses.field(default_factory=dict)
+
+
+class Human(abc.ABC):
+    """A musculoskeletal human model.
+
+    Contract: ``build_spec`` returns a *fresh* MjSpec each call (MjSpec.attach consumes specs), with a
+    floor plane at z = 0, muscles as actuators, and no device.  ``joint_map``/``segment_map`` name the
+    model's joints/bodies for the canonical names it supports (unsupported ones are simply absent).
+    """
+    name: str = "human"
+    #: Name of the free root joint.
+    root_joint: str = "root"
+
+    @abc.abstractmethod
+    def build_spec(self):
+        """Return a new ``mujoco.MjSpec`` of the human standing on a floor at z = 0."""
+
+    @property
+    @abc.abstractmethod
+    def joint_map(self) -> Mapping[str, str]:
+        """Canonical joint name -> model joint name."""
+
+    @property
+    @abc.abstractmethod
+    def segment_map(self) -> Mapping[str, str]:
+        """Canonical segment name -> model body name."""
+
+    @abc.abstractmethod
+    def set_pose(self, model, data, pose: Pose) -> None:
+        """Write qpos/qvel for ``pose`` (root included; coupled joints satisfy their equality
+        constraints) and run forward kinematics.  Must not touch device DoFs."""
+
+    @abc.abstractmethod
+    def default_pose(self) -> Pose:
+        """A standing pose with both feet on the floor."""
+
+    def joint_sign(self, canonical: str) -> float:
+        """Model joint angle = sign * canonical angle (override where a model flips an axis)."""
+        return 1.0
+
+    def body_weight(self, model) -> float:
+        """Body weight in newtons of the human's bodies (subtree of its root body)."""
+        root_body = model.jnt_bodyid[model.joint(self.root_joint).id]
+        return float(model.body_subtreemass[root_body] * -model.opt.gravity[2])
+
+    def info(self) -> dict[str, Any]:
+        return {"name": self.name}
+
+
+@dataclasses.dataclass(frozen=True)
+class Attachment:
+    """Where a device cuff couples to a human segment.
+
+    ``cuff_body``: device body name; ``segment``: canonical human segment; ``sites``: the cuff's
+    strap anchor sites (device side).  The Interface decides how the human side is anchored."""
+    name: str
+    cuff_body: str
+    segment: str
+    sites: tuple[str, ...]
+    #: inward radial offset (m) from each cuff site to its human-side anchor, and tangential twist (rad)
+    depth: float = 0.02
+    twist: float = 0.25
+
+
+@dataclasses.dataclass(frozen=True)
+class JointPair:
+    """A device joint that is meant to coincide with a human joint (for alignment metrics and PD)."""
+    canonical: str          # canonical human joint, e.g. "hip_flexion_r"
+    device_joint: str       # device joint name in the composed model (prefix included)
+    actuator: str | None    # device actuator driving it, None for passive joints
+
+
+class Device(abc.ABC):
+    """A wearable or collaborative robot.
+
+    Contract: ``build(geometry, structure)`` returns either a ``mujoco.MjSpec`` or an MJCF XML string
+    (so a device may be written with dm_control.mjcf and passed as ``to_xml_string()``).  Names in
+    the returned model must be unprefixed; the composer attaches it with prefix ``<device name>_``
+    and every name the device reports afterwards (``pairs``, ``attachments``) is unprefixed too.
+    ``geometry`` is a :class:`HumanGeometry` of the human at its neutral pose, so a device can size
+    its links and align its joints to this particular body.
+    """
+    name: str = "device"
+
+    @abc.abstractmethod
+    def build(self, geometry: "HumanGeometry", structure: Mapping[str, float]):
+        """Return MjSpec or MJCF XML text of the device (free-floating modules)."""
+
+    def structure_space(self) -> Sequence[Dimension]:
+        """Structural design dimensions (applied symmetrically to both sides)."""
+        return ()
+
+    def control_space(self) -> Sequence[Dimension]:
+        """Dimensions of the device's default controller (see ``default_controller``)."""
+        return ()
+
+    default_controller: str | None = None
+
+    def pairs(self) -> Sequence[JointPair]:
+        return ()
+
+    def attachments(self) -> Sequence[Attachment]:
+        return ()
+
+    @abc.abstractmethod
+    def mounts(self) -> Mapping[str, str]:
+        """Free module root body -> canonical human segment it rides on.  At reset each root is
+        placed at its segment's world frame (the device builds its geometry in that frame)."""
+
+    def apply_structure(self, model, prefix: str, structure: Mapping[str, float],
+                        geometry: "HumanGeometry") -> bool:
+        """Apply structural values to the compiled model in place; return False if a rebuild
+        (recompile) is needed instead.  Default: always rebuild."""
+        return False
+
+
+@dataclasses.dataclass
+class HumanGeometry:
+    """Human joint centres/axes and segment axes expressed in their parent segment's frame,
+    measured on the compiled human at qpos0; what a device needs to size itself."""
+    joint_anchor: dict[str, np.ndarray]      # canonical joint -> anchor in its parent segment frame
+    joint_axis: dict[str, np.ndarray]        # canonical joint -> unit axis in parent segment frame
+    joint_parent: dict[str, str]             # canonical joint -> canonical parent segment
+    segment_axis: dict[str, tuple[np.ndarray, np.ndarray]]  # segment -> (proximal, distal) pts, own frame
+    lateral: dict[str, np.ndarray]           # canonical joint -> unit vector pointing away from body
+
+
+class Interface(abc.ABC):
+    """How a device is coupled to a human (compliant straps, rigid welds, ...).
+
+    ``add(spec, device_prefix, attachments, human)`` edits the composed spec (adds sites, tendons or
+    equalities).  ``fit(model, data, ctx)`` is called at every reset once human and device are placed:
+    it anchors the human side where the cuff sits now (so straps start at their rest length).
+    ``tensions(model, data)`` returns one force per coupling element (N, >= 0 for straps) and
+    ``groups()`` maps each element to its attachment name.
+    """
+    name: str = "interface"
+
+    @abc.abstractmethod
+    def add(self, spec, device_prefix: str, attachments: Sequence[Attachment], human: Human) -> None: ...
+
+    @abc.abstractmethod
+    def fit(self, model, data, ctx: "SimContext") -> None: ...
+
+    @abc.abstractmethod
+    def tensions(self, model, data) -> np.ndarray: ...
+
+    @abc.abstractmethod
+    def groups(self) -> list[str]: ...
+
+
+@dataclasses.dataclass
+class SimContext:
+    """Everything a controller may look at, built once per compiled model by the composer."""
+    model: Any
+    human: Human
+    device: Device | None
+    device_prefix: str
+    reference: "Reference | None"
+    #: canonical joint -> model joint id (human joints present in this model)
+    human_joints: dict[str, int]
+    #: actuator ids that belong to the human (muscles) and to the device (motors)
+    human_actuators: np.ndarray
+    device_actuators: np.ndarray
+    #: DoF indices of the human (root included) and of the device
+    human_dofs: np.ndarray
+    device_dofs: np.ndarray
+    pairs: list[JointPair]
+    body_weight: float
+    options: dict = dataclasses.field(default_factory=dict)
+
+
+class Controller(abc.ABC):
+    """A controller writes ``data.ctrl`` for the actuators of its role, once per control step.
+
+    ``role`` is "human" (owns ``ctx.human_actuators``; may also apply an explicit, bounded balance aid
+    through ``data.qfrc_applied`` on the root DoFs and must report it via ``aid()``) or "device"
+    (owns ``ctx.device_actuators``).  Controllers never step the physics; the rollout does.
+    ``parameters`` are the controller's design dimensions (the optimizer sets them by name).
+    """
+    role: str = "device"
+    name: str = "controller"
+
+    def parameter_space(self) -> Sequence[Dimension]:
+        return ()
+
+    def set_parameters(self, values: Mapping[str, float]) -> None:
+        pass
+
+    @abc.abstractmethod
+    def reset(self, ctx: SimContext, data, t0: float) -> None: ...
+
+    @abc.abstractmethod
+    def __call__(self, ctx: SimContext, data, t: float) -> None: ...
+
+    def aid(self) -> np.ndarray:
+        """Balance-aid wrench [fx, fy, fz, mx, my, mz] applied at the last call (world, N / N m)."""
+        return np.zeros(6)
+
+    def extras(self) -> dict[str, np.ndarray]:
+        """Extra per-step values to record (name -> array)."""
+        return {}
+
+
+class Reference(abc.ABC):
+    """A periodic reference motion in canonical coordinates."""
+    period: float
+    name: str = "reference"
+
+    @abc.abstractmethod
+    def pose(self, t: float) -> Pose:
+        """Pose (angles and velocities) at time t (s); periodic with ``period``."""
+
+    def accelerations(self, t: float) -> dict[str, float]:
+        """Canonical joint accelerations at t (rad/s^2); default by central differences."""
+        h = 1e-3
+        a, b = self.pose(t + h).joint_velocities, self.pose(t - h).joint_velocities
+        return {k: (a[k] - b[k]) / (2 * h) for k in a}
+
+
+class Task(abc.ABC):
+    """A task provides reference motions (trials) and episode settings."""
+    name: str = "task"
+
+    @abc.abstractmethod
+    def references(self, human: Human, options: Mapping[str, Any]) -> list[Reference]:
+        """One or more reference variants (e.g. 10 trials); episodes pick one and a start phase."""
+
+    def default_duration(self) -> float:
+        return 2.0
+
+
+class Objective(abc.ABC):
+    """Maps an episode record (see codesign.record) to named cost terms and a total."""
+    name: str = "objective"
+
+    @abc.abstractmethod
+    def terms(self, record: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> dict[str, float]: ...
+
+    @abc.abstractmethod
+    def total(self, terms: Mapping[str, float], baseline: Mapping[str, float] | None) -> float: ...

@@ -1,0 +1,58 @@
+"""Plugin discovery through pluggy entry points (group ``codesign``).  The core names no plugin."""
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import pluggy
+
+from . import hookspecs
+from .interfaces import CodesignError
+
+KINDS = ("humans", "devices", "interfaces", "controllers", "objectives", "tasks")
+GROUP = "codesign"
+
+
+@functools.lru_cache(maxsize=1)
+def plugin_manager() -> pluggy.PluginManager:
+    pm = pluggy.PluginManager(GROUP)
+    pm.add_hookspecs(hookspecs)
+    pm.load_setuptools_entrypoints(GROUP)
+    return pm
+
+
+def _distribution_of(pm: pluggy.PluginManager, plugin: Any) -> str:
+    for plug, dist in pm.list_plugin_distinfo():
+        if plug is plugin:
+            return f"{dist.metadata['name']} {dist.version}"
+    return "(registered in process)"
+
+
+def catalogue() -> dict[str, dict[str, dict[str, Any]]]:
+    """kind -> name -> {"factory", "distribution", "plugin"} over every registered plugin."""
+    pm = plugin_manager()
+    out: dict[str, dict[str, dict[str, Any]]] = {k: {} for k in KINDS}
+    for kind in KINDS:
+        hook = getattr(pm.hook, f"codesign_{kind}")
+        for impl in hook.get_hookimpls():
+            provided = impl.function() or {}
+            for name, factory in provided.items():
+                if name in out[kind]:
+                    raise CodesignError(f"{kind[:-1]} '{name}' registered twice "
+                                        f"({out[kind][name]['distribution']} and {_distribution_of(pm, impl.plugin)})")
+                out[kind][name] = {"factory": factory, "distribution": _distribution_of(pm, impl.plugin),
+                                   "plugin": impl.plugin_name}
+    return out
+
+
+def create(kind: str, name: str, **options):
+    """Instantiate plugin ``name`` of ``kind``; unknown names raise a one-line CodesignError."""
+    table = catalogue()[kind]
+    if name not in table:
+        known = ", ".join(sorted(table)) or "none"
+        raise CodesignError(f"unknown {kind[:-1]} '{name}' (known {kind}: {known})")
+    return table[name]["factory"](**options)
+
+
+def names(kind: str) -> list[str]:
+    return sorted(catalogue()[kind])

@@ -1,0 +1,254 @@
+"""myo_sim humans: ``myofullbody`` (416 muscles) and ``myolegs`` (80 muscles, passive torso).
+
+Measured facts this relies on (see ../shared/notes/models-and-composition.md): the model faces -y;
+the pelvis body frame equals OpenSim's pelvis frame mapped by C below; myo_sim already negates the
+left-side axes, so canonical angles map with sign +1 (knee flexion and ankle dorsiflexion are
+positive in both conventions); coupled joints follow joint-equality polynomials, which ``set_pose``
+evaluates so a pose starts consistent with the constraints.
+"""
+from __future__ import annotations
+
+import functools
+import warnings
+from typing import Mapping
+
+import mujoco
+import numpy as np
+
+from codesign.interfaces import CodesignError, Human, Pose
+
+# OpenSim axes (x forward, y up, z right) expressed in the MuJoCo world (model faces -y).
+C = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+_LEG_JOINTS = {f"{j}_{s}": f"{j}_{s}" for s in "rl"
+               for j in ("hip_flexion", "hip_adduction", "hip_rotation", "knee_angle", "ankle_angle")}
+_LEG_SEGMENTS = {"pelvis": "pelvis", **{f"{b}_{s}": f"{b}_{s}" for s in "rl" for b in ("femur", "tibia", "calcn")}}
+# Upper body names of myofullbody (read off the compiled model; the right arm keeps the _r suffix
+# on these joints even though some of its muscles lack it).
+_UPPER_JOINTS = {
+    "lumbar_extension": "flex_extension", "lumbar_bending": "lat_bending", "lumbar_rotation": "axial_rotation",
+    **{f"shoulder_elevation_{s}": f"shoulder_elv_{s}" for s in "rl"},
+    **{f"elbow_flexion_{s}": f"elbow_flexion_{s}" for s in "rl"},
+    **{f"wrist_flexion_{s}": f"flexion_{s}" for s in "rl"},
+}
+_UPPER_SEGMENTS = {"torso": "torso", **{f"{b}_{s}": f"{b}_{s}" for s in "rl" for b in ("humerus", "ulna", "radius")}}
+# Arm swing is sagittal: hold the plane of elevation forward (1.4 rad measured to move the elbow
+# forward when shoulder_elv grows).  Backward swing below 0 is clipped by the joint range.
+_HELD_UPPER = {"elv_angle_r": 1.4, "elv_angle_l": 1.4}
+
+
+def _rotation(axis: int, angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    r = np.eye(3)
+    r[i, i], r[i, j], r[j, i], r[j, j] = c, -s, s, c
+    return r
+
+
+def pelvis_rotation(tilt: float, list_: float, rotation: float) -> np.ndarray:
+    """OpenSim pelvis body-fixed Z(tilt)-X(list)-Y(rotation) sequence, as a world rotation."""
+    return C @ _rotation(2, tilt) @ _rotation(0, list_) @ _rotation(1, rotation) @ C.T
+
+
+class MyoSimHuman(Human):
+    """A myo_sim model built with its MjSpec composer; ``variant`` is the myo_sim registry name."""
+
+    def __init__(self, variant: str = "myofullbody", name: str | None = None):
+        self.variant = variant
+        self.name = name or variant
+
+    # -- model -------------------------------------------------------------------------------
+    def build_spec(self):
+        from myo_sim.build.compose import build_spec
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # myo_sim warns about its own empty attach prefix
+            spec = build_spec(self.variant)
+        spec.compiler.degree = False
+        self._flat_floor(spec)
+        return spec
+
+    @staticmethod
+    def _flat_floor(spec) -> None:
+        """Replace whatever static world geometry the scene has (myolegs: floor at -0.4 m and a
+        pedestal) by one plane at z = 0."""
+        for geom in list(spec.worldbody.geoms):
+            spec.delete(geom)
+        floor = spec.worldbody.add_geom()
+        floor.name = "floor"
+        floor.type = mujoco.mjtGeom.mjGEOM_PLANE
+        floor.size = [0, 0, 0.125]
+        floor.pos = [0, 0, 0]
+        floor.contype, floor.conaffinity, floor.condim = 1, 1, 3
+        floor.friction = [1.0, 0.005, 0.0001]
+        floor.rgba = [0.8, 0.8, 0.8, 1]
+
+    @functools.cached_property
+    def _compiled(self):
+        return self.build_spec().compile()
+
+    @property
+    def joint_map(self) -> Mapping[str, str]:
+        names = {self._compiled.joint(i).name for i in range(self._compiled.njnt)}
+        table = {**_LEG_JOINTS, **_UPPER_JOINTS}
+        return {k: v for k, v in table.items() if v in names}
+
+    @property
+    def segment_map(self) -> Mapping[str, str]:
+        names = {self._compiled.body(i).name for i in range(self._compiled.nbody)}
+        table = {**_LEG_SEGMENTS, **_UPPER_SEGMENTS}
+        return {k: v for k, v in table.items() if v in names}
+
+    # -- poses -------------------------------------------------------------------------------
+    @functools.cached_property
+    def _pelvis_in_root(self):
+        """Pelvis body pose in the root body's frame (constant: no joint between them)."""
+        m = self._compiled
+        d = mujoco.MjData(m)
+        mujoco.mj_kinematics(m, d)
+        root_body = m.jnt_bodyid[m.joint(self.root_joint).id]
+        rr, pr = d.xmat[root_body].reshape(3, 3), d.xpos[root_body]
+        pelvis = m.body(self.segment_map["pelvis"]).id
+        rp, pp = d.xmat[pelvis].reshape(3, 3), d.xpos[pelvis]
+        return rr.T @ (pp - pr), rr.T @ rp, C.T @ rp  # pos, rot in root, rot relative to OpenSim frame
+
+    def set_pose(self, model, data, pose: Pose) -> None:
+        jmap = self.joint_map
+        root = model.joint(self.root_joint)
+        qa, da = root.qposadr[0], root.dofadr[0]
+        # Every human hinge/slide back to its neutral value first (device DoFs untouched).
+        for j in self._human_joint_ids(model):
+            if model.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+                data.qpos[model.jnt_qposadr[j]] = model.qpos0[model.jnt_qposadr[j]]
+                data.qvel[model.jnt_dofadr[j]] = 0.0
+        for name, value in _HELD_UPPER.items():
+            if name in self._joint_names(model):
+                data.qpos[model.joint(name).qposadr[0]] = value
+        for canonical, value in pose.joints.items():
+            if canonical in jmap:
+                j = model.joint(jmap[canonical])
+                lo, hi = model.jnt_range[j.id] if model.jnt_limited[j.id] else (-np.inf, np.inf)
+                data.qpos[j.qposadr[0]] = np.clip(self.joint_sign(canonical) * value, lo, hi)
+        for canonical, value in pose.joint_velocities.items():
+            if canonical in jmap:
+                data.qvel[model.joint(jmap[canonical]).dofadr[0]] = self.joint_sign(canonical) * value
+        self._apply_couplings(model, data)
+        # Root: place the root body so that the pelvis frame has the requested OpenSim pose.
+        p = pose.pelvis
+        r_pelvis = pelvis_rotation(p.get("pelvis_tilt", 0.0), p.get("pelvis_list", 0.0),
+                                   p.get("pelvis_rotation", 0.0)) @ C @ self._pelvis_in_root[2]
+        pos_in_root, rot_in_root, _ = self._pelvis_in_root
+        r_root = r_pelvis @ rot_in_root.T
+        p_pelvis = C @ np.array([p.get("pelvis_tx", 0.0), p.get("pelvis_ty", 0.93), p.get("pelvis_tz", 0.0)])
+        data.qpos[qa:qa + 3] = p_pelvis - r_root @ pos_in_root
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, r_root.reshape(-1))
+        data.qpos[qa + 3:qa + 7] = quat
+        v = pose.pelvis_velocities
+        data.qvel[da:da + 3] = C @ np.array([v.get("pelvis_tx", 0.0), v.get("pelvis_ty", 0.0), v.get("pelvis_tz", 0.0)])
+        # Angular velocity of the root (body frame for a free joint), from the OpenSim rates.
+        w_world = self._pelvis_angular_velocity(p, v)
+        data.qvel[da + 3:da + 6] = r_root.T @ w_world
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+
+    @staticmethod
+    def _pelvis_angular_velocity(p, v) -> np.ndarray:
+        if not any(v.get(k, 0.0) for k in ("pelvis_tilt", "pelvis_list", "pelvis_rotation")):
+            return np.zeros(3)
+        h = 1e-5
+        angles = np.array([p.get(k, 0.0) for k in ("pelvis_tilt", "pelvis_list", "pelvis_rotation")])
+        rates = np.array([v.get(k, 0.0) for k in ("pelvis_tilt", "pelvis_list", "pelvis_rotation")])
+        r0, r1 = pelvis_rotation(*angles), pelvis_rotation(*(angles + h * rates))
+        w = (r1 @ r0.T - np.eye(3)) / h
+        return np.array([w[2, 1], w[0, 2], w[1, 0]])
+
+    def _joint_names(self, model) -> set[str]:
+        return {model.joint(j).name for j in self._human_joint_ids(model)}
+
+    def _human_joint_ids(self, model) -> list[int]:
+        """Joints of the human's kinematic tree (the subtree of its root body)."""
+        root_body = model.jnt_bodyid[model.joint(self.root_joint).id]
+        ids = []
+        for j in range(model.njnt):
+            b = model.jnt_bodyid[j]
+            while b not in (0, root_body):
+                b = model.body_parentid[b]
+            if b == root_body:
+                ids.append(j)
+        return ids
+
+    @staticmethod
+    def _apply_couplings(model, data) -> None:
+        """Evaluate joint-equality polynomials (y - y0 = sum c_i (x - x0)^i), chained, for the
+        active joint equalities of the model."""
+        for _ in range(3):  # chains are at most a few links deep
+            for e in range(model.neq):
+                if model.eq_type[e] != mujoco.mjtEq.mjEQ_JOINT or not model.eq_active0[e]:
+                    continue
+                j1, j2 = model.eq_obj1id[e], model.eq_obj2id[e]
+                c = model.eq_data[e, :5]
+                a1 = model.jnt_qposadr[j1]
+                if j2 < 0:
+                    data.qpos[a1] = model.qpos0[a1] + c[0]
+                    data.qvel[model.jnt_dofadr[j1]] = 0.0
+                    continue
+                a2, d2 = model.jnt_qposadr[j2], model.jnt_dofadr[j2]
+                x = data.qpos[a2] - model.qpos0[a2]
+                data.qpos[a1] = model.qpos0[a1] + c[0] + c[1] * x + c[2] * x**2 + c[3] * x**3 + c[4] * x**4
+                dydx = c[1] + 2 * c[2] * x + 3 * c[3] * x**2 + 4 * c[4] * x**3
+                data.qvel[model.jnt_dofadr[j1]] = dydx * data.qvel[d2]
+
+    @functools.cached_property
+    def _standing_height(self) -> float:
+        """pelvis_ty that puts the lowest foot collision point 2 mm into the floor at zero angles."""
+        m = self._compiled
+        d = mujoco.MjData(m)
+        self.set_pose(m, d, Pose(joints={}, pelvis={"pelvis_ty": 1.0}))
+        mujoco.mj_forward(m, d)
+        return 1.0 - lowest_point(m, d, self.foot_geoms(m)) - 0.002
+
+    def foot_geoms(self, model) -> list[int]:
+        """Collision geoms on the feet (calcaneus and its descendants)."""
+        feet = {model.body(self.segment_map[f"calcn_{s}"]).id for s in "rl"}
+        out = []
+        for g in range(model.ngeom):
+            b = model.geom_bodyid[g]
+            while b not in feet and b != 0:
+                b = model.body_parentid[b]
+            if b in feet and (model.geom_contype[g] or model.geom_conaffinity[g]):
+                out.append(g)
+        return out
+
+    def default_pose(self) -> Pose:
+        return Pose(joints={}, pelvis={"pelvis_ty": self._standing_height})
+
+    def info(self):
+        m = self._compiled
+        return {"name": self.name, "variant": self.variant, "muscles": int(m.nu), "bodies": int(m.nbody),
+                "joints": int(m.njnt), "mass_kg": float(m.body_subtreemass[0])}
+
+
+def lowest_point(model, data, geoms) -> float:
+    """Lowest world z over the given geoms (spheres, capsules, boxes, ellipsoids, meshes via AABB)."""
+    z = np.inf
+    for g in geoms:
+        t, size = model.geom_type[g], model.geom_size[g]
+        pos, mat = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)
+        az = mat[2]  # z components of the geom's local axes: exact support functions below
+        if t == mujoco.mjtGeom.mjGEOM_SPHERE:
+            zg = pos[2] - size[0]
+        elif t == mujoco.mjtGeom.mjGEOM_CAPSULE:
+            zg = pos[2] - abs(az[2]) * size[1] - size[0]
+        elif t == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+            zg = pos[2] - np.sqrt(np.sum((az * size) ** 2))
+        elif t == mujoco.mjtGeom.mjGEOM_CYLINDER:
+            zg = pos[2] - abs(az[2]) * size[1] - size[0] * np.sqrt(max(0.0, 1 - az[2] ** 2))
+        elif t == mujoco.mjtGeom.mjGEOM_BOX:
+            zg = pos[2] - np.abs(az) @ size
+        else:  # mesh and others: the geom's bounding box
+            aabb = model.geom_aabb[g]
+            zg = pos[2] + az @ aabb[:3] - np.abs(az) @ aabb[3:]
+        z = min(z, zg)
+    if not np.isfinite(z):
+        raise CodesignError("no foot collision geoms found to place the human on the floor")
+    return float(z)
