@@ -182,13 +182,23 @@ class Device(abc.ABC):
 
 @dataclasses.dataclass
 class HumanGeometry:
-    """Human joint centres/axes and segment axes expressed in their parent segment's frame,
-    measured on the compiled human at qpos0; what a device needs to size itself."""
-    joint_anchor: dict[str, np.ndarray]      # canonical joint -> anchor in its parent segment frame
-    joint_axis: dict[str, np.ndarray]        # canonical joint -> unit axis in parent segment frame
-    joint_parent: dict[str, str]             # canonical joint -> canonical parent segment
-    segment_axis: dict[str, tuple[np.ndarray, np.ndarray]]  # segment -> (proximal, distal) pts, own frame
-    lateral: dict[str, np.ndarray]           # canonical joint -> unit vector pointing away from body
+    """The human at its neutral pose (all canonical angles 0, standing), measured on the compiled
+    human alone: world poses of segments and world anchors/axes of canonical joints.  A device sizes
+    its links and aligns its joints with these; helpers express points/directions in a segment frame.
+    ``outward[side]`` is the world unit vector pointing away from the body midline on that side."""
+    segment_pos: dict[str, np.ndarray]
+    segment_rot: dict[str, np.ndarray]       # world <- segment rotation (3x3)
+    joint_anchor: dict[str, np.ndarray]
+    joint_axis: dict[str, np.ndarray]
+    outward: dict[str, np.ndarray]
+    up: np.ndarray
+    forward: np.ndarray
+
+    def point_in(self, segment: str, world_point) -> np.ndarray:
+        return self.segment_rot[segment].T @ (np.asarray(world_point) - self.segment_pos[segment])
+
+    def dir_in(self, segment: str, world_dir) -> np.ndarray:
+        return self.segment_rot[segment].T @ np.asarray(world_dir)
 
 
 class Interface(abc.ABC):

@@ -211,8 +211,11 @@ def phase_cycles(t, period: float, t0: float = 0.0) -> list[tuple[int, int]]:
     t = np.asarray(t, float)
     if t.size < 2 or not period > 0:
         return []
-    k = np.floor((t - t0) / period + 1e-9)
+    x = (t - t0) / period
+    k = np.floor(x + 1e-9)
     b = np.flatnonzero(np.diff(k) != 0) + 1
+    if abs(x[0] - np.round(x[0])) < 1e-9:   # the record starts exactly on a boundary
+        b = np.concatenate([[0], b])
     return [(int(a), int(c)) for a, c in zip(b[:-1], b[1:])]
 
 

@@ -1,0 +1,132 @@
+"""Built-in normative adult gait (no data file needed), in canonical coordinates.
+
+Key points (value at % gait cycle, 0 % = right heel strike) are typical values read from the
+published normal-walking curves of
+  * D. A. Winter, *Biomechanics and Motor Control of Human Movement*, 4th ed., Wiley 2009,
+    Appendix A (normal-cadence sagittal hip, knee and ankle angles);
+  * J. Perry & J. M. Burnfield, *Gait Analysis: Normal and Pathological Function*, 2nd ed.,
+    SLACK 2010 (sagittal key events: knee 15-20 deg loading response, 60 deg peak in swing, ankle
+    ~15 deg plantarflexion at toe-off, hip 10-20 deg extension in terminal stance; pelvis ~4 deg);
+  * M. P. Kadaba, H. K. Ramakrishnan, M. E. Wootten, "Measurement of lower extremity kinematics
+    during level walking", J Orthop Res 8:383-392, 1990 (frontal/transverse hip and pelvis curves);
+  * M. P. Murray, S. B. Sepic, E. J. Barnard, "Patterns of sagittal rotation of the upper limbs in
+    walking", Phys Ther 47:272-284, 1967 (shoulder and elbow swing, ~30 deg and ~20 deg ranges).
+They are rounded, smoothed "textbook" shapes, not a digitised data set.  Each table is interpolated
+with a periodic cubic spline, sampled, and fitted with the same Fourier series as measured data.
+Left side = right side shifted by 50 %.  Pelvis and trunk values follow OpenSim's axes (tilt about
+the right axis, list about the forward axis, rotation about the vertical axis, right-hand rule):
+anterior pelvic tilt, right-side-down list and right-side-forward rotation are negative, positive
+and positive.  Pelvis tilt is relative to standing (the ~10 deg ASIS-PSIS offset of clinical data
+is left out), so tilt 0 is the human model's neutral pelvis.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from .reference import DEFAULT_HARMONICS, PeriodicReference, fit_fourier
+
+PERIOD = 1.10        # s, stride time at natural cadence (~109 steps/min; Winter: 105-112)
+SPEED = 1.25         # m/s  -> stride length 1.375 m
+PELVIS_HEIGHT = 0.93  # m, mean pelvis_ty; the task refits it to each human's legs
+
+# (% cycle, degrees) for the right side.  "full" tables span the whole cycle; "sym" tables give
+# the first half of a curve that repeats every 50 % (double bump); "anti" ones a half cycle that
+# repeats with opposite sign (left-right mirrored whole-body coordinates).
+JOINT_TABLES = {
+    # Winter normal cadence: ~28 flexion at HS, ~-12 extension at 52 %, ~32 peak at 86 %
+    "hip_flexion": [(0, 28), (10, 25), (30, 9), (45, -5), (52, -12), (60, -5), (70, 12), (80, 26),
+                    (87, 32), (94, 30), (100, 28)],
+    # Kadaba: adduction peak ~7 deg in loading response, ~-7 abduction around toe-off
+    "hip_adduction": [(0, 1), (15, 7), (30, 5), (45, 2), (55, -3), (65, -7), (75, -5), (88, 0), (100, 1)],
+    # Kadaba: small internal rotation in stance, external around toe-off/early swing
+    "hip_rotation": [(0, 2), (15, 5), (35, 2), (50, -1), (65, -6), (80, -2), (92, 2), (100, 2)],
+    # Perry/Winter: 5 at HS, ~19 loading response at 15 %, ~5 at 40 %, 40 at toe-off, ~62 at 72 %
+    "knee_angle": [(0, 5), (5, 11), (15, 19), (25, 14), (40, 5), (50, 10), (60, 37), (66, 55), (72, 62),
+                   (80, 50), (90, 20), (96, 5), (100, 5)],
+    # Winter/Perry: -6 after HS, +10 dorsiflexion at ~45 %, ~-16 plantarflexion at 62 %
+    "ankle_angle": [(0, 0), (7, -6), (15, -2), (30, 5), (45, 10), (52, 7), (58, -5), (62, -16),
+                    (66, -14), (75, -3), (85, 1), (93, 0), (100, 0)],
+    # Murray 1967: arm swings opposite the ipsilateral leg; right arm back at right heel strike
+    "shoulder_elevation": [(0, -14), (8, -15), (30, -6), (55, 9), (65, 8), (85, -6), (100, -14)],
+    "elbow_flexion": [(0, 16), (10, 15), (30, 22), (55, 36), (70, 32), (85, 22), (100, 16)],
+}
+BODY_TABLES = {
+    # name: (kind, points, unit scale)  degrees unless scale says metres
+    "pelvis_tilt": ("sym", [(0, -1.0), (10, -0.5), (35, -3.5)]),        # ~3 deg, twice per cycle
+    "pelvis_list": ("anti", [(0, 0), (12, -4), (30, -2), (45, 0.5)]),   # swing side drops ~4 deg
+    "pelvis_rotation": ("anti", [(0, 4), (12, 3), (25, 0), (37, -3)]),  # +-4 deg, right forward at HS
+    "lumbar_extension": ("sym", [(0, -0.7), (10, -1.0), (35, 1.0)]),    # opposes pelvic tilt
+    "lumbar_bending": ("anti", [(0, 0), (12, 3.5), (30, 2), (45, -0.5)]),  # keeps the trunk upright
+    "lumbar_rotation": ("anti", [(0, -5), (12, -4), (25, 0), (37, 4)]),    # thorax counter-rotation
+}
+PELVIS_TRANSLATION_TABLES = {  # metres
+    # vertical double bump, 2.5 cm peak to peak: low in double support, high at mid-stance
+    "pelvis_ty": ("sym", [(0, -0.008), (7, -0.0125), (30, 0.0125)]),
+    # forward-speed fluctuation ~+-0.06 m/s (slowest at mid-stance) -> +-5 mm about v*t
+    "pelvis_tx": ("sym", [(5, 0.0), (17.5, 0.005), (30, 0.0), (42.5, -0.005)]),
+    # lateral sway ~+-2 cm toward the stance leg (tz is to the right)
+    "pelvis_tz": ("anti", [(0, -0.006), (5, 0.0), (30, 0.02)]),
+}
+
+
+def _expand(kind: str, pts):
+    """Whole-cycle (%, value) points from a full, symmetric or antisymmetric half table."""
+    if kind == "full":
+        return list(pts)
+    sign = 1.0 if kind == "sym" else -1.0
+    return list(pts) + [(p + 50, sign * v) for p, v in pts]
+
+
+def _spline(points, shift: float = 0.0):
+    """Periodic cubic spline through (%, value) points, as a function of cycle fraction.
+    ``shift`` (fraction) delays the curve (left leg: 0.5).  A point at 100 % must repeat 0 %."""
+    pts = sorted(points)
+    if pts[-1][0] >= 100:
+        assert pts[0][0] == 0 and abs(pts[-1][1] - pts[0][1]) < 1e-12, "100 % must equal 0 %"
+        pts = pts[:-1]
+    p = np.array([x for x, _ in pts], float) / 100.0
+    v = np.array([y for _, y in pts], float)
+    p, v = np.append(p, p[0] + 1.0), np.append(v, v[0])     # close the loop
+    cs = CubicSpline(p, v, bc_type="periodic")
+    return lambda s: cs((np.asarray(s) - shift - p[0]) % 1.0 + p[0])
+
+
+def normative_curves(n: int = 200) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Cycle fraction (n points in [0, 1)) and every canonical coordinate (rad, m; pelvis_tx without
+    the speed term, pelvis_ty about 0)."""
+    s = np.arange(n) / n
+    out = {}
+    for joint, pts in JOINT_TABLES.items():
+        for side, shift in (("r", 0.0), ("l", 0.5)):
+            out[f"{joint}_{side}"] = np.radians(_spline(pts, shift)(s))
+    for name, (kind, pts) in BODY_TABLES.items():
+        out[name] = np.radians(_spline(_expand(kind, pts))(s))
+    for name, (kind, pts) in PELVIS_TRANSLATION_TABLES.items():
+        out[name] = _spline(_expand(kind, pts))(s)
+    return s, out
+
+
+def normative_reference(variant: int = 0, harmonics: int = DEFAULT_HARMONICS) -> PeriodicReference:
+    """The built-in gait; ``variant`` 1..9 (any int) changes it deterministically and slightly:
+    cadence +-5 %, stride length +-3 % (speed follows), each curve's amplitude about its mean +-5 %."""
+    s, curves = normative_curves()
+    period, speed = PERIOD, SPEED
+    if variant:
+        rng = np.random.default_rng(1000 + int(variant))
+        cadence, stride = 1 + rng.uniform(-0.05, 0.05), 1 + rng.uniform(-0.03, 0.03)
+        period, speed = PERIOD / cadence, SPEED * cadence * stride
+        groups = sorted({k[:-2] if k[-2:] in ("_r", "_l") else k for k in curves})
+        gain = {g: 1 + rng.uniform(-0.05, 0.05) for g in groups}
+        for k, v in curves.items():
+            g = gain[k[:-2] if k[-2:] in ("_r", "_l") else k]   # same gain both sides: symmetric gait
+            curves[k] = v.mean() + g * (v - v.mean())
+    curves["pelvis_ty"] = curves["pelvis_ty"] - curves["pelvis_ty"].mean() + PELVIS_HEIGHT
+    t = s * period
+    coeffs, rms = {}, {}
+    for k, y in curves.items():
+        coeffs[k], rms[k], _ = fit_fourier(t, y, period, harmonics)
+    coeffs["pelvis_tx"][0] = 0.0
+    return PeriodicReference(period=period, coeffs=coeffs, speed=speed, name=f"normative#{variant}",
+                             fit_rms=rms, lower={k: np.radians(0.5) for k in coeffs if k.startswith("knee")},
+                             source="built-in normative gait")

@@ -1,0 +1,164 @@
+"""The ``walk`` task: periodic gait references (built-in normative or an OpenSim file), each with its
+pelvis height refitted so that this human's feet reach the floor."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from codesign.interfaces import CodesignError, Human, Task
+
+from .normative import normative_reference
+from .opensim import file_references
+from .reference import PeriodicReference
+
+#: mean over the cycle of the lowest foot point (m): ~1 cm into the floor, so the stance foot carries
+#: weight through MuJoCo's soft contact instead of hovering (see notes/human-control.md)
+FOOT_TARGET = -0.01
+OPTIONS = ("reference", "trials", "belt_speed")
+
+_COMPILED: dict[str, tuple[Any, Any]] = {}     # human key -> (model, data), compiled once
+
+
+def _human_key(human: Human) -> str:
+    # name plus info(): two instances of one human class built with different options differ
+    return f"{type(human).__module__}.{type(human).__qualname__}:{human.name}:{sorted(human.info().items())!r}"
+
+
+def _foot_geoms(model, human: Human) -> np.ndarray:
+    """Collision geoms on the calcaneus bodies and their descendants (toes), both feet."""
+    import mujoco
+    roots = []
+    for seg in ("calcn_r", "calcn_l"):
+        body = human.segment_map.get(seg)
+        if body is None:
+            raise CodesignError(f"human '{human.name}' maps no '{seg}' segment; cannot fit pelvis height")
+        roots.append(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body))
+        if roots[-1] < 0:
+            raise CodesignError(f"human '{human.name}': body '{body}' for '{seg}' not in its model")
+    feet = set(roots)
+    for b in range(model.nbody):   # bodies are ordered parents first
+        if model.body_parentid[b] in feet and b != 0:
+            feet.add(b)
+    on_feet = np.isin(model.geom_bodyid, list(feet)) & (model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE)
+    colliding = on_feet & ((model.geom_contype != 0) | (model.geom_conaffinity != 0))
+    ids = np.flatnonzero(colliding if colliding.any() else on_feet)
+    if ids.size == 0:
+        raise CodesignError(f"human '{human.name}': no geoms on the feet; cannot fit pelvis height")
+    return ids
+
+
+def lowest_point(model, data, geoms) -> float:
+    """Lowest world z over ``geoms`` (exact for primitives, bounding box for meshes)."""
+    import mujoco
+    G = mujoco.mjtGeom
+    low = np.inf
+    for g in geoms:
+        z = data.geom_xpos[g, 2]
+        rz = data.geom_xmat[g].reshape(3, 3)[2]        # z components of the geom's local axes
+        s = model.geom_size[g]
+        t = model.geom_type[g]
+        if t == G.mjGEOM_SPHERE:
+            d = s[0]
+        elif t == G.mjGEOM_CAPSULE:
+            d = abs(rz[2]) * s[1] + s[0]
+        elif t == G.mjGEOM_CYLINDER:
+            d = abs(rz[2]) * s[1] + s[0] * np.sqrt(max(0.0, 1 - rz[2] ** 2))
+        elif t == G.mjGEOM_ELLIPSOID:
+            d = np.sqrt(np.sum((rz * s) ** 2))
+        elif t == G.mjGEOM_BOX:
+            d = np.sum(np.abs(rz) * s)
+        else:   # mesh, sdf, ...: the local bounding box (conservative)
+            c, h = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
+            z, d = z + rz @ c, np.sum(np.abs(rz) * h)
+        low = min(low, z - d)
+    return float(low)
+
+
+def foot_heights(reference: PeriodicReference, human: Human, model=None, samples: int = 20) -> np.ndarray:
+    """Lowest foot point (m) at ``samples`` times over one cycle of ``reference`` on ``human``."""
+    import mujoco
+    if model is None:
+        key = _human_key(human)
+        if key not in _COMPILED:
+            m = human.build_spec().compile()
+            _COMPILED[key] = (m, mujoco.MjData(m))
+        model, data = _COMPILED[key]
+    else:
+        data = mujoco.MjData(model)
+    geoms = _foot_geoms(model, human)
+    out = []
+    for t in np.arange(samples) * reference.period / samples:
+        human.set_pose(model, data, reference.pose(float(t)))
+        out.append(lowest_point(model, data, geoms))
+    return np.array(out)
+
+
+def fit_pelvis_height(reference: PeriodicReference, human: Human, model=None, target: float = FOOT_TARGET,
+                      samples: int = 20) -> PeriodicReference:
+    """Copy of ``reference`` with a constant ``pelvis_height_offset`` such that the cycle mean of the
+    per-frame lowest foot point is ``target``.  One step suffices: foot heights move 1:1 with
+    pelvis_ty (the reference's joint angles do not change)."""
+    low = foot_heights(reference, human, model, samples)
+    dz = reference.pelvis_height_offset + target - float(np.mean(low))
+    return reference.replace(pelvis_height_offset=dz)
+
+
+class WalkTask(Task):
+    """Walking at a constant speed.  Options: ``reference`` (.mot/.sto path, or None for the built-in
+    normative gait), ``trials`` (how many reference variants, default 10), ``belt_speed`` (m/s, or
+    "auto", for treadmill files; default 1.0)."""
+    name = "walk"
+
+    def __init__(self, reference: str | None = None, trials: int = 10, belt_speed=None, **unknown):
+        if unknown:
+            raise CodesignError(f"walk task: unknown option(s) {', '.join(sorted(unknown))} "
+                                f"(known: {', '.join(OPTIONS)})")
+        self.options = self._check({"reference": reference, "trials": trials, "belt_speed": belt_speed})
+        self._cache: dict[tuple, list[PeriodicReference]] = {}
+
+    @staticmethod
+    def _check(o: dict) -> dict:
+        try:
+            o["trials"] = int(o["trials"])
+        except (TypeError, ValueError):
+            raise CodesignError(f"walk task: trials must be an integer, got {o['trials']!r}") from None
+        if o["trials"] < 1:
+            raise CodesignError(f"walk task: trials must be >= 1, got {o['trials']}")
+        bs = o["belt_speed"]
+        if bs is not None and bs != "auto":
+            try:
+                o["belt_speed"] = float(bs)
+            except (TypeError, ValueError):
+                raise CodesignError(f"walk task: belt_speed must be m/s or 'auto', got {bs!r}") from None
+        ref = o["reference"]
+        if ref not in (None, "", "normative"):
+            p = Path(ref).expanduser()
+            if not p.is_file():
+                raise CodesignError(f"walk task: reference file not found: {ref}")
+            if p.suffix.lower() not in (".mot", ".sto"):
+                raise CodesignError(f"walk task: reference must be an OpenSim .mot or .sto file, got {p.name}")
+            o["reference"] = str(p)
+        else:
+            o["reference"] = None
+        return o
+
+    def _base(self, opts: dict) -> list[PeriodicReference]:
+        """Reference variants before any human-specific height fit (cached per option set)."""
+        key = (opts["reference"], opts["trials"], opts["belt_speed"])
+        if key not in self._cache:
+            if opts["reference"] is None:
+                self._cache[key] = [normative_reference(i) for i in range(opts["trials"])]
+            else:
+                self._cache[key] = file_references(opts["reference"], opts["trials"], opts["belt_speed"])
+        return self._cache[key]
+
+    def references(self, human: Human, options: Mapping[str, Any] | None = None) -> list[PeriodicReference]:
+        opts = dict(self.options)
+        opts.update({k: v for k, v in (options or {}).items() if k in OPTIONS})   # others: not ours
+        opts = self._check(opts)
+        return [fit_pelvis_height(r, human) for r in self._base(opts)]
+
+    def default_duration(self) -> float:
+        return 2.0 * self._base(self.options)[0].period

@@ -1,0 +1,346 @@
+"""Periodic references, the OpenSim loader, the normative gait and the walk task (codesign_walk)."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codesign.interfaces import MAJOR_JOINTS, PELVIS_COORDS, CodesignError, Human, Pose
+from codesign_walk import opensim
+from codesign_walk.normative import normative_curves, normative_reference
+from codesign_walk.reference import PeriodicReference, design_matrix
+from codesign_walk.task import WalkTask, fit_pelvis_height, foot_heights
+
+SHARED_TRIAL = Path(__file__).resolve().parents[1].parent / "shared/data/gait/opensim_gait10dof18musc_walk_ik.mot"
+DEG = math.pi / 180
+
+
+# ----------------------------------------------------------------------------- Fourier reference
+def test_fourier_fit_reproduces_samples():
+    rng = np.random.default_rng(0)
+    T, H = 1.2, 6
+    coef = rng.normal(size=2 * H + 1)
+    t = np.linspace(0, 2.0, 150)
+    y = design_matrix(t, T, H) @ coef
+    ref = PeriodicReference.fit(t, {"hip_flexion_r": y, "pelvis_ty": 0.9 + 0.01 * y}, T, harmonics=H)
+    assert np.allclose(ref.coeffs["hip_flexion_r"], coef, atol=1e-10)
+    assert ref.fit_rms["hip_flexion_r"] < 1e-10
+    assert np.allclose(ref.evaluate(t)[:, 0], y, atol=1e-10)
+    # with more harmonics than the signal has, the extra ones stay zero
+    ref8 = PeriodicReference.fit(t, {"hip_flexion_r": y}, T, harmonics=8)
+    assert np.allclose(ref8.coeffs["hip_flexion_r"][2 * H + 1:], 0, atol=1e-9)
+
+
+def test_analytic_derivatives_match_finite_differences():
+    ref = normative_reference(0).replace(phase=0.3, pelvis_height_offset=-0.05)
+    h = 1e-5
+    for t in (0.0, 0.37, 0.81, 2.9):
+        p, a, b = ref.pose(t), ref.pose(t + h), ref.pose(t - h)
+        for k in p.joints:
+            assert p.joint_velocities[k] == pytest.approx((a.joints[k] - b.joints[k]) / (2 * h), abs=1e-6)
+        for k in p.pelvis:
+            assert p.pelvis_velocities[k] == pytest.approx((a.pelvis[k] - b.pelvis[k]) / (2 * h), abs=1e-6)
+        acc, pacc = ref.accelerations(t), ref.pelvis_accelerations(t)
+        assert set(acc) == set(p.joints) and set(pacc) == set(p.pelvis)
+        for k in acc:
+            fd = (a.joint_velocities[k] - b.joint_velocities[k]) / (2 * h)
+            assert acc[k] == pytest.approx(fd, abs=1e-4)
+
+
+def test_periodic_with_forward_speed():
+    ref = normative_reference(0)
+    T = ref.period
+    for t in (0.0, 0.2, 0.77):
+        p, q = ref.pose(t), ref.pose(t + 3 * T)
+        for k in p.joints:
+            assert q.joints[k] == pytest.approx(p.joints[k], abs=1e-9)
+        for k in PELVIS_COORDS:
+            shift = 3 * T * ref.speed if k == "pelvis_tx" else 0.0
+            assert q.pelvis[k] == pytest.approx(p.pelvis[k] + shift, abs=1e-9)
+    # mean forward velocity over a cycle is the belt/walking speed
+    t = np.linspace(0, T, 400, endpoint=False)
+    vx = ref.evaluate(t, 1)[:, ref.coordinates.index("pelvis_tx")]
+    assert vx.mean() == pytest.approx(ref.speed, rel=1e-6)
+
+
+def test_phase_offset_height_offset_and_sample():
+    ref = normative_reference(0)
+    T = ref.period
+    shifted = ref.replace(phase=0.25, pelvis_height_offset=-0.08)
+    p0, p1 = ref.pose(0.25 * T), shifted.pose(0.0)
+    assert p1.joints["knee_angle_r"] == pytest.approx(p0.joints["knee_angle_r"])
+    assert p1.pelvis["pelvis_ty"] == pytest.approx(p0.pelvis["pelvis_ty"] - 0.08)
+    assert p1.pelvis["pelvis_tx"] == pytest.approx(p0.pelvis["pelvis_tx"] - ref.speed * 0.25 * T)
+    t, vals = ref.sample(50)
+    assert t.shape == (50,) and t[-1] == pytest.approx(T)
+    assert set(vals) == set(ref.coordinates) and vals["hip_flexion_r"].shape == (50,)
+    assert set(ref.joints) == set(MAJOR_JOINTS)
+    assert isinstance(ref.pose(0.1), Pose)
+
+
+# ----------------------------------------------------------------------------- normative gait
+def _deg(ref, name, n=400):
+    return np.degrees(ref.sample(n)[1][name])
+
+
+def test_normative_ranges_are_physiological():
+    ref = normative_reference(0)
+    assert 1.0 <= ref.period <= 1.2 and 1.2 <= ref.speed <= 1.3
+    for side in "rl":
+        knee, hip, ankle = (_deg(ref, f"{j}_{side}") for j in ("knee_angle", "hip_flexion", "ankle_angle"))
+        assert 55 <= knee.max() <= 70 and knee.min() >= 0.5 - 1e-9
+        assert -20 <= hip.min() <= -5 and 20 <= hip.max() <= 35
+        assert -20 <= ankle.min() <= -10 and 5 <= ankle.max() <= 15
+    t, v = ref.sample(400)
+    i = int(np.argmax(v["knee_angle_r"]))
+    assert 0.65 <= t[i] / ref.period <= 0.8            # peak knee flexion in early/mid swing
+    ty = v["pelvis_ty"]
+    assert ty.mean() == pytest.approx(0.93, abs=0.005) and 0.02 <= np.ptp(ty) <= 0.03
+    # left = right shifted by half a cycle; arm swings against the ipsilateral hip
+    s, c = normative_curves(200)
+    assert np.allclose(np.roll(c["knee_angle_r"], 100), c["knee_angle_l"], atol=1e-9)
+    assert np.corrcoef(c["hip_flexion_r"], c["shoulder_elevation_r"])[0, 1] < -0.5
+    assert max(r for k, r in ref.fit_rms.items() if k not in opensim.TRANSLATIONS) < 0.5 * DEG
+
+
+def test_ten_distinct_deterministic_variants():
+    refs = [normative_reference(i) for i in range(10)]
+    periods = [r.period for r in refs]
+    assert len(set(np.round(periods, 6))) == 10
+    assert all(0.95 * 1.1 / 1.05 <= T <= 1.1 / 0.95 * 1.001 for T in periods)
+    again = normative_reference(7)
+    assert again.period == refs[7].period
+    assert np.array_equal(again.coeffs["knee_angle_r"], refs[7].coeffs["knee_angle_r"])
+    for r in refs[1:]:   # still a sane gait
+        assert 52 <= _deg(r, "knee_angle_r").max() <= 70
+
+
+# ----------------------------------------------------------------------------- OpenSim files
+def _mot_text(duration=2.4, rate=100.0, period=1.1, degrees=True, overground=False, labels=None,
+              header_extra=""):
+    t = np.arange(0, duration + 1e-9, 1 / rate)
+    w = 2 * np.pi / period
+    cols = {
+        "pelvis_tx": 1.3 * t if overground else 0.6 + 0.01 * np.sin(2 * w * t),
+        "pelvis_ty": 0.95 + 0.01 * np.cos(2 * w * t),
+        "hip_flexion_r": 20 * np.cos(w * t) + 5,
+        "hip_flexion_l": 20 * np.cos(w * (t + period / 2)) + 5,
+        "knee_angle_r": -(30 - 28 * np.cos(w * t - 2.0) + 3 * np.sin(2 * w * t)),
+        "knee_angle_l": -(30 - 28 * np.cos(w * (t + period / 2) - 2.0) + 3 * np.sin(2 * w * (t + period / 2))),
+        "ankle_angle_r": 10 * np.sin(w * t),
+    }
+    if not degrees:
+        cols = {k: (v if k.startswith("pelvis_t") else np.radians(v)) for k, v in cols.items()}
+    names = labels or list(cols)
+    lines = ["Coordinates", "version=1", f"nRows={t.size}", f"nColumns={len(cols) + 1}",
+             f"inDegrees={'yes' if degrees else 'no'}", header_extra, "endheader",
+             "\t".join(["time"] + names)]
+    for i in range(t.size):
+        lines.append("\t".join(f"{x:.8f}" for x in [t[i]] + [cols[k][i] for k in cols]))
+    return "\n".join(lines) + "\n"
+
+
+def test_synthetic_file_period_sign_and_treadmill(tmp_path):
+    f = tmp_path / "synthetic.mot"
+    f.write_text(_mot_text())
+    t, q = opensim.load_coordinates(f)
+    assert q["knee_angle_r"].min() >= 0.5 * DEG - 1e-12 and q["knee_angle_r"].max() > 50 * DEG
+    ref = opensim.fit_file(f)
+    assert ref.period == pytest.approx(1.1, abs=2e-3)
+    assert ref.speed == 1.0                                  # treadmill default belt speed
+    assert max(ref.fit_rms[k] for k in ("hip_flexion_r", "knee_angle_r")) < 0.05 * DEG
+    assert ref.pose(0.0).pelvis["pelvis_tx"] == pytest.approx(0.0, abs=0.02)   # lab offset removed
+    assert opensim.fit_file(f, belt_speed=1.4).speed == 1.4
+
+
+def test_sto_radians_and_overground(tmp_path):
+    labels = ["/jointset/ground_pelvis/pelvis_tx/value", "/jointset/ground_pelvis/pelvis_ty/value",
+              "/jointset/hip_r/hip_flexion_r/value", "/jointset/hip_l/hip_flexion_l/value",
+              "/jointset/knee_r/knee_angle_r/value", "/jointset/knee_l/knee_angle_l/value",
+              "/jointset/ankle_r/ankle_angle_r/speed"]
+    f = tmp_path / "states.sto"
+    f.write_text(_mot_text(degrees=False, overground=True, labels=labels))
+    ref = opensim.fit_file(f)
+    assert ref.speed == pytest.approx(1.3, abs=1e-3)
+    assert "ankle_angle_r" not in ref.joints               # speeds are not coordinates
+    assert ref.pose(0.0).joints["hip_flexion_r"] == pytest.approx(math.radians(25), abs=0.5 * DEG)
+
+
+def _corrupt(kind: str) -> str:
+    good = _mot_text()
+    lines = good.splitlines()
+    hdr = lines.index("endheader")
+    if kind == "no_endheader":
+        return "\n".join(lines[:hdr] + lines[hdr + 1:])
+    if kind == "no_time":
+        return good.replace("time\t", "frame\t", 1)
+    if kind == "missing_columns":
+        return good.replace("knee_angle_l", "subtalar_angle_l").replace("pelvis_ty", "pelvis_tz")
+    if kind == "nan":
+        lines[hdr + 30] = lines[hdr + 30].rsplit("\t", 1)[0] + "\tnan"
+    elif kind == "inf":
+        lines[hdr + 30] = lines[hdr + 30].rsplit("\t", 1)[0] + "\t-inf"
+    elif kind == "too_short":
+        lines = lines[:hdr + 2 + 50]                         # 0.5 s
+    elif kind == "too_few_frames":
+        lines = lines[:hdr + 2] + lines[hdr + 2::15]        # 17 frames over 2.4 s
+    elif kind == "non_monotonic":
+        lines[hdr + 40], lines[hdr + 41] = lines[hdr + 41], lines[hdr + 40]
+    elif kind == "garbage":
+        fields = lines[hdr + 20].split("\t")
+        fields[2] = "1.2.3x"
+        lines[hdr + 20] = "\t".join(fields)
+    elif kind == "ragged":
+        lines[hdr + 20] = lines[hdr + 20] + "\t0.5"
+    elif kind == "empty":
+        lines = lines[:hdr + 1]
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("kind,words", [
+    ("no_endheader", "endheader"), ("no_time", "time"), ("missing_columns", "knee_angle_l, pelvis_ty"),
+    ("nan", "non-finite"), ("inf", "non-finite"), ("too_short", "too short"), ("too_few_frames", "too short"),
+    ("non_monotonic", "increasing"), ("garbage", "unparseable"), ("ragged", "values, expected"),
+    ("empty", "column labels"),
+])
+def test_corrupt_files_raise_one_line(tmp_path, kind, words):
+    f = tmp_path / f"bad_{kind}.mot"
+    f.write_text(_corrupt(kind))
+    with pytest.raises(CodesignError) as exc:
+        opensim.file_references(f)
+    msg = str(exc.value)
+    assert "\n" not in msg and f.name in msg and words in msg
+
+
+def test_missing_file_is_one_line(tmp_path):
+    with pytest.raises(CodesignError, match="cannot read"):
+        opensim.load_coordinates(tmp_path / "nope.mot")
+
+
+def test_shared_opensim_trial():
+    if not SHARED_TRIAL.is_file():
+        pytest.skip(f"shared data absent ({SHARED_TRIAL})")
+    t, q = opensim.load_coordinates(SHARED_TRIAL)
+    # OpenSim knee is negative in flexion: canonical knee is positive, clipped at 0.5 deg
+    assert np.degrees(q["knee_angle_r"]).max() > 60 and q["knee_angle_r"].min() == pytest.approx(0.5 * DEG)
+    refs = opensim.file_references(SHARED_TRIAL, trials=10)
+    assert len(refs) == 10 and len({(r.name, r.phase) for r in refs}) == 10
+    full = refs[0]
+    assert 1.1 <= full.period <= 1.35 and full.speed == 1.0
+    angles = [k for k in full.fit_rms if k not in opensim.TRANSLATIONS]
+    pooled = np.sqrt(np.mean([full.fit_rms[k] ** 2 for k in angles]))
+    assert pooled < 1.0 * DEG                                   # whole 2.5 s (two strides)
+    for r in refs[1:3]:                                         # one fit per stride
+        assert "cycle" in r.name and max(r.fit_rms[k] for k in angles) < 1.0 * DEG
+    assert 0.8 <= opensim.fit_file(SHARED_TRIAL, belt_speed="auto").speed <= 1.3
+    assert set(full.joints) >= {"hip_flexion_r", "knee_angle_l", "lumbar_extension"}
+
+
+# ----------------------------------------------------------------------------- pelvis height on a human
+class FakeHuman(Human):
+    """Pelvis free body with two 2 x 0.35 m capsule legs and box feet, facing +x (left is +y)."""
+    name = "fake"
+    builds = 0
+
+    def build_spec(self):
+        import mujoco
+        FakeHuman.builds += 1
+        spec = mujoco.MjSpec()
+        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[5, 5, 0.1])
+        pelvis = spec.worldbody.add_body(name="pelvis", pos=[0, 0, 1])
+        pelvis.add_freejoint(name="root")
+        pelvis.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.1, 0, 0], contype=0, conaffinity=0)
+        for s, y in (("r", -0.09), ("l", 0.09)):
+            femur = pelvis.add_body(name=f"femur_{s}", pos=[0, y, -0.07])
+            femur.add_joint(name=f"hip_{s}", axis=[0, -1, 0])
+            femur.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.05, 0, 0], fromto=[0, 0, 0, 0, 0, -0.35])
+            tibia = femur.add_body(name=f"tibia_{s}", pos=[0, 0, -0.35])
+            tibia.add_joint(name=f"knee_{s}", axis=[0, 1, 0])
+            tibia.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.04, 0, 0], fromto=[0, 0, 0, 0, 0, -0.35])
+            calcn = tibia.add_body(name=f"calcn_{s}", pos=[0, 0, -0.35])
+            calcn.add_joint(name=f"ankle_{s}", axis=[0, -1, 0])
+            calcn.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.1, 0.04, 0.02], pos=[0.05, 0, -0.04])
+            toes = calcn.add_body(name=f"toes_{s}", pos=[0.15, 0, -0.04])
+            toes.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.02, 0, 0])
+            calcn.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.3, 0, 0], pos=[0, 0, -0.3],
+                           contype=0, conaffinity=0)        # visual only: must be ignored
+        return spec
+
+    @property
+    def joint_map(self):
+        return {f"{c}_{s}": f"{m}_{s}" for s in "rl" for c, m in
+                (("hip_flexion", "hip"), ("knee_angle", "knee"), ("ankle_angle", "ankle"))}
+
+    @property
+    def segment_map(self):
+        return {f"{c}_{s}": f"{c}_{s}" for s in "rl" for c in ("femur", "tibia", "calcn")} | {"pelvis": "pelvis"}
+
+    def set_pose(self, model, data, pose):
+        import mujoco
+        p = pose.pelvis
+        data.qpos[:7] = [p.get("pelvis_tx", 0), -p.get("pelvis_tz", 0), p.get("pelvis_ty", 1), 1, 0, 0, 0]
+        for c, j in self.joint_map.items():
+            data.qpos[model.jnt_qposadr[model.joint(j).id]] = pose.joints.get(c, 0.0)
+        mujoco.mj_forward(model, data)
+
+    def default_pose(self):
+        return Pose(joints={}, pelvis={"pelvis_ty": 0.87})
+
+
+def test_fit_pelvis_height_on_fake_human():
+    ref = normative_reference(0)
+    builds = FakeHuman.builds
+    fitted = fit_pelvis_height(ref, FakeHuman())
+    low = foot_heights(fitted, FakeHuman())
+    assert FakeHuman.builds - builds <= 1                       # compiled once per human
+    assert low.mean() == pytest.approx(-0.01, abs=1e-9)
+    # 0.93 m reference pelvis on 0.07 + 0.7 + 0.06 m legs with flexed knees: pelvis must go down
+    assert -0.2 < fitted.pelvis_height_offset < -0.05
+    assert np.ptp(low) < 0.06
+    # refitting a fitted reference keeps it
+    assert fit_pelvis_height(fitted, FakeHuman()).pelvis_height_offset == pytest.approx(fitted.pelvis_height_offset)
+
+
+def test_walk_task_builtin_and_file(tmp_path):
+    task = WalkTask()
+    refs = task.references(FakeHuman(), {"trials": 3, "seed": 1})
+    assert len(refs) == 3 and all(isinstance(r, PeriodicReference) for r in refs)
+    assert len({round(r.period, 6) for r in refs}) == 3
+    assert all(r.pelvis_height_offset < -0.05 for r in refs)
+    assert task.default_duration() == pytest.approx(2 * normative_reference(0).period)
+    f = tmp_path / "walk.mot"
+    f.write_text(_mot_text())
+    ftask = WalkTask(reference=str(f), trials=4, belt_speed=1.2)
+    frefs = ftask.references(FakeHuman(), {})
+    assert len(frefs) == 4 and all(r.speed == 1.2 for r in frefs)
+    assert ftask.default_duration() == pytest.approx(2 * 1.1, abs=0.01)
+
+
+@pytest.mark.parametrize("opts,words", [
+    ({"reference": "/no/such/file.mot"}, "not found"), ({"trials": 0}, "trials"),
+    ({"belt_speed": "fast"}, "belt_speed"), ({"speed": 1}, "unknown option"),
+])
+def test_walk_task_bad_options(opts, words):
+    with pytest.raises(CodesignError, match=words):
+        WalkTask(**opts)
+
+
+def test_plugin_registers_walk():
+    from codesign_walk import plugin
+    assert plugin.codesign_tasks() == {"walk": WalkTask}
+
+
+def test_myolegs_feet_touch_floor():
+    """With the real default human (when its plugin is importable): feet within 2 cm of the floor."""
+    try:
+        from codesign_myosim import plugin as myo
+        factory = myo.codesign_humans()["myolegs"]
+        human = factory()
+    except Exception as exc:  # plugin not written yet, or lacks myolegs
+        pytest.skip(f"codesign_myosim myolegs not available ({type(exc).__name__}: {exc})")
+    ref = fit_pelvis_height(normative_reference(0), human)
+    low = foot_heights(ref, human)
+    assert low.mean() == pytest.approx(-0.01, abs=1e-6)
+    assert np.all(np.abs(low + 0.01) < 0.02), np.round(low, 3)
