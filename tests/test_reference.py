@@ -127,8 +127,8 @@ def _mot_text(duration=2.4, rate=100.0, period=1.1, degrees=True, overground=Fal
         "pelvis_ty": 0.95 + 0.01 * np.cos(2 * w * t),
         "hip_flexion_r": 20 * np.cos(w * t) + 5,
         "hip_flexion_l": 20 * np.cos(w * (t + period / 2)) + 5,
-        "knee_angle_r": -(30 - 28 * np.cos(w * t - 2.0) + 3 * np.sin(2 * w * t)),
-        "knee_angle_l": -(30 - 28 * np.cos(w * (t + period / 2) - 2.0) + 3 * np.sin(2 * w * (t + period / 2))),
+        "knee_angle_r": -(33 - 28 * np.cos(w * t - 2.0) + 3 * np.sin(2 * w * t)),
+        "knee_angle_l": -(33 - 28 * np.cos(w * (t + period / 2) - 2.0) + 3 * np.sin(2 * w * (t + period / 2))),
         "ankle_angle_r": 10 * np.sin(w * t),
     }
     if not degrees:

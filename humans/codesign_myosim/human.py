@@ -8,6 +8,7 @@ evaluates so a pose starts consistent with the constraints.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import warnings
 from typing import Mapping
@@ -37,6 +38,18 @@ _UPPER_SEGMENTS = {"torso": "torso", **{f"{b}_{s}": f"{b}_{s}" for s in "rl" for
 _HELD_UPPER = {"elv_angle_r": 1.4, "elv_angle_l": 1.4}
 
 
+@contextlib.contextmanager
+def _quiet_mujoco(fragment: str):
+    """Drop MuJoCo C-level warnings containing ``fragment`` (printed straight to the terminal
+    otherwise); every other warning still reaches Python's warnings."""
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda msg: None if fragment in msg else warnings.warn(f"MuJoCo: {msg}"))
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
 def _rotation(axis: int, angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     i, j = [(1, 2), (2, 0), (0, 1)][axis]
@@ -60,7 +73,7 @@ class MyoSimHuman(Human):
     # -- model -------------------------------------------------------------------------------
     def build_spec(self):
         from myo_sim.build.compose import build_spec
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _quiet_mujoco("empty prefix"):
             warnings.simplefilter("ignore")  # myo_sim warns about its own empty attach prefix
             spec = build_spec(self.variant)
         spec.compiler.degree = False

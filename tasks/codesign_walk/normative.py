@@ -34,9 +34,12 @@ PELVIS_HEIGHT = 0.93  # m, mean pelvis_ty; the task refits it to each human's le
 # the first half of a curve that repeats every 50 % (double bump); "anti" ones a half cycle that
 # repeats with opposite sign (left-right mirrored whole-body coordinates).
 JOINT_TABLES = {
-    # Winter normal cadence: ~28 flexion at HS, ~-12 extension at 52 %, ~32 peak at 86 %
-    "hip_flexion": [(0, 28), (10, 25), (30, 9), (45, -5), (52, -12), (60, -5), (70, 12), (80, 26),
-                    (87, 32), (94, 30), (100, 28)],
+    # Thigh relative to vertical (Perry: +20 at initial contact, -20 at terminal stance, +25 in
+    # mid-swing; Winter's curve has the same shape) plus the ~2 deg mean anterior pelvic tilt below.
+    # Clinical hip curves (Kadaba: ~+35..-5) include a ~10 deg ASIS-PSIS offset that a neutral
+    # model pelvis lacks; with them the trailing rigid foot dug 5 cm into the floor on myolegs.
+    "hip_flexion": [(0, 22), (10, 21), (30, 8), (45, -10), (52, -17), (57, -16), (62, -10), (70, 5),
+                    (80, 20), (87, 27), (94, 25), (100, 22)],
     # Kadaba: adduction peak ~7 deg in loading response, ~-7 abduction around toe-off
     "hip_adduction": [(0, 1), (15, 7), (30, 5), (45, 2), (55, -3), (65, -7), (75, -5), (88, 0), (100, 1)],
     # Kadaba: small internal rotation in stance, external around toe-off/early swing

@@ -1,0 +1,225 @@
+"""The one loop that steps physics, and the recorder of everything the paper measures.
+
+Per recorded step (every ``record_every`` physics steps): human joint angles/velocities and the
+reference, device joint angles/velocities/torques, muscle activations and forces, strap tensions,
+world axes/anchors of paired human/device joints, ground reaction force per foot, the balance aid,
+joint reaction loads at hip/knee/ankle, root position.  Keys are documented in codesign.metrics.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from .compose import Composition
+from .interfaces import CodesignError, Controller, Pose
+
+LOAD_JOINTS = {"hip": "hip_flexion", "knee": "knee_angle", "ankle": "ankle_angle"}
+
+
+@dataclasses.dataclass
+class Push:
+    """External force on a human segment: ``force`` (world N) from ``start`` for ``duration`` s."""
+    segment: str
+    force: tuple[float, float, float]
+    start: float
+    duration: float
+
+
+class Diverged(CodesignError):
+    """The simulation became unstable (NaN or MuJoCo's bad-acceleration warning)."""
+
+
+class Recorder:
+    def __init__(self, comp: Composition, human_ctrl: Controller):
+        m, ctx, h = comp.model, comp.ctx, comp.human
+        self.comp, self.human_ctrl = comp, human_ctrl
+        self.joints = [j for j in ctx.human_joints]
+        self.jq = np.array([m.jnt_qposadr[ctx.human_joints[j]] for j in self.joints], int)
+        self.jd = np.array([m.jnt_dofadr[ctx.human_joints[j]] for j in self.joints], int)
+        self.sign = np.array([h.joint_sign(j) for j in self.joints])
+        self.pairs = [p for p in ctx.pairs if p.canonical in ctx.human_joints]
+        self.ph = np.array([ctx.human_joints[p.canonical] for p in self.pairs], int)
+        self.pd = np.array([m.joint(p.device_joint).id for p in self.pairs], int)
+        self.pact = [m.actuator(p.actuator).id if p.actuator else -1 for p in self.pairs]
+        self.muscles = ctx.human_actuators
+        self.act_adr = m.actuator_actadr[self.muscles]
+        self.feet = {}
+        foot_geoms = getattr(h, "foot_geoms", None)
+        for k, side in enumerate("rl"):
+            seg = h.segment_map.get(f"calcn_{side}")
+            if seg is None:
+                continue
+            root = m.body(seg).id
+            bodies = {root} | {b for b in range(m.nbody) if self._descends(m, b, root)}
+            self.feet[k] = bodies
+        self.loads = []
+        for side in "rl":
+            for name, canonical in LOAD_JOINTS.items():
+                j = ctx.human_joints.get(f"{canonical}_{side}")
+                if j is not None:
+                    self.loads.append((f"{name}_{side}", j, m.jnt_bodyid[j]))
+        self.rows: dict[str, list] = {}
+        self.root_body = m.jnt_bodyid[m.joint(h.root_joint).id]
+        self.pelvis = m.body(h.segment_map["pelvis"]).id
+
+    @staticmethod
+    def _descends(m, b, root):
+        while b > 0:
+            if b == root:
+                return True
+            b = m.body_parentid[b]
+        return False
+
+    def capture(self, data, t: float, ref: Pose | None) -> None:
+        m, comp = self.comp.model, self.comp
+        r = self.rows
+        put = lambda k, v: r.setdefault(k, []).append(np.array(v, float, copy=True))
+        put("t", t)
+        put("human_q", self.sign * data.qpos[self.jq])
+        put("human_qd", self.sign * data.qvel[self.jd])
+        if ref is not None:
+            put("ref_q", [ref.joints.get(j, np.nan) for j in self.joints])
+            put("ref_qd", [ref.joint_velocities.get(j, np.nan) for j in self.joints])
+        put("act", data.act[self.act_adr])
+        put("muscle_force", -data.actuator_force[self.muscles])
+        put("aid", self.human_ctrl.aid())
+        put("root_pos", data.xpos[self.pelvis])
+        if self.pairs:
+            put("device_q", data.qpos[m.jnt_qposadr[self.pd]])
+            put("device_qd", data.qvel[m.jnt_dofadr[self.pd]])
+            put("device_torque", [data.actuator_force[a] if a >= 0 else 0.0 for a in self.pact])
+            put("axis_human", data.xaxis[self.ph])
+            put("anchor_human", data.xanchor[self.ph])
+            put("axis_device", data.xaxis[self.pd])
+            put("anchor_device", data.xanchor[self.pd])
+        if comp.interface is not None:
+            put("strap_tension", comp.interface.tensions(m, data))
+        put("grf", self._grf(m, data))
+        put("joint_load", self._joint_loads(m, data))
+
+    def _grf(self, m, data) -> np.ndarray:
+        out = np.zeros((2, 3))
+        f6 = np.zeros(6)
+        for i in range(data.ncon):
+            c = data.contact[i]
+            b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
+            for k, bodies in self.feet.items():
+                if (b1 == 0 and b2 in bodies) or (b2 == 0 and b1 in bodies):
+                    mujoco.mj_contactForce(m, data, i, f6)
+                    world = c.frame.reshape(3, 3).T @ f6[:3]   # contact frame -> world
+                    # force on the foot: contact normal points from geom1 to geom2
+                    out[k] += world if b2 in bodies else -world
+        return out
+
+    def _joint_loads(self, m, data) -> np.ndarray:
+        """Reaction wrench (force, moment about the joint anchor) the parent exerts on the child body
+        across each joint, world frame, from cfrc_int (MuJoCo's com-based interaction force)."""
+        if not self.loads:
+            return np.zeros((0, 6))
+        mujoco.mj_rnePostConstraint(m, data)
+        out = np.zeros((len(self.loads), 6))
+        for k, (_, j, b) in enumerate(self.loads):
+            torque, force = data.cfrc_int[b, :3], data.cfrc_int[b, 3:]
+            c = data.subtree_com[m.body_rootid[b]]
+            p = data.xanchor[j]
+            out[k, :3] = force
+            out[k, 3:] = torque + np.cross(c - p, force)
+        return out
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: np.stack(v) for k, v in self.rows.items()}
+
+    def meta(self) -> dict:
+        comp, m = self.comp, self.comp.model
+        return {"human_joints": self.joints, "pairs": [p.canonical for p in self.pairs],
+                "muscles": [m.actuator(a).name for a in self.muscles],
+                "strap_groups": comp.interface.groups() if comp.interface else [],
+                "load_joints": [n for n, *_ in self.loads],
+                "body_weight_n": comp.ctx.body_weight, "human": comp.human.name,
+                "device": comp.device.name if comp.device else None,
+                "interface": comp.interface.name if comp.interface else None,
+                "timestep": float(m.opt.timestep)}
+
+
+def fell(comp: Composition, data, start_height: float) -> bool:
+    """Fallen: pelvis below 60% of its starting height."""
+    return bool(data.xpos[comp.ctx.model.body(comp.human.segment_map["pelvis"]).id][2] < 0.6 * start_height)
+
+
+def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller | None, duration: float,
+            t0: float = 0.0, record_every: int = 5, pushes: tuple[Push, ...] = (),
+            stop_on_fall: bool = True, progress: Callable[[float], None] | None = None):
+    """Run one episode from the reference pose at reference time ``t0``; return (record, meta).
+
+    Never raises on divergence or a fall: they end the episode and are stated in ``meta``
+    ("fell", "diverged", "reason") so callers keep what was computed."""
+    m = comp.model
+    data = mujoco.MjData(m)
+    ref = comp.reference
+    comp.reset(data, ref.pose(t0) if ref is not None else None)
+    ctx = comp.ctx
+    human_ctrl.reset(ctx, data, t0)
+    if device_ctrl is not None:
+        device_ctrl.reset(ctx, data, t0)
+    rec = Recorder(comp, human_ctrl)
+    pelvis = m.body(comp.human.segment_map["pelvis"]).id
+    start_h = float(data.xpos[pelvis][2])
+    push_bodies = [(p, m.body(comp.human.segment_map[p.segment]).id) for p in pushes]
+    dt = m.opt.timestep
+    n = int(round(duration / dt))
+    status = {"fell": False, "diverged": False, "reason": ""}
+    wall0 = time.perf_counter()
+    rec.capture(data, t0, ref.pose(t0) if ref is not None else None)
+    step = 0
+    for step in range(1, n + 1):
+        t = t0 + (step - 1) * dt
+        data.qfrc_applied[:] = 0.0
+        data.xfrc_applied[:] = 0.0
+        for p, b in push_bodies:
+            if p.start <= t - t0 < p.start + p.duration:
+                data.xfrc_applied[b, :3] = p.force
+        human_ctrl(ctx, data, t)
+        if device_ctrl is not None:
+            device_ctrl(ctx, data, t)
+        mujoco.mj_step(m, data)
+        if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.isfinite(data.qacc).all():
+            status.update(diverged=True, reason=f"simulation diverged at t={t - t0:.3f} s (bad qacc)")
+            break
+        if step % record_every == 0:
+            rec.capture(data, t + dt, ref.pose(t + dt) if ref is not None else None)
+        if fell(comp, data, start_h):
+            status.update(fell=True, reason=f"fell at t={t - t0:.3f} s")
+            if stop_on_fall:
+                break
+        if progress is not None and step % 250 == 0:
+            progress(step / n)
+    wall = time.perf_counter() - wall0
+    meta = rec.meta()
+    sim = step * dt
+    meta.update(status, duration_s=sim, requested_duration_s=duration, wall_s=wall,
+                realtime_factor=sim / wall if wall > 0 else None, t0=t0, record_dt=record_every * dt,
+                period=getattr(ref, "period", None), pushes=[dataclasses.asdict(p) for p in pushes])
+    return rec.arrays(), meta
+
+
+def save_episode(out_dir: Path, record: dict, meta: dict, summary: dict) -> None:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out_dir / "episode.npz", **record)
+    (out_dir / "episode_meta.json").write_text(json.dumps(meta, indent=1, default=float))
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
+
+
+def load_episode(run_dir: Path) -> tuple[dict, dict]:
+    try:
+        with np.load(Path(run_dir) / "episode.npz") as z:
+            record = {k: z[k] for k in z.files}
+        meta = json.loads((Path(run_dir) / "episode_meta.json").read_text())
+    except (FileNotFoundError, ValueError, json.JSONDecodeError) as exc:
+        raise CodesignError(f"{run_dir} is not a readable episode directory ({type(exc).__name__})") from None
+    return record, meta

@@ -1,0 +1,467 @@
+"""``tracking``: a computed-muscle-control style, muscle-driven tracking controller (no training).
+
+Every control step (see ../shared/notes/human-control.md for where the formulation comes from):
+
+1. Predict the next state exactly: copy MjData, ``mj_step`` once (whole model, device included).
+   With ``actearly = 0`` the excitation written now only changes the activation at t + dt, so the
+   plan is made for the predicted state s(t + dt).
+2. Desired acceleration on the human DoFs: ``qacc_des = qacc_ref + kp e + kd de`` with ``e`` from
+   ``mj_differentiatePos(q, q_ref)``; the reference qpos/qvel come from ``human.set_pose`` on a scratch
+   MjData (cached on a grid over one period and Hermite-interpolated; qacc_ref by central differences).
+3. At s(t + dt) MuJoCo's forward dynamics is affine in the muscle activations ``a`` and the 6 root
+   residuals ``r`` (within one contact active set):  ``qacc = qacc0 + K^-1 (R' diag(g) (a - a0) + S' r)``
+   with ``K = M + J' diag(efc_D) J`` over the QUADRATIC constraint rows, ``R`` the moment matrix and
+   ``g`` the force per unit activation (``mj_fwdActuation`` at act = 1 and 0).
+4. Box QP (qp.py): ``min |W^1/2 (qacc(a, r) - qacc_des)|^2 + wa |a|^2 + wr |r / cap|^2`` with ``a`` in
+   its one-step reachable interval and ``|r_i| <= cap_i``.
+5. Excitation that makes the activation land on ``a*`` next step:  ``u = act + (a* - act) tau / dt``
+   (tau by direction, MuJoCo's muscle time constants), written to ``ctrl[human_actuators]``; the
+   residual planned for t + dt is applied through ``qfrc_applied`` on the root DoFs at the next call.
+
+The residual ``r`` is the *balance aid*: an explicit, bounded world-frame wrench at the root body
+origin, ``[fx, fy, fz]`` capped by ``force_cap`` (N) per world axis and ``[mx, my, mz]`` by
+``moment_cap`` (N m) per world axis, reported by :meth:`TrackingController.aid`.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any, Mapping
+
+import mujoco
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve
+
+from codesign.interfaces import MAJOR_JOINTS, Controller, Pose, SimContext
+
+from .qp import solve_box_lsq
+
+try:  # BLAS threads fight over the two cores of a laptop-class machine; one is much faster here
+    from threadpoolctl import ThreadpoolController
+    _POOL = ThreadpoolController()
+except Exception:  # pragma: no cover - threadpoolctl ships with scipy's usual installs
+    _POOL = None
+
+#: Default options.  Weights are per joint group (see ``_dof_groups``): ``major`` = the canonical
+#: MAJOR_JOINTS the human has, ``other`` = every other human DoF (coupled knee DoFs, subtalar, mtp,
+#: spine segments, shoulder girdle, hands), ``root_rot`` / ``root_z`` / ``root_xy`` = the root.
+DEFAULTS: dict[str, Any] = dict(
+    kp=100.0, kd=20.0,
+    # horizontal root position is tracked weakly (its absolute value drifts; see the README)
+    root_xy_kp=4.0, root_xy_kd=10.0,
+    weights=dict(major=1.0, other=0.1, root_rot=4.0, root_z=1.0, root_xy=0.5),
+    wa=1.0, wr=1.0,
+    force_cap=40.0, moment_cap=20.0,
+    control_every=1,
+    qp_iterations=30,
+    ref_dt=0.005,
+    init_activation=True,
+    set_initial_pose=True,
+    blas_threads=1,
+)
+
+
+def fell(ctx: SimContext, data, pelvis_fraction: float = 0.65, upper_fraction: float = 0.7) -> bool:
+    """True when the human has fallen: pelvis below ``pelvis_fraction`` of its standing height, or the
+    head (torso if there is no head body) below ``upper_fraction`` of its standing height.  Standing
+    heights come from the human's ``default_pose`` (myo_sim: pelvis 0.94 m -> 0.61 m, head 1.55 m ->
+    1.08 m)."""
+    heights = _standing_heights(ctx)
+    for body, (h0, frac) in heights.items():
+        if data.xpos[body, 2] < frac * h0:
+            return True
+    return False
+
+
+def _standing_heights(ctx: SimContext) -> dict[int, tuple[float, float]]:
+    cache = ctx.options.setdefault("_tracking_standing_heights", {})
+    if cache:
+        return cache
+    m = ctx.model
+    d = mujoco.MjData(m)
+    ctx.human.set_pose(m, d, ctx.human.default_pose())
+    mujoco.mj_kinematics(m, d)
+    seg = ctx.human.segment_map
+    pelvis = m.body(seg["pelvis"]).id
+    cache[pelvis] = (float(d.xpos[pelvis, 2]), 0.65)
+    upper = None
+    try:
+        upper = m.body("head").id
+    except KeyError:
+        if "torso" in seg:
+            upper = m.body(seg["torso"]).id
+    if upper is not None and upper != pelvis:
+        cache[upper] = (float(d.xpos[upper, 2]), 0.7)
+    return cache
+
+
+class _ReferenceCache:
+    """Reference qpos/qvel/qacc of the human on a time grid, from ``human.set_pose``.
+
+    set_pose is Python-heavy (2.7 ms for myofullbody), so it is evaluated once per grid point
+    (``ref_dt`` apart) and Hermite-interpolated in between (positions with velocities, velocities
+    with accelerations).  A reference whose joints repeat after ``period`` is cached over one period
+    only; the root's translation then advances by its per-period displacement."""
+
+    def __init__(self, ctx: SimContext, t0: float, h: float, qidx, qpos_dof, quats):
+        self.ctx, self.m = ctx, ctx.model
+        self.scratch = mujoco.MjData(ctx.model)
+        self.t0 = t0
+        self.qidx = qidx            # human qpos indices (into nq)
+        self.qpos_dof = qpos_dof    # for scalar qpos entries: their dof (or -1 for quaternion entries)
+        self.quats = quats          # list of (qpos address of w, dof address of omega)
+        self.dofs = np.asarray(ctx.human_dofs, int)
+        ref = ctx.reference
+        self.static = ref is None
+        self.samples: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.periodic = False
+        self.h = h
+        root = self.m.joint(ctx.human.root_joint)
+        self.root_lin = np.searchsorted(qidx, np.arange(root.qposadr[0], root.qposadr[0] + 3))
+        if self.static:
+            self.h = 1.0
+            return
+        period = float(getattr(ref, "period", 0.0) or 0.0)
+        if period > 0:
+            n = max(2, int(round(period / h)))
+            q0, v0 = self._eval(t0)
+            q1, v1 = self._eval(t0 + period)
+            dq = q1 - q0
+            dq[self.root_lin] = 0.0
+            if np.abs(dq).max() < 1e-6 and np.abs(v1 - v0).max() < 1e-5:
+                self.periodic, self.n, self.h = True, n, period / n
+                self.shift = np.zeros_like(q0)
+                self.shift[self.root_lin] = (q1 - q0)[self.root_lin]
+                self.samples[0] = (q0, v0)
+
+    def _pose(self, t: float) -> Pose:
+        if self.static:
+            return self.ctx.human.default_pose()
+        return self.ctx.reference.pose(t)
+
+    def _eval(self, t: float):
+        d = self.scratch
+        self.ctx.human.set_pose(self.m, d, self._pose(t))
+        return d.qpos[self.qidx].copy(), d.qvel[self.dofs].copy()
+
+    def _sample(self, j: int):
+        """(q, v) at grid index j (absolute, from t0)."""
+        if self.periodic:
+            k, c = j % self.n, j // self.n
+            if k not in self.samples:
+                self.samples[k] = self._eval(self.t0 + k * self.h)
+            q, v = self.samples[k]
+            return (q + c * self.shift if c else q), v
+        if j not in self.samples:
+            self.samples[j] = self._eval(self.t0 + j * self.h)
+        return self.samples[j]
+
+    def _qdot(self, q, v):
+        """Time derivative of the human qpos entries (quaternions: 0.5 q (x) [0, omega])."""
+        qd = np.zeros_like(q)
+        scalar = self.qpos_dof >= 0
+        vfull = np.zeros(self.m.nv)
+        vfull[self.dofs] = v
+        qd[scalar] = vfull[self.qpos_dof[scalar]]
+        for qa, da in self.quats:
+            w = q[qa:qa + 4]
+            om = vfull[da:da + 3]
+            out = np.zeros(4)
+            mujoco.mju_mulQuat(out, w, np.r_[0.0, om])
+            qd[qa:qa + 4] = 0.5 * out
+        return qd
+
+    def at(self, t: float):
+        """Reference (q over human qpos entries, v and a over human dofs) at time t."""
+        if self.static:
+            q, v = self._sample(0)
+            return q, v, np.zeros_like(v)
+        u = (t - self.t0) / self.h
+        j = int(np.floor(u))
+        s = u - j
+        qs, vs = zip(*(self._sample(k) for k in (j - 1, j, j + 1, j + 2)))
+        a0 = (vs[2] - vs[0]) / (2 * self.h)
+        a1 = (vs[3] - vs[1]) / (2 * self.h)
+        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+        hh = self.h
+        q = h00 * qs[1] + h10 * hh * self._qdot(qs[1], vs[1]) + h01 * qs[2] + h11 * hh * self._qdot(qs[2], vs[2])
+        for qa, _ in self.quats:
+            q[qa:qa + 4] /= np.linalg.norm(q[qa:qa + 4])
+        v = h00 * vs[1] + h10 * hh * a0 + h01 * vs[2] + h11 * hh * a1
+        a = (1 - s) * a0 + s * a1
+        return q, v, a
+
+
+class TrackingController(Controller):
+    """Muscle-driven tracking of ``ctx.reference`` with a bounded root residual ("balance aid").
+
+    Options (keyword arguments; defaults in ``DEFAULTS``):
+      kp, kd              PD gains of the desired acceleration (1/s^2, 1/s) on every tracked DoF
+      root_xy_kp/kd       gains on the root's horizontal translation (weak: absolute position drifts)
+      weights             per-group tracking weights {major, other, root_rot, root_z, root_xy}; keys
+                          may also be canonical or model joint names (that joint's DoFs)
+      wa                  activation regularisation weight (sum a^2)
+      wr                  residual regularisation weight (sum (r_i / cap_i)^2)
+      force_cap           balance-aid force cap per world axis (N)
+      moment_cap          balance-aid moment cap per world axis (N m)
+      control_every       solve the QP every k physics steps; in between the target activations and
+                          the aid are held (the excitation is recomputed each step to keep a*)
+      qp_iterations       projected-Newton iteration cap
+      ref_dt              reference cache grid (s)
+      init_activation     at reset, set the muscles' activations to a static plan (no start transient)
+      set_initial_pose    at reset, put the human on the reference pose at t0 (with velocities)
+      blas_threads        BLAS threads used inside the controller (None: leave as is)
+    """
+    role = "human"
+    name = "tracking"
+
+    def __init__(self, **options):
+        unknown = set(options) - set(DEFAULTS)
+        if unknown:
+            raise ValueError(f"tracking: unknown options {sorted(unknown)}; known: {sorted(DEFAULTS)}")
+        opts = {**DEFAULTS, **options}
+        opts["weights"] = {**DEFAULTS["weights"], **(options.get("weights") or {})}
+        self.options = opts
+        self._aid = np.zeros(6)
+        self._extras: dict[str, np.ndarray] = {}
+        self.timing = {"plan": 0.0, "calls": 0, "plans": 0}
+
+    # ------------------------------------------------------------------ setup
+    def reset(self, ctx: SimContext, data, t0: float) -> None:
+        o = self.options
+        m = ctx.model
+        self.ctx, self.m = ctx, m
+        self.dt = float(m.opt.timestep)
+        self.hum_act = np.asarray(ctx.human_actuators, int)
+        self.actadr = m.actuator_actadr[self.hum_act]
+        if np.any(self.actadr < 0):
+            raise ValueError("tracking: every human actuator needs an activation state (muscles)")
+        dyn = m.actuator_dynprm[self.hum_act]
+        self.tau_a, self.tau_d = dyn[:, 0], dyn[:, 1]
+        self.hdofs = np.asarray(ctx.human_dofs, int)
+        root = m.joint(ctx.human.root_joint)
+        self.root_qa, self.root_da = int(root.qposadr[0]), int(root.dofadr[0])
+        self.root_body = int(m.jnt_bodyid[root.id])
+        self.root_dofs = np.arange(self.root_da, self.root_da + 6)
+
+        # human qpos entries and how to differentiate them
+        joints = np.unique(m.dof_jntid[self.hdofs])
+        qidx, qdof, quats = [], [], []
+        for j in joints:
+            qa, da, typ = m.jnt_qposadr[j], m.jnt_dofadr[j], m.jnt_type[j]
+            if typ == mujoco.mjtJoint.mjJNT_FREE:
+                qidx += list(range(qa, qa + 7))
+                qdof += [da, da + 1, da + 2, -1, -1, -1, -1]
+                quats.append((qa + 3, da + 3))
+            elif typ == mujoco.mjtJoint.mjJNT_BALL:
+                qidx += list(range(qa, qa + 4))
+                qdof += [-1] * 4
+                quats.append((qa, da))
+            else:
+                qidx.append(qa)
+                qdof.append(da)
+        order = np.argsort(qidx)
+        self.qidx = np.asarray(qidx)[order]
+        qdof = np.asarray(qdof)[order]
+        pos = {q: i for i, q in enumerate(self.qidx)}
+        quats = [(pos[qa], da) for qa, da in quats]   # positions within the qidx vector
+
+        # per-DoF weights and gains
+        w, kp, kd = self._dof_weights(ctx)
+        self.track = np.flatnonzero(w > 0)
+        self.sqrt_w = np.sqrt(w[self.track])
+        self.kp, self.kd = kp, kd
+        self.major_dofs = self._major_dofs(ctx)
+
+        n_a = len(self.hum_act)
+        caps = np.r_[np.full(3, float(o["force_cap"])), np.full(3, float(o["moment_cap"]))]
+        self.caps = caps
+        self.reg = np.r_[np.full(n_a, float(o["wa"])), float(o["wr"]) / np.maximum(caps, 1e-9) ** 2]
+        self.u_lo = np.r_[np.zeros(n_a), -caps]
+        self.u_hi = np.r_[np.ones(n_a), caps]
+
+        self.pred = mujoco.MjData(m)
+        self.Mfull = np.zeros((m.nv, m.nv))
+        self.Rfull = np.zeros((m.nu, m.nv))
+        self._ref = _ReferenceCache(ctx, t0, float(o["ref_dt"]), self.qidx, qdof, quats)
+        self._qref_full = np.zeros(m.nq)
+        self._err = np.zeros(m.nv)
+
+        if o["set_initial_pose"]:
+            ctx.human.set_pose(m, data, self._ref._pose(t0))
+        mujoco.mj_forward(m, data)
+        self._step = 0
+        self._r_pending = np.zeros(6)
+        self._u = np.r_[data.act[self.actadr], np.zeros(6)]
+        self._aid = np.zeros(6)
+        self._extras = {"qp_iterations": np.array(0), "qp_converged": np.array(True)}
+        if o["init_activation"]:
+            with self._threads():
+                mujoco.mj_copyData(self.pred, m, data)
+                u = self._plan(self.pred, t0, data.act[self.actadr], np.zeros(n_a), np.ones(n_a),
+                               forward=True)
+            data.act[self.actadr] = u[:n_a]
+            self._u = u
+            self._r_pending = u[n_a:].copy()
+        self._a_target = self._u[:n_a].copy()
+
+    def _threads(self):
+        n = self.options["blas_threads"]
+        if _POOL is None or n is None:
+            import contextlib
+            return contextlib.nullcontext()
+        return _POOL.limit(limits=int(n), user_api="blas")
+
+    def _dof_weights(self, ctx):
+        """Tracking weight, kp and kd of every DoF (zeros outside the human)."""
+        o, m = self.options, ctx.model
+        W = o["weights"]
+        nv = m.nv
+        w, kp, kd = np.zeros(nv), np.full(nv, float(o["kp"])), np.full(nv, float(o["kd"]))
+        w[self.hdofs] = W["other"]
+        major = self._major_dofs(ctx)
+        w[major] = W["major"]
+        r = self.root_da
+        w[r:r + 2], w[r + 2], w[r + 3:r + 6] = W["root_xy"], W["root_z"], W["root_rot"]
+        kp[r:r + 2], kd[r:r + 2] = float(o["root_xy_kp"]), float(o["root_xy_kd"])
+        names = {**{k: m.joint(v).name for k, v in ctx.human_joints.items()}}
+        for key, val in W.items():
+            if key in ("major", "other", "root_rot", "root_z", "root_xy"):
+                continue
+            jname = names.get(key, key)
+            try:
+                j = m.joint(jname)
+            except KeyError:
+                raise ValueError(f"tracking: weights key {key!r} is neither a group nor a joint") from None
+            nd = {0: 6, 1: 3}.get(int(m.jnt_type[j.id]), 1)
+            w[j.dofadr[0]:j.dofadr[0] + nd] = float(val)
+        return w, kp, kd
+
+    def _major_dofs(self, ctx):
+        m = ctx.model
+        return np.array(sorted(m.jnt_dofadr[ctx.human_joints[c]] for c in MAJOR_JOINTS
+                               if c in ctx.human_joints), int)
+
+    # ------------------------------------------------------------------ control
+    def __call__(self, ctx: SimContext, data, t: float) -> None:
+        tic = time.perf_counter()
+        m = self.m
+        n_a = len(self.hum_act)
+        # 1. the aid planned (last time) for this step, applied through qfrc_applied on the root
+        self._apply_aid(data, self._r_pending)
+        if self._step % int(self.options["control_every"]) == 0:
+            act = data.act[self.actadr]
+            lo, hi = self._reachable(act)
+            with self._threads():
+                mujoco.mj_copyData(self.pred, m, data)
+                mujoco.mj_step(m, self.pred)     # s(t + dt); ctrl cannot change it (actearly = 0)
+                u = self._plan(self.pred, t + self.dt, act, lo, hi, forward=True)
+            self._u = u
+            self._a_target = u[:n_a].copy()
+            self._r_pending = u[n_a:].copy()
+            self.timing["plans"] += 1
+        # 2. excitation that lands the activation on the target next step
+        data.ctrl[self.hum_act] = self._excitation(data.act[self.actadr], self._a_target)
+        self._step += 1
+        self.timing["calls"] += 1
+        self.timing["plan"] += time.perf_counter() - tic
+
+    def _apply_aid(self, data, r):
+        """Apply world wrench r = [f, m] at the root body origin via the root's 6 DoFs."""
+        R = data.xmat[self.root_body].reshape(3, 3)
+        da = self.root_da
+        data.qfrc_applied[da:da + 3] = r[:3]
+        data.qfrc_applied[da + 3:da + 6] = R.T @ r[3:]
+        self._aid = np.asarray(r, float).copy()
+
+    def _reachable(self, act):
+        """Activation interval reachable in one step from ``act`` (MuJoCo muscle dynamics, Euler)."""
+        act = np.clip(act, 0.0, 1.0)
+        dt = self.dt
+        lo = act - dt * act * (0.5 + 1.5 * act) / self.tau_d
+        hi = act + dt * (1.0 - act) / (self.tau_a * (0.5 + 1.5 * act))
+        return np.clip(lo, 0.0, 1.0), np.clip(hi, 0.0, 1.0)
+
+    def _excitation(self, act, target):
+        act = np.clip(act, 0.0, 1.0)
+        tau = np.where(target > act, self.tau_a * (0.5 + 1.5 * act), self.tau_d / (0.5 + 1.5 * act))
+        return np.clip(act + (target - act) * tau / self.dt, 0.0, 1.0)
+
+    def _plan(self, p, t, a0, a_lo, a_hi, forward: bool):
+        """Solve the QP at the state held in MjData ``p`` for time ``t``; returns u = [a, r]."""
+        m = self.m
+        n_a = len(self.hum_act)
+        p.act[self.actadr] = a0
+        p.qfrc_applied[self.root_dofs] = 0.0
+        if forward:
+            mujoco.mj_forward(m, p)
+        qacc0 = p.qacc.copy()
+        # K = M + J' D J over the quadratic (active, soft) constraint rows
+        mujoco.mj_fullM(m, p, self.Mfull)
+        K = self.Mfull.copy()
+        nefc = p.nefc
+        if nefc:
+            quad = np.flatnonzero(p.efc_state[:nefc] == mujoco.mjtConstraintState.mjCNSTRSTATE_QUADRATIC)
+            if quad.size:
+                if mujoco.mj_isSparse(m):
+                    J = np.zeros((nefc, m.nv))
+                    mujoco.mju_sparse2dense(J, p.efc_J, p.efc_J_rownnz[:nefc], p.efc_J_rowadr[:nefc],
+                                            p.efc_J_colind)
+                else:
+                    J = p.efc_J[:nefc * m.nv].reshape(nefc, m.nv)
+                Jq = J[quad]
+                K += Jq.T @ (p.efc_D[quad, None] * Jq)
+        # force per unit activation
+        p.act[self.actadr] = 1.0
+        mujoco.mj_fwdActuation(m, p)
+        f1 = p.actuator_force[self.hum_act].copy()
+        p.act[self.actadr] = 0.0
+        mujoco.mj_fwdActuation(m, p)
+        g = f1 - p.actuator_force[self.hum_act]
+        p.act[self.actadr] = a0
+        mujoco.mju_sparse2dense(self.Rfull, p.actuator_moment, p.moment_rownnz, p.moment_rowadr,
+                                p.moment_colind)
+        B = np.zeros((m.nv, n_a + 6))
+        B[:, :n_a] = self.Rfull[self.hum_act].T * g
+        Rroot = p.xmat[self.root_body].reshape(3, 3)
+        da = self.root_da
+        B[da:da + 3, n_a:n_a + 3] = np.eye(3)
+        B[da + 3:da + 6, n_a + 3:] = Rroot.T      # world moment -> body-frame generalized force
+        Kc = cho_factor(K, lower=True, check_finite=False)
+        A = cho_solve(Kc, B, check_finite=False)
+        # desired acceleration
+        qr, vr, ar = self._ref.at(t)
+        qfull = self._qref_full
+        qfull[:] = p.qpos
+        qfull[self.qidx] = qr
+        err = self._err
+        mujoco.mj_differentiatePos(m, err, 1.0, p.qpos, qfull)
+        vfull = p.qvel.copy()
+        vfull[self.hdofs] = vr
+        afull = np.zeros(m.nv)
+        afull[self.hdofs] = ar
+        qdes = afull + self.kp * err + self.kd * (vfull - p.qvel)
+        u0 = np.r_[a0, np.zeros(6)]
+        c = qacc0 - A @ u0
+        T = self.track
+        At = A[T] * self.sqrt_w[:, None]
+        bt = (qdes[T] - c[T]) * self.sqrt_w
+        lo = np.r_[a_lo, self.u_lo[n_a:]]
+        hi = np.r_[a_hi, self.u_hi[n_a:]]
+        res = solve_box_lsq(At, bt, self.reg, lo, hi, x0=np.clip(self._u, lo, hi),
+                            max_iter=int(self.options["qp_iterations"]))
+        self._debug = (c, A, res.x, qdes)
+        md = self.major_dofs
+        self._extras = {"qp_iterations": np.array(res.iterations),
+                        "qp_converged": np.array(res.converged),
+                        "major_error": np.array(float(np.sqrt(np.mean(err[md] ** 2))) if md.size else 0.0)}
+        return res.x
+
+    # ------------------------------------------------------------------ reports
+    def aid(self) -> np.ndarray:
+        return self._aid.copy()
+
+    def extras(self) -> dict[str, np.ndarray]:
+        return dict(self._extras)
+
+    def fell(self, ctx: SimContext, data) -> bool:
+        return fell(ctx, data)
