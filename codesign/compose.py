@@ -41,12 +41,13 @@ def measure_geometry(human: Human) -> HumanGeometry:
         j = m.joint(joint).id
         anchors[canonical], axes[canonical] = d.xanchor[j].copy(), d.xaxis[j].copy()
     up = np.array([0.0, 0.0, 1.0])
-    outward = {}
-    for side in "rl":
-        hip = anchors.get(f"hip_flexion_{side}", seg_pos.get(f"femur_{side}"))
-        v = hip - seg_pos["pelvis"]
-        v = v - (v @ up) * up
-        outward[side] = v / np.linalg.norm(v)
+    # right = from the left hip centre to the right one, horizontal (the pelvis origin is posterior
+    # to the hips in myo_sim, so it is no reference for "sideways")
+    hip = {side: anchors.get(f"hip_flexion_{side}", seg_pos.get(f"femur_{side}")) for side in "rl"}
+    right = hip["r"] - hip["l"]
+    right = right - (right @ up) * up
+    right /= np.linalg.norm(right)
+    outward = {"r": right, "l": -right}
     forward = np.cross(up, outward["r"])  # right-handed: forward = up x right
     return HumanGeometry(seg_pos, seg_rot, anchors, axes, outward, up, forward / np.linalg.norm(forward))
 

@@ -11,7 +11,7 @@ from codesign.interfaces import MAJOR_JOINTS, PELVIS_COORDS, CodesignError, Huma
 from codesign_walk import opensim
 from codesign_walk.normative import normative_curves, normative_reference
 from codesign_walk.reference import PeriodicReference, design_matrix
-from codesign_walk.task import WalkTask, fit_pelvis_height, foot_heights
+from codesign_walk.task import WalkTask, fit_pelvis_height, fit_speed, foot_heights, stance_speeds
 
 SHARED_TRIAL = Path(__file__).resolve().parents[1].parent / "shared/data/gait/opensim_gait10dof18musc_walk_ik.mot"
 DEG = math.pi / 180
@@ -340,7 +340,34 @@ def test_myolegs_feet_touch_floor():
         human = factory()
     except Exception as exc:  # plugin not written yet, or lacks myolegs
         pytest.skip(f"codesign_myosim myolegs not available ({type(exc).__name__}: {exc})")
-    ref = fit_pelvis_height(normative_reference(0), human)
-    low = foot_heights(ref, human)
-    assert low.mean() == pytest.approx(-0.01, abs=1e-6)
-    assert np.all(np.abs(low + 0.01) < 0.02), np.round(low, 3)
+    refs = [normative_reference(0)]
+    if SHARED_TRIAL.is_file():
+        refs.append(opensim.fit_file(SHARED_TRIAL))
+    for ref in refs:
+        ref = fit_pelvis_height(ref, human)
+        low = foot_heights(ref, human)
+        assert low.mean() == pytest.approx(-0.01, abs=1e-6)
+        assert np.all(np.abs(low + 0.01) < 0.02), (ref.name, np.round(low, 3))
+    if SHARED_TRIAL.is_file():   # the notes found a 1.0 m/s belt keeps this trial's feet in place
+        assert 0.9 < fit_speed(refs[1], human).speed < 1.1
+
+
+def test_fit_speed_matches_stance_foot():
+    """On the fake human's legs the fitted speed makes the stance foot stand still (median)."""
+    human = FakeHuman()
+    ref = fit_speed(normative_reference(0), human)
+    assert 0.6 < ref.speed < 1.6
+    v = stance_speeds(ref, human)
+    assert np.median(v) == pytest.approx(ref.speed)
+    auto = WalkTask(trials=2, belt_speed="auto").references(human, {})
+    assert auto[0].speed == pytest.approx(ref.speed)
+    fixed = WalkTask(trials=2, belt_speed=1.1).references(human, {})
+    assert all(r.speed == 1.1 for r in fixed)
+
+
+def test_reference_pickles():
+    """Evaluation may run in worker processes (Dask/multiprocessing): references must pickle."""
+    import pickle
+    ref = normative_reference(3).replace(phase=0.4, pelvis_height_offset=-0.02)
+    back = pickle.loads(pickle.dumps(ref))
+    assert back.pose(0.3) == ref.pose(0.3) and back.period == ref.period

@@ -101,7 +101,7 @@ class CleanReport:
         if self.partial_bodies:
             text += f"; {len(self.partial_bodies)} take inertia from their remaining geoms only"
         if self.dropped_textures:
-            text += f"; {len(self.dropped_textures)} texture files absent and dropped"
+            text += f"; absent texture files dropped: {', '.join(self.dropped_textures)}"
         return text
 
 
@@ -196,7 +196,7 @@ def _template(model_file: Path, label: str):
     if key not in _TEMPLATES:
         spec, report = load_spec(model_file)
         if report.missing_meshes:
-            warnings.warn(report.line(label), MeshesMissingWarning, stacklevel=3)
+            warnings.warn(report.line(f"{label} at {model_file.parent}"), MeshesMissingWarning, stacklevel=3)
         _TEMPLATES[key] = (spec, report)
     return _TEMPLATES[key]
 

@@ -52,7 +52,7 @@ DEFAULTS: dict[str, Any] = dict(
     wa=1.0, wr=1.0,
     force_cap=40.0, moment_cap=20.0,
     control_every=1,
-    qp_iterations=30,
+    qp_iterations=100,
     ref_dt=0.005,
     init_activation=True,
     set_initial_pose=True,
@@ -290,6 +290,7 @@ class TrackingController(Controller):
             ctx.human.set_pose(m, data, self._ref._pose(t0))
         mujoco.mj_forward(m, data)
         self._step = 0
+        self._warm = None
         self._r_pending = np.zeros(6)
         self._u = np.r_[data.act[self.actadr], np.zeros(6)]
         self._aid = np.zeros(6)
@@ -447,8 +448,9 @@ class TrackingController(Controller):
         bt = (qdes[T] - c[T]) * self.sqrt_w
         lo = np.r_[a_lo, self.u_lo[n_a:]]
         hi = np.r_[a_hi, self.u_hi[n_a:]]
-        res = solve_box_lsq(At, bt, self.reg, lo, hi, x0=np.clip(self._u, lo, hi),
+        res = solve_box_lsq(At, bt, self.reg, lo, hi, x0=np.clip(self._u, lo, hi), warm=self._warm,
                             max_iter=int(self.options["qp_iterations"]))
+        self._warm = res.warm
         self._debug = (c, A, res.x, qdes)
         md = self.major_dofs
         self._extras = {"qp_iterations": np.array(res.iterations),

@@ -56,9 +56,8 @@ STRUCTURE = (
     Dimension("arm_module_rotation", "rad", -0.35, 0.35, 0.0, "structure", "arm module rotation about the humerus axis"),
 )
 
-# Body names (unprefixed) that structural dimensions move.
-_CUFF_OF = {"thigh_cuff_distance": "thigh_cuff", "shank_cuff_distance": "shank_cuff",
-            "upperarm_cuff_distance": "upperarm_cuff", "forearm_cuff_distance": "forearm_cuff"}
+# Bars reach the farthest cuff position; module offsets/rotations at zero.
+LINK_STRUCTURE = {d.name: (d.upper if d.name.endswith("_distance") else 0.0) for d in STRUCTURE}
 
 
 def _unit(v):
@@ -83,7 +82,7 @@ class _Layout:
     """Every position/orientation of the device, in the frames it is built in, for one structure.
     Shared by ``build`` (spec) and ``apply_structure`` (compiled model) so both agree exactly."""
 
-    def __init__(self, g: HumanGeometry, s: Mapping[str, float], arms: bool = True):
+    def __init__(self, g: HumanGeometry, s: Mapping[str, float], arms: bool = True, _fixed: bool = False):
         self.body_pos: dict[str, np.ndarray] = {}
         self.body_quat: dict[str, np.ndarray] = {}
         self.joint_axis: dict[str, np.ndarray] = {}
@@ -93,6 +92,10 @@ class _Layout:
             self._ankle(g, s, side)
             if arms:
                 self._arm(g, s, side)
+        if not _fixed:
+            # Links are fixed-length bars the cuffs slide along (as on the real device), so structure
+            # never changes a body's inertia and in-place edits equal a recompile.
+            self.link = _Layout(g, LINK_STRUCTURE, arms, _fixed=True).link
 
     def _cuff(self, name, parent_origin_world, parent_seg_rot, centre_world, axis_world, g, seg):
         """Cuff body: origin at the cuff centre, local z along the segment axis."""
@@ -268,11 +271,6 @@ class OpenExo(Device):
             b = model.body(prefix + name).id
             model.body_pos[b] = lay.body_pos[name]
             model.body_quat[b] = lay.body_quat[name]
-        # links are visual/inertial capsules between moving endpoints: refresh them too
-        for name, (a, b_) in lay.link.items():
-            g = model.geom(prefix + name).id
-            pos, quat, half = self._capsule_pose(a, b_)
-            model.geom_pos[g], model.geom_quat[g], model.geom_size[g, 1] = pos, quat, half
         return True
 
     # -- small builders ----------------------------------------------------------------------

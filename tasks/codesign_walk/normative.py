@@ -38,8 +38,10 @@ JOINT_TABLES = {
     # mid-swing; Winter's curve has the same shape) plus the ~2 deg mean anterior pelvic tilt below.
     # Clinical hip curves (Kadaba: ~+35..-5) include a ~10 deg ASIS-PSIS offset that a neutral
     # model pelvis lacks; with them the trailing rigid foot dug 5 cm into the floor on myolegs.
-    "hip_flexion": [(0, 22), (10, 21), (30, 8), (45, -10), (52, -17), (57, -16), (62, -10), (70, 5),
-                    (80, 20), (87, 27), (94, 25), (100, 22)],
+    # Winter's thigh extends almost linearly through stance; a linear table keeps the hip moving
+    # over the stance foot at a steadier speed (measured on myolegs: median 1.02 m/s, IQR 0.89-1.32).
+    "hip_flexion": [(0, 22), (8, 21), (20, 12), (30, 3), (40, -7), (50, -17), (57, -16), (62, -10),
+                    (70, 5), (80, 20), (87, 27), (94, 25), (100, 22)],
     # Kadaba: adduction peak ~7 deg in loading response, ~-7 abduction around toe-off
     "hip_adduction": [(0, 1), (15, 7), (30, 5), (45, 2), (55, -3), (65, -7), (75, -5), (88, 0), (100, 1)],
     # Kadaba: small internal rotation in stance, external around toe-off/early swing

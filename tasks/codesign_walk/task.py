@@ -2,12 +2,13 @@
 pelvis height refitted so that this human's feet reach the floor."""
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
-from codesign.interfaces import CodesignError, Human, Task
+from codesign.interfaces import CodesignError, Human, Pose, Task
 
 from .normative import normative_reference
 from .opensim import file_references
@@ -76,17 +77,23 @@ def lowest_point(model, data, geoms) -> float:
     return float(low)
 
 
+def _model_data(human: Human, model=None):
+    """``model`` with fresh data, or the human's own model compiled once and cached."""
+    import mujoco
+    if model is not None:
+        return model, mujoco.MjData(model)
+    key = _human_key(human)
+    if key not in _COMPILED:
+        with warnings.catch_warnings():   # myo_sim's specs warn about their own empty attach prefix
+            warnings.filterwarnings("ignore", message=".*empty prefix.*")
+            m = human.build_spec().compile()
+        _COMPILED[key] = (m, mujoco.MjData(m))
+    return _COMPILED[key]
+
+
 def foot_heights(reference: PeriodicReference, human: Human, model=None, samples: int = 20) -> np.ndarray:
     """Lowest foot point (m) at ``samples`` times over one cycle of ``reference`` on ``human``."""
-    import mujoco
-    if model is None:
-        key = _human_key(human)
-        if key not in _COMPILED:
-            m = human.build_spec().compile()
-            _COMPILED[key] = (m, mujoco.MjData(m))
-        model, data = _COMPILED[key]
-    else:
-        data = mujoco.MjData(model)
+    model, data = _model_data(human, model)
     geoms = _foot_geoms(model, human)
     out = []
     for t in np.arange(samples) * reference.period / samples:
@@ -105,10 +112,54 @@ def fit_pelvis_height(reference: PeriodicReference, human: Human, model=None, ta
     return reference.replace(pelvis_height_offset=dz)
 
 
+def _forward_axis(human: Human, model, data) -> np.ndarray:
+    """World direction of canonical pelvis_tx for this human (models may face any way)."""
+    pelvis = model.body(human.segment_map["pelvis"]).id
+    pts = []
+    for tx in (0.0, 1.0):
+        human.set_pose(model, data, Pose(joints={}, pelvis={"pelvis_tx": tx, "pelvis_ty": 1.0}))
+        pts.append(data.xpos[pelvis].copy())
+    return (pts[1] - pts[0]) / np.linalg.norm(pts[1] - pts[0])
+
+
+def stance_speeds(reference: PeriodicReference, human: Human, model=None, samples: int = 50) -> np.ndarray:
+    """Backward speed (m/s) of the stance foot's calcaneus relative to the pelvis at ``samples``
+    times over the cycle (stance foot = the foot whose lowest point is lower).  Walking without
+    slipping means ``speed`` equals these."""
+    model, data = _model_data(human, model)
+    fwd = _forward_axis(human, model, data)
+    geoms = _foot_geoms(model, human)
+    cal = {s: model.body(human.segment_map[f"calcn_{s}"]).id for s in "rl"}
+    # geoms of each foot: walk up the tree from the geom's body to a calcaneus
+    side = {}
+    for g in geoms:
+        b = model.geom_bodyid[g]
+        while b not in cal.values():
+            b = model.body_parentid[b]
+        side.setdefault(b, []).append(g)
+    still, h, out = reference.replace(speed=0.0), 1e-4, []
+    for t in np.arange(samples) * reference.period / samples:
+        human.set_pose(model, data, still.pose(float(t)))
+        b = min(side, key=lambda k: lowest_point(model, data, side[k]))
+        x0 = data.xpos[b] @ fwd
+        human.set_pose(model, data, still.pose(float(t) + h))
+        out.append(-(data.xpos[b] @ fwd - x0) / h)
+    return np.array(out)
+
+
+def fit_speed(reference: PeriodicReference, human: Human, model=None, samples: int = 50) -> PeriodicReference:
+    """Copy of ``reference`` whose forward speed is the median stance-foot speed on this human, so
+    the stance foot stays (in the median) where it landed.  The shared OpenSim trial gives 1.02 m/s
+    on myolegs, where the notes found a 1.0 m/s belt made the feet barely slide."""
+    return reference.replace(speed=float(np.median(stance_speeds(reference, human, model, samples))))
+
+
 class WalkTask(Task):
     """Walking at a constant speed.  Options: ``reference`` (.mot/.sto path, or None for the built-in
-    normative gait), ``trials`` (how many reference variants, default 10), ``belt_speed`` (m/s, or
-    "auto", for treadmill files; default 1.0)."""
+    normative gait), ``trials`` (how many reference variants, default 10), ``belt_speed``: None (the
+    built-in gait's own speed, 1.25 m/s nominal; 1.0 m/s for treadmill files), m/s (the built-in gait
+    and treadmill files; overground files keep their measured speed), or "auto" (fitted to the human so the stance
+    foot does not slide, any reference)."""
     name = "walk"
 
     def __init__(self, reference: str | None = None, trials: int = 10, belt_speed=None, **unknown):
@@ -149,7 +200,10 @@ class WalkTask(Task):
         key = (opts["reference"], opts["trials"], opts["belt_speed"])
         if key not in self._cache:
             if opts["reference"] is None:
-                self._cache[key] = [normative_reference(i) for i in range(opts["trials"])]
+                refs = [normative_reference(i) for i in range(opts["trials"])]
+                if isinstance(opts["belt_speed"], float):
+                    refs = [r.replace(speed=opts["belt_speed"]) for r in refs]
+                self._cache[key] = refs
             else:
                 self._cache[key] = file_references(opts["reference"], opts["trials"], opts["belt_speed"])
         return self._cache[key]
@@ -158,7 +212,10 @@ class WalkTask(Task):
         opts = dict(self.options)
         opts.update({k: v for k, v in (options or {}).items() if k in OPTIONS})   # others: not ours
         opts = self._check(opts)
-        return [fit_pelvis_height(r, human) for r in self._base(opts)]
+        refs = self._base(opts)
+        if opts["belt_speed"] == "auto":     # the speed at which this human's stance foot stays put
+            refs = [fit_speed(r, human) for r in refs]
+        return [fit_pelvis_height(r, human) for r in refs]
 
     def default_duration(self) -> float:
         return 2.0 * self._base(self.options)[0].period

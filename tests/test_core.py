@@ -1,0 +1,145 @@
+"""Platform core: plugin registry, composition, design vector, straps, CLI errors."""
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from codesign import registry
+from codesign.compose import Composition
+from codesign.design import DesignSpace
+from codesign.interfaces import CodesignError
+from codesign.metrics import line_distance_angle
+from conftest import run_cli
+
+
+def test_plugins_json_lists_builtins():
+    out = json.loads(run_cli("plugins", "--json").stdout)
+    assert {"myofullbody", "myolegs"} <= set(out["humans"])
+    assert "openexo" in out["devices"]
+    assert {"straps", "weld"} <= set(out["interfaces"])
+    assert "pd" in out["controllers"] and "walk" in out["tasks"]
+    assert out["devices"]["openexo"]["distribution"].startswith("codesign ")
+
+
+def test_unknown_device_exits_2_listing_known():
+    p = run_cli("simulate", "--device", "nosuch", "--out", "/tmp/never", check=False)
+    assert p.returncode == 2
+    assert p.stderr.strip().count("\n") == 0, p.stderr
+    assert "openexo" in p.stderr and "nosuch" in p.stderr
+
+
+def test_myolegs_counts_and_floor():
+    h = registry.create("humans", "myolegs")
+    m = h.build_spec().compile()
+    assert m.nu == 80 and m.na == 80
+    floor = m.geom("floor").id
+    assert m.geom_type[floor] == mujoco.mjtGeom.mjGEOM_PLANE and m.geom_pos[floor][2] == 0
+    d = mujoco.MjData(m)
+    h.set_pose(m, d, h.default_pose())
+    mujoco.mj_forward(m, d)
+    assert d.ncon >= 4   # both feet on the floor
+
+
+def test_set_pose_satisfies_couplings_and_signs():
+    from codesign.interfaces import Pose
+    h = registry.create("humans", "myofullbody")
+    m = h.build_spec().compile()
+    assert m.nu == 416
+    d = mujoco.MjData(m)
+    h.set_pose(m, d, Pose({"knee_angle_r": 0.8, "hip_flexion_r": 0.4, "shoulder_elevation_l": 0.3},
+                          {"pelvis_ty": 0.95, "pelvis_tilt": 0.1}))
+    mujoco.mj_forward(m, d)
+    eq = d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+    assert np.abs(d.efc_pos[eq]).max() < 1e-9          # coupled joints on their polynomials
+    knee, hip = m.body("tibia_r").id, m.body("femur_r").id
+    # hip flexion moves the knee forward; the model faces -y
+    assert d.xpos[knee][1] < d.xpos[hip][1] - 0.1
+
+
+def test_default_design_is_aligned(legs_exo):
+    m, d = legs_exo.model, mujoco.MjData(legs_exo.model)
+    legs_exo.reset(d)
+    for p in legs_exo.ctx.pairs:
+        if "adduction" in p.canonical:
+            continue  # the passive adduction hinge sits on the lateral module by design
+        hj, dj = legs_exo.ctx.human_joints[p.canonical], m.joint(p.device_joint).id
+        dist, ang = line_distance_angle(d.xanchor[hj], d.xaxis[hj], d.xanchor[dj], d.xaxis[dj])
+        assert dist < 1e-6 and ang < 1e-6, p
+
+
+def test_structure_moves_both_sides_by_expected_amount(legs_exo):
+    comp = legs_exo
+    m = comp.model
+    d = mujoco.MjData(m)
+    before = {s: m.body_pos[m.body(f"openexo_hip_{s}").id].copy() for s in "rl"}
+    cuff0 = {s: m.body_pos[m.body(f"openexo_thigh_cuff_{s}").id].copy() for s in "rl"}
+    assert comp.apply_structure({"hip_module_forward": 0.03, "thigh_cuff_distance": 0.25}) == "in-place"
+    g = comp.geometry
+    for s in "rl":
+        moved = comp.geometry.segment_rot["pelvis"] @ (m.body_pos[m.body(f"openexo_hip_{s}").id] - before[s])
+        np.testing.assert_allclose(moved, 0.03 * g.forward, atol=1e-12)
+        # the cuff slides 5 cm along the thigh (expressed in the hip module frame)
+        np.testing.assert_allclose(np.linalg.norm(m.body_pos[m.body(f"openexo_thigh_cuff_{s}").id] - cuff0[s]),
+                                   0.05, atol=1e-9)
+    comp.reset(d)
+    # the hip hinge now sits 3 cm in front of the human hip axis, both sides
+    for s in "rl":
+        hj, dj = comp.ctx.human_joints[f"hip_flexion_{s}"], m.joint(f"openexo_hip_flex_{s}").id
+        dist, _ = line_distance_angle(d.xanchor[hj], d.xaxis[hj], d.xanchor[dj], d.xaxis[dj])
+        assert dist == pytest.approx(0.03, abs=2e-3)
+    comp.apply_structure({"hip_module_forward": 0.0, "thigh_cuff_distance": 0.20})
+
+
+def test_in_place_structure_equals_recompile(legs_exo):
+    from codesign import registry
+    values = {"ankle_module_rotation": 0.2, "shank_cuff_distance": 0.15, "hip_module_up": -0.02}
+    fresh = Composition(legs_exo.human, registry.create("devices", "openexo"),
+                        registry.create("interfaces", "straps"), structure=values)
+    legs_exo.apply_structure(values)
+    a, b = legs_exo.model, fresh.model
+    np.testing.assert_allclose(a.body_pos, b.body_pos, atol=1e-12)
+    np.testing.assert_allclose(a.body_quat, b.body_quat, atol=1e-12)
+    da, db = mujoco.MjData(a), mujoco.MjData(b)
+    legs_exo.reset(da)
+    fresh.reset(db)
+    for _ in range(50):
+        mujoco.mj_step(a, da)
+        mujoco.mj_step(b, db)
+    np.testing.assert_allclose(da.qpos, db.qpos, atol=1e-9)
+    legs_exo.apply_structure({k: d.default for k in values for d in legs_exo.device.structure_space() if d.name == k})
+
+
+def test_straps_start_taut_and_tension_only(legs_exo):
+    m, d = legs_exo.model, mujoco.MjData(legs_exo.model)
+    legs_exo.reset(d)
+    ten = legs_exo.interface.tensions(m, d)
+    assert (ten > 0).all() and ten.max() < 20           # pretension only
+    groups = set(legs_exo.interface.groups())
+    assert {"belt", "thigh_r", "thigh_l", "shank_r", "foot_l"} <= groups
+
+
+def test_out_of_bounds_vector_refused_naming_dimension():
+    from codesign_openexo.device import STRUCTURE
+    space = DesignSpace(STRUCTURE)
+    with pytest.raises(CodesignError) as e:
+        space.validate({"thigh_cuff_distance": 0.9})
+    msg = str(e.value)
+    assert "thigh_cuff_distance" in msg and "[0.1, 0.3]" in msg and "\n" not in msg
+
+
+def test_out_of_bounds_params_cli(tmp_path):
+    (tmp_path / "p.json").write_text(json.dumps({"hip_Kpr": 1e6}))
+    p = run_cli("simulate", "--human", "myolegs", "--human-controller", "support", "--params",
+                tmp_path / "p.json", "--out", tmp_path / "o", check=False)
+    assert p.returncode == 2 and "hip_Kpr" in p.stderr and p.stderr.count("\n") == 1
+
+
+def test_weld_interface_holds_at_reset(legs_exo):
+    from codesign import registry
+    comp = Composition(legs_exo.human, registry.create("devices", "openexo"), registry.create("interfaces", "weld"))
+    d = mujoco.MjData(comp.model)
+    comp.reset(d)
+    eq = d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+    weld_rows = np.isin(d.efc_id, [comp.model.equality(f"weld_{g}").id for g in comp.interface.groups()])
+    assert np.abs(d.efc_pos[eq & weld_rows]).max() < 1e-9
