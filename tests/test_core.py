@@ -143,3 +143,13 @@ def test_weld_interface_holds_at_reset(legs_exo):
     eq = d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
     weld_rows = np.isin(d.efc_id, [comp.model.equality(f"weld_{g}").id for g in comp.interface.groups()])
     assert np.abs(d.efc_pos[eq & weld_rows]).max() < 1e-9
+
+
+def test_set_pose_resets_unlisted_joints():
+    from codesign.interfaces import Pose
+    h = registry.create("humans", "myolegs")
+    m = h.build_spec().compile()
+    d = mujoco.MjData(m)
+    h.set_pose(m, d, Pose({"knee_angle_r": 0.8}, {"pelvis_ty": 0.95}))
+    h.set_pose(m, d, Pose({}, {"pelvis_ty": 0.95}))
+    assert d.qpos[m.joint("knee_angle_r").qposadr[0]] == 0.0

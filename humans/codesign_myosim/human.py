@@ -35,6 +35,7 @@ _UPPER_JOINTS = {
 _UPPER_SEGMENTS = {"torso": "torso", **{f"{b}_{s}": f"{b}_{s}" for s in "rl" for b in ("humerus", "ulna", "radius")}}
 # Arm swing is sagittal: hold the plane of elevation forward (1.4 rad measured to move the elbow
 # forward when shoulder_elv grows).  Backward swing below 0 is clipped by the joint range.
+_SCALAR_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 _HELD_UPPER = {"elv_angle_r": 1.4, "elv_angle_l": 1.4}
 
 
@@ -130,7 +131,7 @@ class MyoSimHuman(Human):
         qa, da = root.qposadr[0], root.dofadr[0]
         # Every human hinge/slide back to its neutral value first (device DoFs untouched).
         for j in self._human_joint_ids(model):
-            if model.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+            if int(model.jnt_type[j]) in _SCALAR_JOINTS:   # plain ints: enum `in` numpy int is False
                 data.qpos[model.jnt_qposadr[j]] = model.qpos0[model.jnt_qposadr[j]]
                 data.qvel[model.jnt_dofadr[j]] = 0.0
         for name, value in _HELD_UPPER.items():

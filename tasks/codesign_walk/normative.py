@@ -57,7 +57,7 @@ JOINT_TABLES = {
     "elbow_flexion": [(0, 16), (10, 15), (30, 22), (55, 36), (70, 32), (85, 22), (100, 16)],
 }
 BODY_TABLES = {
-    # name: (kind, points, unit scale)  degrees unless scale says metres
+    # name: (kind, half-cycle points in degrees)
     "pelvis_tilt": ("sym", [(0, -1.0), (10, -0.5), (35, -3.5)]),        # ~3 deg, twice per cycle
     "pelvis_list": ("anti", [(0, 0), (12, -4), (30, -2), (45, 0.5)]),   # swing side drops ~4 deg
     "pelvis_rotation": ("anti", [(0, 4), (12, 3), (25, 0), (37, -3)]),  # +-4 deg, right forward at HS
