@@ -156,13 +156,13 @@ def fit_speed(reference: PeriodicReference, human: Human, model=None, samples: i
 
 class WalkTask(Task):
     """Walking at a constant speed.  Options: ``reference`` (.mot/.sto path, or None for the built-in
-    normative gait), ``trials`` (how many reference variants, default 10), ``belt_speed``: None (the
+    normative gait), ``trials`` (how many reference variants, default 10), ``belt_speed``: "auto" (default), None (the
     built-in gait's own speed, 1.25 m/s nominal; 1.0 m/s for treadmill files), m/s (the built-in gait
     and treadmill files; overground files keep their measured speed), or "auto" (fitted to the human so the stance
     foot does not slide, any reference)."""
     name = "walk"
 
-    def __init__(self, reference: str | None = None, trials: int = 10, belt_speed=None, **unknown):
+    def __init__(self, reference: str | None = None, trials: int = 10, belt_speed="auto", **unknown):
         if unknown:
             raise CodesignError(f"walk task: unknown option(s) {', '.join(sorted(unknown))} "
                                 f"(known: {', '.join(OPTIONS)})")
