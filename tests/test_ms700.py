@@ -176,3 +176,16 @@ def test_only_absent_meshes_dropped_and_warned_once(tmp_path):
     assert m.geom("r_pelvis").contype == 1  # present mesh kept, collision included
     assert "rib1_R" not in report.approximated_bodies and len(report.approximated_bodies) == 23
     assert m.body("rib1_R").mass[0] != pytest.approx(ms.LOST_BODY_MASS)  # inertia from its mesh
+
+
+@needs_model
+def test_cli_simulate_with_exo_reports_strap_forces(tmp_path):
+    import json
+
+    from conftest import run_cli
+    run_cli("simulate", "--human", "ms_human_700", "--human-path", MODEL_DIR, "--device", "openexo",
+            "--task", "walk", "--human-controller", "support", "--duration", "1", "--out", tmp_path)
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert not s["diverged"] and s["duration_s"] == 1.0
+    cuffs = [k for k in s if k.startswith("peak_strap_force_n/")]
+    assert len(cuffs) == 7 and all(s[k] > 0 for k in cuffs)   # belt + thigh/shank/foot per side
