@@ -92,6 +92,39 @@ def cmd_simulate(args) -> int:
     return 3 if meta["diverged"] else 0
 
 
+def _forces(text: str) -> list[float]:
+    try:
+        vals = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--forces must be comma-separated newtons, got {text!r}") from None
+    if not vals:
+        raise argparse.ArgumentTypeError("--forces is empty")
+    return vals
+
+
+def cmd_validate(args) -> int:
+    from .validate import validate_push, validate_tracking
+    if args.trials < 1:
+        raise CodesignError("--trials must be >= 1")
+    spec = _spec_from(args)
+    out = Path(args.out)
+    if args.kind == "tracking":
+        if args.cycles <= 0:
+            raise CodesignError("--cycles must be > 0")
+        s = validate_tracking(spec, args.trials, args.cycles, out, workers=args.workers)
+        keys = ("trials", "fell_trials", "joint_rms_rad", "balance_aid_force_rms_bw", "balance_aid_force_peak_bw",
+                "wall_s_per_sim_s")
+        print(json.dumps({k: s[k] for k in keys}, default=float))
+        print(f"wrote {out / 'summary.json'} and {out / 'tracking.png'}")
+    else:
+        s = validate_push(spec, args.forces, args.duration, args.trials, out, workers=args.workers)
+        for f, r in s["per_force"].items():
+            print(f"{float(f):+7.0f} N: recovery {r['recovery_mean_s']} s (sd {r['recovery_sd_s']}), "
+                  f"falls {r['falls']}/{r['trials']}, aid peak {r['aid_force_peak_during_push_n']:.0f} N")
+        print(f"wrote {out / 'summary.json'} and {out / 'push_recovery.png'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="codesign", description=__doc__.splitlines()[0] if __doc__ else None)
     sub = p.add_subparsers(dest="command", required=True)
@@ -110,6 +143,24 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", required=True, help="output directory")
     sp.set_defaults(func=cmd_simulate)
 
+    sp = sub.add_parser("validate", help="measure how realistic the human is: tracking or push recovery")
+    vsub = sp.add_subparsers(dest="kind", required=True)
+    for kind, helptext in (("tracking", "joint tracking over trials with different initial phases"),
+                           ("push", "recovery from impulsive forward/backward pelvis pushes")):
+        vp = vsub.add_parser(kind, help=helptext)
+        _setup_args(vp)
+        vp.set_defaults(device="none")
+        vp.add_argument("--trials", type=int, default=10, help="trials (different start phases/references)")
+        vp.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
+        vp.add_argument("--out", required=True, help="output directory")
+        if kind == "tracking":
+            vp.add_argument("--cycles", type=float, default=5, help="gait cycles per trial")
+        else:
+            vp.add_argument("--forces", type=_forces, default=_forces("-200,-150,-100,-50,50,100,150,200"),
+                            help="comma-separated push forces, N (+ forward)")
+            vp.add_argument("--duration", type=float, default=0.2, help="push duration, s")
+        vp.set_defaults(func=cmd_validate)
+
     for extra in _EXTRA_COMMANDS:
         extra(sub)
     return p
@@ -121,7 +172,12 @@ _EXTRA_COMMANDS: list = []
 def main(argv=None) -> int:
     warnings.filterwarnings("ignore", message=".*empty prefix.*")
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # "--forces -200,-150" would look like an option to argparse: glue the value on
+    for i in range(len(argv) - 1):
+        if argv[i] == "--forces" and argv[i + 1][:1] == "-" and argv[i + 1][1:2].isdigit():
+            argv[i:i + 2] = [f"--forces={argv[i + 1]}", ""]
+    args = parser.parse_args([a for a in argv if a != ""])
     try:
         return int(args.func(args) or 0)
     except CodesignError as exc:
@@ -140,3 +196,4 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+from . import cli_run  # noqa: F401

@@ -94,6 +94,35 @@ def _standing_heights(ctx: SimContext) -> dict[int, tuple[float, float]]:
     return cache
 
 
+_T = mujoco.mjtConstraint
+_EQUALITY = int(_T.mjCNSTR_EQUALITY)
+_FRICTION = (int(_T.mjCNSTR_FRICTION_DOF), int(_T.mjCNSTR_FRICTION_TENDON))
+_ELLIPTIC = int(_T.mjCNSTR_CONTACT_ELLIPTIC)
+
+
+def _quadratic_rows(p, J, qacc):
+    """Constraint rows in their quadratic (soft, linear-force) zone at ``qacc``.
+
+    ``efc_state`` is not reliable for this: after MuJoCo 4.0.1's Newton solve some separating
+    contact rows (zero force, positive jar) were still flagged QUADRATIC, and the K built from it
+    mispredicted qacc by ~25 %.  So the zone is recomputed from the solution: equality rows always;
+    inequality rows (limits, frictionless and pyramidal contacts) when ``jar = J qacc - aref < 0``;
+    friction-loss rows while their force is strictly inside +-frictionloss; elliptic cones fall back
+    to ``efc_state``."""
+    nefc = p.nefc
+    typ = p.efc_type[:nefc]
+    jar = J @ qacc - p.efc_aref[:nefc]
+    active = jar < 0
+    active[typ == _EQUALITY] = True
+    fric = np.isin(typ, _FRICTION)
+    if fric.any():
+        active[fric] = np.abs(p.efc_force[:nefc][fric]) < p.efc_frictionloss[:nefc][fric] * (1 - 1e-9)
+    ell = typ == _ELLIPTIC
+    if ell.any():
+        active[ell] = p.efc_state[:nefc][ell] == mujoco.mjtConstraintState.mjCNSTRSTATE_QUADRATIC
+    return np.flatnonzero(active)
+
+
 class _ReferenceCache:
     """Reference qpos/qvel/qacc of the human on a time grid, from ``human.set_pose``.
 
@@ -401,14 +430,14 @@ class TrackingController(Controller):
         K = self.Mfull.copy()
         nefc = p.nefc
         if nefc:
-            quad = np.flatnonzero(p.efc_state[:nefc] == mujoco.mjtConstraintState.mjCNSTRSTATE_QUADRATIC)
+            if mujoco.mj_isSparse(m):
+                J = np.zeros((nefc, m.nv))
+                mujoco.mju_sparse2dense(J, p.efc_J, p.efc_J_rownnz[:nefc], p.efc_J_rowadr[:nefc],
+                                        p.efc_J_colind)
+            else:
+                J = p.efc_J[:nefc * m.nv].reshape(nefc, m.nv)
+            quad = _quadratic_rows(p, J, qacc0)
             if quad.size:
-                if mujoco.mj_isSparse(m):
-                    J = np.zeros((nefc, m.nv))
-                    mujoco.mju_sparse2dense(J, p.efc_J, p.efc_J_rownnz[:nefc], p.efc_J_rowadr[:nefc],
-                                            p.efc_J_colind)
-                else:
-                    J = p.efc_J[:nefc * m.nv].reshape(nefc, m.nv)
                 Jq = J[quad]
                 K += Jq.T @ (p.efc_D[quad, None] * Jq)
         # force per unit activation

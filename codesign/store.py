@@ -1,0 +1,126 @@
+"""Append-only run store: ``run.json`` (the configuration, written at start) and ``evaluations.jsonl``
+(one JSON line per finished evaluation, flushed and fsync'ed as soon as it is written).
+
+Reading tolerates a truncated last line (a run killed mid-write); reopening for append cuts that
+partial line off first so the file stays one valid JSON object per line."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .interfaces import CodesignError
+
+RUN_FILE = "run.json"
+EVAL_FILE = "evaluations.jsonl"
+
+
+def code_version() -> str:
+    """codesign.__version__ plus the git commit of the source tree when there is one."""
+    commit = None
+    try:
+        r = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=Path(__file__).resolve().parent,
+                           capture_output=True, text=True, timeout=5)
+        if r.returncode == 0:
+            commit = r.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return f"{__version__}+{commit}" if commit else __version__
+
+
+def _clean(x):
+    """JSON-safe: non-finite floats become null."""
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, bool) or x is None or isinstance(x, str):
+        return x
+    try:
+        f = float(x)
+    except (TypeError, ValueError):
+        return str(x)
+    if isinstance(x, int):
+        return x
+    return f if math.isfinite(f) else None
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as fh:
+        json.dump(_clean(data), fh, indent=1)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def is_run_dir(path: Path) -> bool:
+    return (Path(path) / RUN_FILE).exists()
+
+
+def read_config(run_dir: Path) -> dict:
+    p = Path(run_dir) / RUN_FILE
+    if not p.exists():
+        raise CodesignError(f"{run_dir} is not a run directory (no {RUN_FILE})")
+    try:
+        return json.loads(p.read_text())
+    except json.JSONDecodeError as exc:
+        raise CodesignError(f"{p} is not valid JSON: {exc.msg} at line {exc.lineno}") from None
+
+
+def read_evaluations(run_dir: Path) -> list[dict]:
+    """Every complete evaluation line; a truncated or garbled last line is ignored."""
+    p = Path(run_dir) / EVAL_FILE
+    if not p.exists():
+        return []
+    rows = []
+    lines = p.read_bytes().split(b"\n")
+    for i, line in enumerate(lines):
+        if not line.strip():
+            continue
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            if i >= len(lines) - 2:     # the last (possibly unterminated) line: a partial write
+                break
+            raise CodesignError(f"{p} line {i + 1} is not valid JSON (the store is damaged)") from None
+    return rows
+
+
+class Store:
+    def __init__(self, run_dir: Path):
+        self.dir = Path(run_dir)
+        self.path = self.dir / EVAL_FILE
+
+    def create(self, config: dict) -> None:
+        self.dir.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(self.dir / RUN_FILE, config)
+        self.path.touch()
+
+    def repair(self) -> None:
+        """Cut a partial trailing line (from a kill mid-write) so appends start on a fresh line."""
+        if not self.path.exists():
+            return
+        data = self.path.read_bytes()
+        if not data or data.endswith(b"\n"):
+            return
+        cut = data.rfind(b"\n") + 1
+        with open(self.path, "r+b") as fh:
+            fh.truncate(cut)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    def append(self, row: dict) -> None:
+        line = json.dumps(_clean(row), separators=(",", ":")) + "\n"
+        with open(self.path, "a") as fh:
+            fh.write(line)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    def read(self) -> list[dict]:
+        return read_evaluations(self.dir)

@@ -1,0 +1,65 @@
+"""Objective ``human_centric``: kinematic tracking, muscle effort and interaction force, each
+normalized by the default design's value.
+
+terms (per episode, averaged over trials by the optimizer):
+  C_kinematic   mean over joints of the RMS joint tracking error, rad  (metrics.tracking_error)
+  C_effort      time integral of the sum of squared muscle forces, N^2 s (metrics.muscle_effort)
+  C_interaction peak strap tension, N (metrics.peak_strap_force)
+total = w1 C_kin/C_kin0 + w2 C_eff/C_eff0 + w3 C_int/C_int0 (baseline = default design's terms).
+A term whose baseline is missing, zero or non-finite enters un-normalized; a NaN term (e.g. no straps)
+is left out.  Failed episodes (fall, divergence, crash) get ``penalty(fraction_survived)``: a finite
+value above any plausible feasible total, larger the earlier the episode ended."""
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+from codesign import metrics
+from codesign.interfaces import CodesignError, Objective
+
+TERMS = ("C_kinematic", "C_effort", "C_interaction")
+
+
+class HumanCentric(Objective):
+    name = "human_centric"
+
+    def __init__(self, weights=(1.0, 1.0, 1.0), warmup: float = 0.0, penalty_scale: float = 10.0):
+        try:
+            weights = tuple(float(w) for w in weights)
+        except (TypeError, ValueError):
+            raise CodesignError(f"human_centric weights must be 3 numbers, got {weights!r}") from None
+        if len(weights) != 3 or not all(math.isfinite(w) and w >= 0 for w in weights):
+            raise CodesignError(f"human_centric weights must be 3 finite numbers >= 0, got {weights!r}")
+        self.weights = weights
+        self.warmup = float(warmup)
+        self.penalty_scale = float(penalty_scale)
+
+    def terms(self, record: Mapping[str, Any], meta: Mapping[str, Any]) -> dict[str, float]:
+        kin = metrics.tracking_error(record, meta, warmup=self.warmup)["rms_rad"] if "ref_q" in record \
+            else float("nan")
+        eff = metrics.muscle_effort(record, meta, warmup=self.warmup)
+        inter = metrics.peak_strap_force(record, meta, warmup=self.warmup)["peak_n"]
+        return {"C_kinematic": _f(kin), "C_effort": _f(eff), "C_interaction": _f(inter)}
+
+    def total(self, terms: Mapping[str, float], baseline: Mapping[str, float] | None) -> float:
+        out = 0.0
+        for w, k in zip(self.weights, TERMS):
+            v = _f(terms.get(k))
+            if not math.isfinite(v):
+                continue
+            b = _f((baseline or {}).get(k))
+            out += w * (v / b if math.isfinite(b) and b > 0 else v)
+        return float(out)
+
+    def penalty(self, fraction_survived: float) -> float:
+        """Finite cost of a failed episode: penalty_scale x number of weights, plus up to
+        penalty_scale more the less of the episode was survived."""
+        f = min(max(_f(fraction_survived) if math.isfinite(_f(fraction_survived)) else 0.0, 0.0), 1.0)
+        return float(self.penalty_scale * len(self.weights) + self.penalty_scale * (1.0 - f))
+
+
+def _f(x) -> float:
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return float("nan")

@@ -1,0 +1,55 @@
+"""validate tracking / push: outputs, recovery-time definition, bad motion files."""
+import json
+
+import numpy as np
+import pytest
+
+from codesign.validate import recovery_time
+from conftest import run_cli
+
+
+def test_recovery_time_on_synthetic_error():
+    t = np.arange(0, 3, 0.01)
+    q = np.zeros((len(t), 2))
+    err = np.where((t > 0.5) & (t < 1.3), 0.2, 0.01)       # error high until 1.3 s
+    q[:, 0] = err
+    q[:, 1] = err
+    rec = {"t": t, "human_q": q, "ref_q": np.zeros_like(q)}
+    meta = {"human_joints": ["knee_angle_r", "hip_flexion_r"], "t0": 0.0, "fell": False, "diverged": False}
+    assert recovery_time(rec, meta, push_end=0.7) == pytest.approx(0.6, abs=0.011)
+    meta["fell"] = True
+    assert np.isnan(recovery_time(rec, meta, push_end=0.7))
+
+
+def test_validate_tracking_writes_summary_and_figure(tmp_path):
+    run_cli("validate", "tracking", "--human", "myolegs", "--human-controller", "support", "--trials", "2",
+            "--cycles", "0.5", "--workers", "1", "--out", tmp_path)
+    s = json.loads((tmp_path / "summary.json").read_text())
+    for k in ("joint_rms_rad", "per_joint_rms_rad", "trials", "fell_trials", "balance_aid_force_rms_bw",
+              "balance_aid_force_peak_bw", "wall_s_per_sim_s"):
+        assert k in s
+    assert s["trials"] == 2 and set(s["per_joint_rms_rad"]) >= {"hip_flexion_r", "knee_angle_l"}
+    assert (tmp_path / "tracking.png").stat().st_size > 10_000
+
+
+def test_validate_push_writes_per_force(tmp_path):
+    run_cli("validate", "push", "--human", "myolegs", "--human-controller", "support", "--trials", "1",
+            "--forces", "-50,50", "--duration", "0.1", "--workers", "2", "--out", tmp_path)
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert set(s["per_force"]) == {"-50.0", "50.0"}
+    assert all("recovery_mean_s" in r and "falls" in r for r in s["per_force"].values())
+    assert (tmp_path / "push_recovery.png").exists()
+
+
+@pytest.mark.parametrize("content,needle", [
+    ("no header here\n1 2 3\n", "header"),
+    ("name x\nendheader\ntime\thip_flexion_r\n" + "".join(f"{i / 100}\t{i % 7}\n" for i in range(200)), "missing"),
+    ("name x\nendheader\ntime\thip_flexion_r\n0\t1\n0.01\t2\n", "too short"),
+])
+def test_bad_motion_file_one_line_error(tmp_path, content, needle):
+    f = tmp_path / "bad.mot"
+    f.write_text(content)
+    p = run_cli("validate", "tracking", "--human", "myolegs", "--human-controller", "support", "--reference", f,
+                "--trials", "1", "--cycles", "0.2", "--out", tmp_path / "o", check=False)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.count("\n") == 1 and needle in p.stderr.lower(), p.stderr
