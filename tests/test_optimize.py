@@ -1,0 +1,162 @@
+"""Optimization engine, store, resume, Dask and the run/compare CLI on the fast setup
+(myolegs + openexo + straps, support controller, 0.3 s episodes, one reference)."""
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from codesign import cli
+from codesign.optimize import evaluate, run_optimization
+from codesign.session import SetupSpec
+from codesign.store import read_evaluations
+from conftest import run_cli
+
+SPEC = dataclasses.asdict(SetupSpec(human="myolegs", device="openexo", interface="straps", task="walk",
+                                    human_controller="support", task_options={"trials": 1}))
+FAST = ["--human", "myolegs", "--human-controller", "support", "--trials", "1", "--duration", "0.3"]
+
+
+def config(strategy="co", budget=4, workers=1, seed=0, scheduler=None):
+    return {"spec": SPEC, "strategy": strategy, "budget": budget, "workers": workers, "scheduler": scheduler,
+            "seed": seed, "episode": {"duration": 0.3, "t0": 0.0}, "objective": "human_centric",
+            "objective_options": {}}
+
+
+def rows_of(d):
+    return read_evaluations(d)
+
+
+def check_store(d, budget):
+    rows = rows_of(d)
+    assert len(rows) == budget
+    assert [r["id"] for r in rows] == list(range(budget))
+    keys = {tuple(np.round(list(r["normalized"].values()), 12)) for r in rows}
+    assert len(keys) == budget, "a design vector was evaluated twice"
+    for r in rows:
+        assert set(r) >= {"vector", "normalized", "terms", "total", "status", "reason", "wall_s", "worker",
+                          "seed", "code_version"}
+        assert math.isfinite(r["total"])
+    return rows
+
+
+def test_evaluate_never_raises():
+    ok = evaluate(SPEC, {}, {"duration": 0.3})
+    assert ok["status"] == "ok" and set(ok["terms"]) == {"C_kinematic", "C_effort", "C_interaction"}
+    assert all(v > 0 for v in ok["terms"].values()) and ":" in ok["worker"]
+    bad = evaluate(SPEC, {"no_such_dim": 1.0}, {"duration": 0.3})
+    assert bad["status"] == "error" and "no_such_dim" in bad["reason"] and "\n" not in bad["reason"]
+
+
+def test_run_store_and_determinism(tmp_path):
+    a = run_optimization(tmp_path / "a", config(budget=5, seed=3), show_progress=False)
+    b = run_optimization(tmp_path / "b", config(budget=5, seed=3), show_progress=False)
+    ra, rb = check_store(tmp_path / "a", 5), check_store(tmp_path / "b", 5)
+    assert [r["total"] for r in ra] == [r["total"] for r in rb]
+    assert ra[0]["total"] == pytest.approx(3.0)            # the default design normalizes to sum(w)
+    assert a["n_evaluations"] == 5 and a["best_cost"] == b["best_cost"] <= a["default_cost"]
+    best = json.loads((tmp_path / "a" / "best.json").read_text())
+    assert set(best["design"]) == set(ra[0]["vector"]) and {"value", "unit"} <= set(best["design"]["hip_Kpr"])
+    run_cfg = json.loads((tmp_path / "a" / "run.json").read_text())
+    assert run_cfg["budget"] == 5 and run_cfg["strategy"] == "co"
+
+
+def test_strategies_freeze_other_dims(tmp_path):
+    run_optimization(tmp_path / "s", config(strategy="structure", budget=3), show_progress=False)
+    rows = rows_of(tmp_path / "s")
+    d = rows[0]["vector"]
+    for r in rows[1:]:
+        assert all(r["vector"][k] == d[k] for k in d if k.startswith(("hip_K", "ankle_K", "elbow_K")))
+        assert any(r["vector"][k] != d[k] for k in d if not k.startswith(("hip_K", "ankle_K", "elbow_K")))
+
+
+def test_resume_after_kill(tmp_path, capsys):
+    d = tmp_path / "run"
+    assert cli.main(["run", *FAST, "--budget", "4", "--workers", "1", "--seed", "1", "--out", str(d), "--quiet"]) == 0
+    store = d / "evaluations.jsonl"
+    data = store.read_bytes()
+    last = data.rstrip(b"\n").rfind(b"\n") + 1
+    store.write_bytes(data[:last + 40])                 # kill -9 mid-write: a partial last line
+    assert len(rows_of(d)) == 3
+    assert cli.main(["run", "--resume", str(d), "--budget", "6", "--quiet"]) == 0
+    rows = check_store(d, 6)
+    assert json.loads((d / "summary.json").read_text())["n_evaluations"] == 6
+    # the replayed optimizer continues exactly as an uninterrupted run would
+    assert json.loads((d / "run.json").read_text())["spec"] == SPEC
+    run_optimization(tmp_path / "ref", config(budget=6, seed=1), show_progress=False)
+    assert [r["total"] for r in rows] == [r["total"] for r in rows_of(tmp_path / "ref")]
+    # resuming a finished run does nothing more
+    assert cli.main(["run", "--resume", str(d), "--quiet"]) == 0
+    assert len(rows_of(d)) == 6
+
+
+def test_dask_cluster(tmp_path):
+    from distributed import LocalCluster
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        s = run_optimization(tmp_path / "dask", config(budget=4, workers=None, scheduler=cluster.scheduler_address),
+                             show_progress=False)
+    rows = check_store(tmp_path / "dask", 4)
+    assert s["workers"] == 2 and all(r["status"] == "ok" for r in rows)
+
+
+def test_compare(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    assert cli.main(["compare", *FAST, "--budget", "2", "--seeds", "1", "--workers", "1", "--out", str(out),
+                     "--quiet"]) == 0
+    res = json.loads((out / "compare.json").read_text())
+    assert set(res["strategies"]) == {"co", "control", "structure"}
+    for v in res["strategies"].values():
+        assert len(v["curves"]["seed0"]) == 2 and v["curves"]["seed0"][0] == pytest.approx(1.0)
+        assert v["median_final_cost"] <= 1.0
+    for s in ("co", "control", "structure"):
+        assert len(rows_of(out / f"{s}_seed0")) == 2
+
+
+def _bad(capsys, *argv):
+    code = cli.main(list(argv))
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert err.startswith("codesign: error:") and len(err.splitlines()) == 1, err
+    return err
+
+
+def test_bad_inputs(tmp_path, capsys):
+    good = tmp_path / "good"
+    assert cli.main(["run", *FAST, "--budget", "2", "--workers", "1", "--out", str(good), "--quiet"]) == 0
+    capsys.readouterr()
+    before = {p.name: p.read_bytes() for p in good.iterdir()}
+    assert "strategy" in _bad(capsys, "run", *FAST, "--strategy", "nope", "--out", str(tmp_path / "x"))
+    assert "budget" in _bad(capsys, "run", *FAST, "--budget", "0", "--out", str(tmp_path / "x"))
+    assert "budget" in _bad(capsys, "run", *FAST, "--budget", "-3", "--out", str(tmp_path / "x"))
+    assert "budget" in _bad(capsys, "run", "--resume", str(good), "--budget", "0")
+    assert "scheduler" in _bad(capsys, "run", *FAST, "--budget", "2", "--scheduler", "tcp://127.0.0.1:9",
+                               "--out", str(tmp_path / "x"))
+    assert "run.json" in _bad(capsys, "run", "--resume", str(tmp_path))
+    assert "already holds a run" in _bad(capsys, "run", *FAST, "--budget", "2", "--out", str(good))
+    assert "strategy" in _bad(capsys, "compare", *FAST, "--strategies", "co,bad", "--out", str(tmp_path / "c"))
+    assert not (tmp_path / "x").exists() and not (tmp_path / "c").exists()
+    assert {p.name: p.read_bytes() for p in good.iterdir()} == before
+
+
+def test_cli_exit_code():
+    proc = run_cli("run", "--strategy", "nope", "--out", "/nonexistent/x", check=False, timeout=120)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+    assert "unknown strategy 'nope'" in proc.stderr
+
+
+def test_objective_normalization_and_penalty():
+    from codesign import registry
+    from codesign.optimize import _total
+    obj = registry.create("objectives", "human_centric", weights=(1.0, 2.0, 0.5))
+    base = {"C_kinematic": 0.2, "C_effort": 100.0, "C_interaction": 50.0}
+    assert obj.total(base, base) == pytest.approx(3.5)
+    assert obj.total({**base, "C_effort": 50.0}, base) == pytest.approx(2.5)
+    assert obj.total({**base, "C_interaction": float("nan")}, base) == pytest.approx(3.0)   # no straps
+    early, late = obj.penalty(0.1), obj.penalty(0.9)
+    assert math.isfinite(early) and early > late > 3.5 * 5
+    fell = {"status": "fell", "terms": base, "survived": 0.5, "reason": "fell at t=0.1 s"}
+    assert _total(obj, fell, base) == pytest.approx(obj.penalty(0.5))
+    assert _total(obj, {"status": "error", "terms": {}, "survived": 0.0}, base) == pytest.approx(obj.penalty(0.0))
+    with pytest.raises(Exception, match="weights"):
+        registry.create("objectives", "human_centric", weights=(1.0, 2.0))
