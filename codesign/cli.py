@@ -125,6 +125,17 @@ def cmd_validate(args) -> int:
     return 0
 
 
+def cmd_report(args) -> int:
+    from .report import make_report
+    numbers = make_report(args.run_dir, args.out, compare_dir=args.compare, tracking_dir=args.tracking,
+                          push_dir=args.push, trials=args.trials, cycles=args.cycles, workers=args.workers,
+                          render=not args.no_render)
+    out = Path(args.out or Path(args.run_dir) / "report")
+    print(json.dumps({k: numbers[k] for k in ("n_evaluations", "default_cost", "best_cost")}))
+    print(f"wrote {out / 'report.md'} and its figures")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="codesign", description=__doc__.splitlines()[0] if __doc__ else None)
     sub = p.add_subparsers(dest="command", required=True)
@@ -160,6 +171,18 @@ def build_parser() -> argparse.ArgumentParser:
                             help="comma-separated push forces, N (+ forward)")
             vp.add_argument("--duration", type=float, default=0.2, help="push duration, s")
         vp.set_defaults(func=cmd_validate)
+
+    sp = sub.add_parser("report", help="figures and report.md for a run directory")
+    sp.add_argument("run_dir", help="a `codesign run` output directory")
+    sp.add_argument("--out", default=None, help="output directory (default: RUN_DIR/report)")
+    sp.add_argument("--compare", default=None, help="a `codesign compare` directory (strategies figure)")
+    sp.add_argument("--tracking", default=None, help="a `codesign validate tracking` directory")
+    sp.add_argument("--push", default=None, help="a `codesign validate push` directory")
+    sp.add_argument("--trials", type=int, default=10, help="trials for the alignment figure (default 10)")
+    sp.add_argument("--cycles", type=float, default=1.0, help="gait cycles per alignment trial")
+    sp.add_argument("--workers", type=int, default=None, help="parallel processes")
+    sp.add_argument("--no-render", action="store_true", help="skip the rendered image strip")
+    sp.set_defaults(func=cmd_report)
 
     for extra in _EXTRA_COMMANDS:
         extra(sub)

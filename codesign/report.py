@@ -1,0 +1,343 @@
+"""``codesign report RUN_DIR``: the paper's figures and a report.md with the numbers behind them.
+
+* optimization progress (Fig. 6 top): joint error, muscle effort and peak strap force of every
+  evaluated design vs evaluation index;
+* strategies (Fig. 6 bottom): normalized minimum total cost so far vs evaluation for control-only,
+  structure-only and co-optimization, from a ``codesign compare`` directory;
+* joint-axis alignment (Fig. 7): distance and angle between paired human/device axes over the gait
+  cycle, default vs optimized design, mean ± sd over trials with different start phases;
+* tracking validation (Fig. 4) and push recovery (Fig. 5) from ``codesign validate`` directories;
+* the optimized design beside the default, with units.
+Every number in report.md is also written to report.json (the test recomputes one from the store).
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from . import metrics
+from .episodes import Job, run_jobs
+from .interfaces import CodesignError
+from .session import SetupSpec
+
+TERM_LABELS = {"C_kinematic": ("mean joint tracking error", "rad"),
+               "C_effort": ("muscle effort ∫Σ F² dt", "N² s"),
+               "C_interaction": ("peak strap force", "N")}
+PAIR_TYPES = ("hip", "ankle", "elbow")
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def read_jsonl(path: Path) -> list[dict]:
+    rows = []
+    for line in Path(path).read_text().splitlines():
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue    # a line cut by a kill -9: the store says the rest is intact
+    return rows
+
+
+def load_run(run_dir: Path) -> dict:
+    run_dir = Path(run_dir)
+    if not (run_dir / "run.json").is_file() or not (run_dir / "evaluations.jsonl").is_file():
+        raise CodesignError(f"{run_dir} is not a run directory (no run.json / evaluations.jsonl); "
+                            "make one with `codesign run`")
+    run = json.loads((run_dir / "run.json").read_text())
+    evals = sorted(read_jsonl(run_dir / "evaluations.jsonl"), key=lambda r: r["id"])
+    if not evals:
+        raise CodesignError(f"{run_dir} holds no finished evaluation yet")
+    best = json.loads((run_dir / "best.json").read_text()) if (run_dir / "best.json").is_file() else None
+    return {"dir": run_dir, "run": run, "evals": evals, "best": best}
+
+
+def min_so_far(totals) -> np.ndarray:
+    return np.minimum.accumulate(np.asarray(totals, float))
+
+
+# -- Fig. 6 top -------------------------------------------------------------------------------
+def plot_progress(evals, path: Path) -> dict:
+    plt = _plt()
+    idx = np.array([e["id"] for e in evals])
+    ok = np.array([e.get("status") == "ok" for e in evals])
+    fig, axes = plt.subplots(4, 1, figsize=(7, 8), sharex=True)
+    numbers = {}
+    for ax, (term, (label, unit)) in zip(axes, TERM_LABELS.items()):
+        y = np.array([e.get("terms", {}).get(term, np.nan) for e in evals], float)
+        ax.plot(idx[ok], y[ok], "o", ms=3, color="C0", label="evaluated design")
+        if (~ok).any():
+            ax.plot(idx[~ok], y[~ok], "x", ms=4, color="red", label="fell / diverged (penalised)")
+        ax.set_ylabel(f"{label}\n({unit})", fontsize=8)
+        ax.grid(alpha=0.3)
+        numbers[term] = {"default": float(y[0]), "min": float(np.nanmin(y[ok])) if ok.any() else None}
+    tot = np.array([e["total"] for e in evals], float)
+    axes[-1].plot(idx, tot, "o", ms=3, color="C2", label="total cost")
+    axes[-1].plot(idx, min_so_far(tot), "-", color="k", label="best so far")
+    axes[-1].set_ylabel("total cost\n(normalized, -)", fontsize=8)
+    axes[-1].set_xlabel("evaluation index")
+    axes[-1].grid(alpha=0.3)
+    for ax in axes:
+        ax.legend(fontsize=7, loc="upper right")
+    fig.suptitle("Optimization progress: every evaluated design", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return numbers
+
+
+# -- Fig. 6 bottom ----------------------------------------------------------------------------
+def strategy_curves(compare_dir: Path) -> dict[str, list[np.ndarray]]:
+    """strategy -> list over seeds of min-cost-so-far normalized by that run's default cost."""
+    out: dict[str, list[np.ndarray]] = {}
+    for sub in sorted(Path(compare_dir).iterdir()):
+        if not (sub / "evaluations.jsonl").is_file():
+            continue
+        run = load_run(sub)
+        strategy = run["run"].get("strategy") or sub.name.split("_")[0]
+        totals = [e["total"] for e in run["evals"]]
+        out.setdefault(strategy, []).append(min_so_far(totals) / totals[0])
+    if not out:
+        raise CodesignError(f"{compare_dir} holds no run directories (make one with `codesign compare`)")
+    return out
+
+
+def plot_strategies(curves, path: Path) -> dict:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    numbers = {}
+    for k, (strategy, runs) in enumerate(sorted(curves.items())):
+        n = min(len(r) for r in runs)
+        a = np.stack([r[:n] for r in runs])
+        x = np.arange(1, n + 1)
+        med = np.median(a, 0)
+        ax.fill_between(x, a.min(0), a.max(0), color=f"C{k}", alpha=0.2, lw=0)
+        ax.plot(x, med, color=f"C{k}", label=f"{strategy} (median of {len(runs)} seeds, range shaded)")
+        numbers[strategy] = {"median_final": float(np.median(a[:, -1])), "finals": a[:, -1].tolist(), "n_evals": n}
+    ax.set_xlabel("evaluation")
+    ax.set_ylabel("min total cost so far / default (-)")
+    ax.set_title("Co-optimization vs optimizing one domain", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return numbers
+
+
+# -- Fig. 7 -----------------------------------------------------------------------------------
+def alignment_over_cycle(results, n_bins=50) -> dict[str, dict[str, np.ndarray]]:
+    """joint type -> {"distance_m"|"angle_rad": (trials, n_bins)} (both sides averaged), binned by
+    the reference's gait phase."""
+    out: dict[str, dict[str, list]] = {}
+    for record, meta in results:
+        al = metrics.axis_alignment(record, meta)
+        phase = np.mod(record["t"], meta["period"]) / meta["period"]
+        bins = np.minimum((phase * n_bins).astype(int), n_bins - 1)
+        per_type: dict[str, dict[str, list]] = {}
+        for pair, v in al.items():
+            jt = metrics.joint_type(pair)
+            if jt not in PAIR_TYPES or "adduction" in pair:
+                continue
+            for key in ("distance_m", "angle_rad"):
+                prof = np.array([v[key][bins == b].mean() if (bins == b).any() else np.nan for b in range(n_bins)])
+                per_type.setdefault(jt, {}).setdefault(key, []).append(prof)
+        for jt, d in per_type.items():
+            for key, profs in d.items():
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)   # phase bins a short trial missed
+                    out.setdefault(jt, {}).setdefault(key, []).append(np.nanmean(profs, 0))
+    return {jt: {k: np.stack(v) for k, v in d.items()} for jt, d in out.items()}
+
+
+def plot_alignment(default, optimized, path: Path) -> dict:
+    plt = _plt()
+    types = [t for t in PAIR_TYPES if t in default]
+    fig, axes = plt.subplots(2, len(types), figsize=(3.3 * len(types), 5.2), squeeze=False)
+    numbers = {}
+    for c, jt in enumerate(types):
+        numbers[jt] = {}
+        for r, (key, label, scale, unit) in enumerate((("distance_m", "axis distance", 1e3, "mm"),
+                                                       ("angle_rad", "axis angle", np.rad2deg(1), "deg"))):
+            ax = axes[r, c]
+            for k, (name, data) in enumerate((("default", default), ("optimized", optimized))):
+                a = data[jt][key] * scale
+                x = np.linspace(0, 100, a.shape[1], endpoint=False)
+                m, s = np.nanmean(a, 0), np.nanstd(a, 0)
+                ax.fill_between(x, m - s, m + s, color=f"C{k}", alpha=0.25, lw=0)
+                ax.plot(x, m, color=f"C{k}", label=f"{name} (mean ± sd, {a.shape[0]} trials)")
+                numbers[jt].setdefault(name, {})[f"{key}_mean"] = float(np.nanmean(data[jt][key]))
+            ax.set_title(f"{jt}: {label}", fontsize=9)
+            ax.set_ylabel(f"{label} ({unit})")
+            ax.set_xlabel("gait cycle (%)")
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Human-device joint-axis alignment over the gait cycle", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return numbers
+
+
+def run_alignment_trials(spec: SetupSpec, design: dict, trials: int, cycles: float, workers=None):
+    from .episodes import setup_for
+    refs = setup_for(spec).references
+    jobs = [Job(trial=i, t0=(i / trials) * refs[i % len(refs)].period,
+                duration=cycles * refs[i % len(refs)].period, design=design) for i in range(trials)]
+    return run_jobs(spec, jobs, workers)
+
+
+# -- image strip ----------------------------------------------------------------------------
+def render_strip(spec: SetupSpec, designs: dict[str, dict], path: Path, frames=5, width=320, height=400) -> str:
+    """Rows of off-screen renders (one row per design) at evenly spaced instants of one gait cycle.
+    Returns "" on success or the reason it was skipped (no OpenGL backend)."""
+    import mujoco
+
+    from .episodes import setup_for
+    from .rollout import rollout
+    setup = setup_for(spec)
+    try:
+        renderer = mujoco.Renderer(setup.comp.model, height, width)
+    except Exception as exc:  # noqa: BLE001 - any GL failure means "no renderer here"
+        return f"no OpenGL backend for off-screen rendering ({type(exc).__name__}); set MUJOCO_GL=egl or osmesa"
+    plt = _plt()
+    ref = setup.references[0]
+    fig, axes = plt.subplots(len(designs), frames, figsize=(1.8 * frames, 2.4 * len(designs)), squeeze=False)
+    for r, (name, design) in enumerate(designs.items()):
+        setup.design(design)
+        setup.use_reference(0)
+        shots = []
+        times = np.linspace(0, ref.period, frames, endpoint=False)
+
+        class Camera:
+            """Device-controller wrapper that grabs a frame at the requested instants."""
+            def __init__(self, inner):
+                self.inner, self.k = inner, 0
+
+            def reset(self, ctx, data, t0):
+                if self.inner:
+                    self.inner.reset(ctx, data, t0)
+
+            def __call__(self, ctx, data, t):
+                if self.inner:
+                    self.inner(ctx, data, t)
+                if self.k < len(times) and t >= times[self.k]:
+                    cam = mujoco.MjvCamera()
+                    cam.lookat[:] = data.xpos[ctx.model.body(ctx.human.segment_map["pelvis"]).id]
+                    cam.distance, cam.azimuth, cam.elevation = 2.2, 180.0, -10.0
+                    renderer.update_scene(data, cam)
+                    shots.append(renderer.render().copy())
+                    self.k += 1
+
+        rollout(setup.comp, setup.human_ctrl, Camera(setup.device_ctrl), ref.period, stop_on_fall=False)
+        for c in range(frames):
+            ax = axes[r, c]
+            if c < len(shots):
+                ax.imshow(shots[c])
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if r == 0:
+                ax.set_title(f"{100 * c / frames:.0f}% cycle", fontsize=8)
+        axes[r, 0].set_ylabel(name, fontsize=9)
+    setup.design({})
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    renderer.close()
+    return ""
+
+
+# -- the report -------------------------------------------------------------------------------
+def _design_table(run, best) -> list[str]:
+    rows = ["| dimension | unit | default | optimized |", "| --- | --- | --- | --- |"]
+    defaults = run["evals"][0]["vector"]
+    for name, v in best["design"].items():
+        value, unit = (v["value"], v.get("unit", "")) if isinstance(v, dict) else (v, "")
+        rows.append(f"| {name} | {unit} | {defaults.get(name, float('nan')):.4g} | {value:.4g} |")
+    return rows
+
+
+def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir=None, trials=10,
+                cycles=1.0, workers=None, render=True) -> dict:
+    run = load_run(run_dir)
+    out = Path(out or Path(run_dir) / "report")
+    out.mkdir(parents=True, exist_ok=True)
+    md = [f"# codesign report: {Path(run_dir).name}", ""]
+    numbers: dict = {"n_evaluations": len(run["evals"])}
+    cfg = run["run"]
+    md += [f"Setup: human `{cfg.get('spec', {}).get('human')}`, device `{cfg.get('spec', {}).get('device')}`, "
+           f"strategy `{cfg.get('strategy')}`, budget {cfg.get('budget')}, {len(run['evals'])} evaluations.", ""]
+
+    numbers["progress"] = plot_progress(run["evals"], out / "progress.png")
+    totals = [e["total"] for e in run["evals"]]
+    numbers["default_cost"], numbers["best_cost"] = float(totals[0]), float(min(totals))
+    md += ["## Optimization progress", "", "![progress](progress.png)", "",
+           f"Default design total cost {totals[0]:.4f}; best {min(totals):.4f} "
+           f"(evaluation {int(np.argmin(totals))}).", ""]
+    md += ["| term | default | best seen |", "| --- | --- | --- |"]
+    for term, v in numbers["progress"].items():
+        md.append(f"| {TERM_LABELS[term][0]} ({TERM_LABELS[term][1]}) | {v['default']:.4g} | "
+                  f"{'n/a' if v['min'] is None else format(v['min'], '.4g')} |")
+    md.append("")
+
+    if compare_dir:
+        numbers["strategies"] = plot_strategies(strategy_curves(compare_dir), out / "strategies.png")
+        md += ["## Strategies", "", "![strategies](strategies.png)", "",
+               "| strategy | median final normalized cost | per seed |", "| --- | --- | --- |"]
+        for s, v in numbers["strategies"].items():
+            md.append(f"| {s} | {v['median_final']:.4f} | {', '.join(f'{x:.4f}' for x in v['finals'])} |")
+        md.append("")
+
+    best = run["best"]
+    if best is not None and cfg.get("spec"):
+        spec = SetupSpec(**cfg["spec"])
+        best_design = {k: (v["value"] if isinstance(v, dict) else v) for k, v in best["design"].items()}
+        default = alignment_over_cycle(run_alignment_trials(spec, {}, trials, cycles, workers))
+        optimized = alignment_over_cycle(run_alignment_trials(spec, best_design, trials, cycles, workers))
+        if default:
+            numbers["alignment"] = plot_alignment(default, optimized, out / "alignment.png")
+            md += ["## Joint-axis alignment", "", "![alignment](alignment.png)", "",
+                   "| joint | default distance (mm) | optimized distance (mm) | default angle (deg) | optimized angle (deg) |",
+                   "| --- | --- | --- | --- | --- |"]
+            for jt, v in numbers["alignment"].items():
+                md.append(f"| {jt} | {1e3 * v['default']['distance_m_mean']:.2f} | "
+                          f"{1e3 * v['optimized']['distance_m_mean']:.2f} | "
+                          f"{np.rad2deg(v['default']['angle_rad_mean']):.2f} | "
+                          f"{np.rad2deg(v['optimized']['angle_rad_mean']):.2f} |")
+            md.append("")
+        md += ["## Optimized design", ""] + _design_table(run, best) + [""]
+        if render:
+            why = render_strip(spec, {"default": {}, "optimized": best_design}, out / "walking.png")
+            md += ["## Default vs optimized, walking", ""]
+            md += [f"(image strip skipped: {why})", ""] if why else ["![walking](walking.png)", ""]
+
+    for title, d, png, keys in (("Tracking validation", tracking_dir, "tracking.png",
+                                 ("trials", "fell_trials", "joint_rms_rad", "balance_aid_force_rms_bw",
+                                  "balance_aid_force_peak_bw", "wall_s_per_sim_s")),
+                                ("Push recovery", push_dir, "push_recovery.png", ())):
+        if not d:
+            continue
+        s = json.loads((Path(d) / "summary.json").read_text())
+        shutil.copy(Path(d) / png, out / png)
+        md += [f"## {title}", "", f"![{title}]({png})", ""]
+        if keys:
+            md += ["| quantity | value |", "| --- | --- |"] + [f"| {k} | {s[k]:.4g} |" for k in keys] + [""]
+            numbers["tracking"] = {k: s[k] for k in keys}
+        else:
+            md += ["| force (N) | recovery mean (s) | sd (s) | falls |", "| --- | --- | --- | --- |"]
+            for r in sorted(s["per_force"].values(), key=lambda r: r["force_n"]):
+                md.append(f"| {r['force_n']:+.0f} | {r['recovery_mean_s']} | {r['recovery_sd_s']} | "
+                          f"{r['falls']}/{r['trials']} |")
+            md.append("")
+            numbers["push"] = s["per_force"]
+    (out / "report.md").write_text("\n".join(md))
+    (out / "report.json").write_text(json.dumps(numbers, indent=1, default=float))
+    return numbers

@@ -1,0 +1,60 @@
+"""codesign report on a small real run: every figure, numbers that match the store."""
+import json
+
+import numpy as np
+import pytest
+
+from codesign.report import min_so_far, read_jsonl
+from conftest import run_cli
+
+FAST = ["--human", "myolegs", "--human-controller", "support", "--duration", "0.3", "--trials", "2", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def dirs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("report")
+    run_cli("run", *FAST, "--budget", "4", "--workers", "1", "--out", base / "run")
+    run_cli("compare", *FAST, "--budget", "3", "--seeds", "1", "--workers", "1", "--out", base / "cmp")
+    run_cli("validate", "tracking", "--human", "myolegs", "--human-controller", "support", "--trials", "1",
+            "--cycles", "0.3", "--workers", "1", "--out", base / "vt")
+    run_cli("validate", "push", "--human", "myolegs", "--human-controller", "support", "--trials", "1",
+            "--forces", "50", "--duration", "0.1", "--workers", "1", "--out", base / "vp")
+    run_cli("report", base / "run", "--compare", base / "cmp", "--tracking", base / "vt", "--push", base / "vp",
+            "--trials", "2", "--cycles", "0.3", "--workers", "1", "--out", base / "rep")
+    return base
+
+
+def test_every_figure_written(dirs):
+    rep = dirs / "rep"
+    for png in ("progress.png", "strategies.png", "alignment.png", "tracking.png", "push_recovery.png"):
+        assert (rep / png).stat().st_size > 10_000, png
+    md = (rep / "report.md").read_text()
+    for section in ("Optimization progress", "Strategies", "Joint-axis alignment", "Optimized design",
+                    "Tracking validation", "Push recovery"):
+        assert f"## {section}" in md
+
+
+def test_numbers_match_the_store(dirs):
+    evals = sorted(read_jsonl(dirs / "run" / "evaluations.jsonl"), key=lambda e: e["id"])
+    numbers = json.loads((dirs / "rep" / "report.json").read_text())
+    totals = [e["total"] for e in evals]
+    assert numbers["n_evaluations"] == len(evals) == 4
+    assert numbers["best_cost"] == pytest.approx(min(totals))
+    assert numbers["progress"]["C_kinematic"]["default"] == pytest.approx(evals[0]["terms"]["C_kinematic"])
+    assert f"{min(totals):.4f}" in (dirs / "rep" / "report.md").read_text()
+    cmp_evals = read_jsonl(next((dirs / "cmp").glob("co_seed*")) / "evaluations.jsonl")
+    final = min_so_far([e["total"] for e in cmp_evals])[-1] / cmp_evals[0]["total"]
+    assert numbers["strategies"]["co"]["median_final"] == pytest.approx(final)
+
+
+def test_alignment_reported_for_both_designs(dirs):
+    numbers = json.loads((dirs / "rep" / "report.json").read_text())
+    for jt in ("hip", "ankle"):
+        for design in ("default", "optimized"):
+            v = numbers["alignment"][jt][design]
+            assert np.isfinite(v["distance_m_mean"]) and 0 <= v["angle_rad_mean"] < 0.6
+
+
+def test_report_on_non_run_dir_is_one_line_error(tmp_path):
+    p = run_cli("report", tmp_path, check=False)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "not a run directory" in p.stderr
