@@ -12,6 +12,7 @@ from typing import Mapping
 import mujoco
 import numpy as np
 
+from .humankit import subtree_bodies
 from .interfaces import (CodesignError, Device, Human, HumanGeometry, Interface, Pose, Reference,
                          SimContext)
 
@@ -52,14 +53,6 @@ def measure_geometry(human: Human) -> HumanGeometry:
     return HumanGeometry(seg_pos, seg_rot, anchors, axes, outward, up, forward / np.linalg.norm(forward))
 
 
-def _subtree_ids(model, root_body: int) -> set[int]:
-    out = {root_body}
-    for b in range(root_body + 1, model.nbody):
-        if model.body_parentid[b] in out:
-            out.add(b)
-    return out
-
-
 class Composition:
     """A compiled human (+ device + interface) with named index maps and a fast design update.
 
@@ -98,7 +91,7 @@ class Composition:
     def _context(self) -> SimContext:
         m = self.model
         root_body = m.jnt_bodyid[m.joint(self.human.root_joint).id]
-        human_bodies = _subtree_ids(m, root_body)
+        human_bodies = subtree_bodies(m, root_body)
         human_dofs = np.array([v for v in range(m.nv) if m.dof_bodyid[v] in human_bodies], int)
         device_dofs = np.array([v for v in range(m.nv) if m.dof_bodyid[v] not in human_bodies
                                 and m.dof_bodyid[v] != 0], int)

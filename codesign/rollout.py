@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from .compose import Composition
+from .humankit import subtree_bodies
 from .interfaces import CodesignError, Controller, Pose
 
 LOAD_JOINTS = {"hip": "hip_flexion", "knee": "knee_angle", "ankle": "ankle_angle"}
@@ -50,14 +51,11 @@ class Recorder:
         self.muscles = ctx.human_actuators
         self.act_adr = m.actuator_actadr[self.muscles]
         self.feet = {}
-        foot_geoms = getattr(h, "foot_geoms", None)
         for k, side in enumerate("rl"):
             seg = h.segment_map.get(f"calcn_{side}")
             if seg is None:
                 continue
-            root = m.body(seg).id
-            bodies = {root} | {b for b in range(m.nbody) if self._descends(m, b, root)}
-            self.feet[k] = bodies
+            self.feet[k] = subtree_bodies(m, m.body(seg).id)
         self.loads = []
         for side in "rl":
             for name, canonical in LOAD_JOINTS.items():
@@ -67,14 +65,6 @@ class Recorder:
         self.rows: dict[str, list] = {}
         self.root_body = m.jnt_bodyid[m.joint(h.root_joint).id]
         self.pelvis = m.body(h.segment_map["pelvis"]).id
-
-    @staticmethod
-    def _descends(m, b, root):
-        while b > 0:
-            if b == root:
-                return True
-            b = m.body_parentid[b]
-        return False
 
     def capture(self, data, t: float, ref: Pose | None) -> None:
         m, comp = self.comp.model, self.comp

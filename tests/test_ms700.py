@@ -12,7 +12,7 @@ import pytest
 from codesign.interfaces import CodesignError, Pose
 from codesign_ms700 import human as ms
 from codesign_ms700.human import MSHuman700
-from codesign_myosim.human import lowest_point
+from codesign.humankit import lowest_point
 
 MODEL_DIR = Path(__file__).resolve().parents[1].parent / "shared/models/ms_human_700"
 needs_model = pytest.mark.skipif(not (MODEL_DIR / "MS-Human-700-Locomotion.xml").is_file(),

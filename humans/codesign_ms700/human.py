@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from codesign.interfaces import PELVIS_COORDS, CodesignError, Human, Pose
-from codesign_myosim.human import lowest_point
+from codesign.humankit import apply_couplings, foot_geoms, standing_height, subtree_joints
 
 VARIANTS = {"locomotion": "MS-Human-700-Locomotion.xml", "full": "MS-Human-700.xml"}
 ENV_VAR = "CODESIGN_MS700_PATH"
@@ -249,7 +249,7 @@ class MSHuman700(Human):
     # -- poses -------------------------------------------------------------------------------
     def set_pose(self, model, data, pose: Pose) -> None:
         jmap = self.joint_map
-        ids = self._human_joint_ids(model)
+        ids = subtree_joints(model, self.root_joint)
         for j in ids:  # every human hinge/slide to neutral first (device DoFs untouched)
             if int(model.jnt_type[j]) in _HINGE_SLIDE:
                 data.qpos[model.jnt_qposadr[j]] = model.qpos0[model.jnt_qposadr[j]]
@@ -287,37 +287,13 @@ class MSHuman700(Human):
         """DoF indices of the six root joints in PELVIS_COORDS order (tx, ty, tz, tilt, list, rot)."""
         return np.array([model.joint(c).dofadr[0] for c in PELVIS_COORDS], int)
 
-    def _human_joint_ids(self, model) -> list[int]:
-        """Joints of the human's kinematic tree (the subtree of the pelvis body)."""
-        root_body = model.jnt_bodyid[model.joint(self.root_joint).id]
-        ids = []
-        for j in range(model.njnt):
-            b = model.jnt_bodyid[j]
-            while b not in (0, root_body):
-                b = model.body_parentid[b]
-            if b == root_body:
-                ids.append(j)
-        return ids
-
     @functools.cached_property
     def _standing_height(self) -> float:
-        """pelvis_ty that puts the lowest foot collision point 2 mm into the floor at zero angles."""
-        m = self._compiled
-        d = mujoco.MjData(m)
-        self.set_pose(m, d, Pose(joints={}, pelvis={"pelvis_ty": 1.0}))
-        return 1.0 - lowest_point(m, d, self.foot_geoms(m)) - 0.002
+        return standing_height(self, self._compiled)
 
     def foot_geoms(self, model) -> list[int]:
-        """Collision geoms on the feet (calcaneus and its descendants: calcn_skin_*, toes_skin_*)."""
-        feet = {model.body(self.segment_map[f"calcn_{s}"]).id for s in "rl"}
-        out = []
-        for g in range(model.ngeom):
-            b = model.geom_bodyid[g]
-            while b not in feet and b != 0:
-                b = model.body_parentid[b]
-            if b in feet and (model.geom_contype[g] or model.geom_conaffinity[g]):
-                out.append(g)
-        return out
+        """Collision geoms on the feet (calcn_skin_*, toes_skin_*)."""
+        return foot_geoms(model, self.segment_map, self.name)
 
     def default_pose(self) -> Pose:
         return Pose(joints={}, pelvis={"pelvis_ty": self._standing_height})
@@ -338,21 +314,3 @@ class MSHuman700(Human):
                               f"{LOST_BODY_MASS} kg each")}
 
 
-def apply_couplings(model, data, joints: set[int] | None = None) -> None:
-    """Evaluate joint-equality polynomials y - y0 = sum c_i (x - x0)^i (and their velocity), for
-    the active joint equalities whose joints are in ``joints`` (default: all), chained."""
-    eqs = [e for e in range(model.neq) if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_JOINT)
-           and model.eq_active0[e] and (joints is None or model.eq_obj1id[e] in joints)]
-    for _ in range(3):  # chains are at most a few links deep
-        for e in eqs:
-            j1, j2 = model.eq_obj1id[e], model.eq_obj2id[e]
-            c = model.eq_data[e, :5]
-            a1 = model.jnt_qposadr[j1]
-            if j2 < 0:
-                data.qpos[a1] = model.qpos0[a1] + c[0]
-                data.qvel[model.jnt_dofadr[j1]] = 0.0
-                continue
-            a2, d2 = model.jnt_qposadr[j2], model.jnt_dofadr[j2]
-            x = data.qpos[a2] - model.qpos0[a2]
-            data.qpos[a1] = model.qpos0[a1] + c[0] + c[1] * x + c[2] * x**2 + c[3] * x**3 + c[4] * x**4
-            data.qvel[model.jnt_dofadr[j1]] = (c[1] + 2 * c[2] * x + 3 * c[3] * x**2 + 4 * c[4] * x**3) * data.qvel[d2]

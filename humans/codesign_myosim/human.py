@@ -16,7 +16,8 @@ from typing import Mapping
 import mujoco
 import numpy as np
 
-from codesign.interfaces import CodesignError, Human, Pose
+from codesign.humankit import apply_couplings, foot_geoms, standing_height, subtree_joints
+from codesign.interfaces import Human, Pose
 
 # OpenSim axes (x forward, y up, z right) expressed in the MuJoCo world (model faces -y).
 C = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -130,12 +131,14 @@ class MyoSimHuman(Human):
         root = model.joint(self.root_joint)
         qa, da = root.qposadr[0], root.dofadr[0]
         # Every human hinge/slide back to its neutral value first (device DoFs untouched).
-        for j in self._human_joint_ids(model):
+        human_joints = subtree_joints(model, self.root_joint)
+        for j in human_joints:
             if int(model.jnt_type[j]) in _SCALAR_JOINTS:   # plain ints: enum `in` numpy int is False
                 data.qpos[model.jnt_qposadr[j]] = model.qpos0[model.jnt_qposadr[j]]
                 data.qvel[model.jnt_dofadr[j]] = 0.0
+        names = {model.joint(j).name for j in human_joints}
         for name, value in _HELD_UPPER.items():
-            if name in self._joint_names(model):
+            if name in names:
                 data.qpos[model.joint(name).qposadr[0]] = value
         for canonical, value in pose.joints.items():
             if canonical in jmap:
@@ -145,7 +148,7 @@ class MyoSimHuman(Human):
         for canonical, value in pose.joint_velocities.items():
             if canonical in jmap:
                 data.qvel[model.joint(jmap[canonical]).dofadr[0]] = self.joint_sign(canonical) * value
-        self._apply_couplings(model, data)
+        apply_couplings(model, data, set(human_joints))
         # Root: place the root body so that the pelvis frame has the requested OpenSim pose.
         p = pose.pelvis
         r_pelvis = pelvis_rotation(p.get("pelvis_tilt", 0.0), p.get("pelvis_list", 0.0),
@@ -176,62 +179,12 @@ class MyoSimHuman(Human):
         w = (r1 @ r0.T - np.eye(3)) / h
         return np.array([w[2, 1], w[0, 2], w[1, 0]])
 
-    def _joint_names(self, model) -> set[str]:
-        return {model.joint(j).name for j in self._human_joint_ids(model)}
-
-    def _human_joint_ids(self, model) -> list[int]:
-        """Joints of the human's kinematic tree (the subtree of its root body)."""
-        root_body = model.jnt_bodyid[model.joint(self.root_joint).id]
-        ids = []
-        for j in range(model.njnt):
-            b = model.jnt_bodyid[j]
-            while b not in (0, root_body):
-                b = model.body_parentid[b]
-            if b == root_body:
-                ids.append(j)
-        return ids
-
-    @staticmethod
-    def _apply_couplings(model, data) -> None:
-        """Evaluate joint-equality polynomials (y - y0 = sum c_i (x - x0)^i), chained, for the
-        active joint equalities of the model."""
-        for _ in range(3):  # chains are at most a few links deep
-            for e in range(model.neq):
-                if model.eq_type[e] != mujoco.mjtEq.mjEQ_JOINT or not model.eq_active0[e]:
-                    continue
-                j1, j2 = model.eq_obj1id[e], model.eq_obj2id[e]
-                c = model.eq_data[e, :5]
-                a1 = model.jnt_qposadr[j1]
-                if j2 < 0:
-                    data.qpos[a1] = model.qpos0[a1] + c[0]
-                    data.qvel[model.jnt_dofadr[j1]] = 0.0
-                    continue
-                a2, d2 = model.jnt_qposadr[j2], model.jnt_dofadr[j2]
-                x = data.qpos[a2] - model.qpos0[a2]
-                data.qpos[a1] = model.qpos0[a1] + c[0] + c[1] * x + c[2] * x**2 + c[3] * x**3 + c[4] * x**4
-                dydx = c[1] + 2 * c[2] * x + 3 * c[3] * x**2 + 4 * c[4] * x**3
-                data.qvel[model.jnt_dofadr[j1]] = dydx * data.qvel[d2]
-
     @functools.cached_property
     def _standing_height(self) -> float:
-        """pelvis_ty that puts the lowest foot collision point 2 mm into the floor at zero angles."""
-        m = self._compiled
-        d = mujoco.MjData(m)
-        self.set_pose(m, d, Pose(joints={}, pelvis={"pelvis_ty": 1.0}))
-        mujoco.mj_forward(m, d)
-        return 1.0 - lowest_point(m, d, self.foot_geoms(m)) - 0.002
+        return standing_height(self, self._compiled)
 
     def foot_geoms(self, model) -> list[int]:
-        """Collision geoms on the feet (calcaneus and its descendants)."""
-        feet = {model.body(self.segment_map[f"calcn_{s}"]).id for s in "rl"}
-        out = []
-        for g in range(model.ngeom):
-            b = model.geom_bodyid[g]
-            while b not in feet and b != 0:
-                b = model.body_parentid[b]
-            if b in feet and (model.geom_contype[g] or model.geom_conaffinity[g]):
-                out.append(g)
-        return out
+        return foot_geoms(model, self.segment_map, self.name)
 
     def default_pose(self) -> Pose:
         return Pose(joints={}, pelvis={"pelvis_ty": self._standing_height})
@@ -240,29 +193,3 @@ class MyoSimHuman(Human):
         m = self._compiled
         return {"name": self.name, "variant": self.variant, "muscles": int(m.nu), "bodies": int(m.nbody),
                 "joints": int(m.njnt), "mass_kg": float(m.body_subtreemass[0])}
-
-
-def lowest_point(model, data, geoms) -> float:
-    """Lowest world z over the given geoms (spheres, capsules, boxes, ellipsoids, meshes via AABB)."""
-    z = np.inf
-    for g in geoms:
-        t, size = model.geom_type[g], model.geom_size[g]
-        pos, mat = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)
-        az = mat[2]  # z components of the geom's local axes: exact support functions below
-        if t == mujoco.mjtGeom.mjGEOM_SPHERE:
-            zg = pos[2] - size[0]
-        elif t == mujoco.mjtGeom.mjGEOM_CAPSULE:
-            zg = pos[2] - abs(az[2]) * size[1] - size[0]
-        elif t == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
-            zg = pos[2] - np.sqrt(np.sum((az * size) ** 2))
-        elif t == mujoco.mjtGeom.mjGEOM_CYLINDER:
-            zg = pos[2] - abs(az[2]) * size[1] - size[0] * np.sqrt(max(0.0, 1 - az[2] ** 2))
-        elif t == mujoco.mjtGeom.mjGEOM_BOX:
-            zg = pos[2] - np.abs(az) @ size
-        else:  # mesh and others: the geom's bounding box
-            aabb = model.geom_aabb[g]
-            zg = pos[2] + az @ aabb[:3] - np.abs(az) @ aabb[3:]
-        z = min(z, zg)
-    if not np.isfinite(z):
-        raise CodesignError("no foot collision geoms found to place the human on the floor")
-    return float(z)

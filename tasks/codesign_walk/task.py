@@ -8,6 +8,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from codesign.humankit import foot_geoms, lowest_point
 from codesign.interfaces import CodesignError, Human, Pose, Task
 
 from .normative import normative_reference
@@ -27,55 +28,8 @@ def _human_key(human: Human) -> str:
     return f"{type(human).__module__}.{type(human).__qualname__}:{human.name}:{sorted(human.info().items())!r}"
 
 
-def _foot_geoms(model, human: Human) -> np.ndarray:
-    """Collision geoms on the calcaneus bodies and their descendants (toes), both feet."""
-    import mujoco
-    roots = []
-    for seg in ("calcn_r", "calcn_l"):
-        body = human.segment_map.get(seg)
-        if body is None:
-            raise CodesignError(f"human '{human.name}' maps no '{seg}' segment; cannot fit pelvis height")
-        roots.append(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body))
-        if roots[-1] < 0:
-            raise CodesignError(f"human '{human.name}': body '{body}' for '{seg}' not in its model")
-    feet = set(roots)
-    for b in range(model.nbody):   # bodies are ordered parents first
-        if model.body_parentid[b] in feet and b != 0:
-            feet.add(b)
-    on_feet = np.isin(model.geom_bodyid, list(feet)) & (model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE)
-    colliding = on_feet & ((model.geom_contype != 0) | (model.geom_conaffinity != 0))
-    ids = np.flatnonzero(colliding if colliding.any() else on_feet)
-    if ids.size == 0:
-        raise CodesignError(f"human '{human.name}': no geoms on the feet; cannot fit pelvis height")
-    return ids
-
-
-def lowest_point(model, data, geoms) -> float:
-    """Lowest world z over ``geoms`` (exact for primitives, bounding box for meshes)."""
-    import mujoco
-    G = mujoco.mjtGeom
-    low = np.inf
-    for g in geoms:
-        z = data.geom_xpos[g, 2]
-        rz = data.geom_xmat[g].reshape(3, 3)[2]        # z components of the geom's local axes
-        s = model.geom_size[g]
-        t = model.geom_type[g]
-        if t == G.mjGEOM_SPHERE:
-            d = s[0]
-        elif t == G.mjGEOM_CAPSULE:
-            d = abs(rz[2]) * s[1] + s[0]
-        elif t == G.mjGEOM_CYLINDER:
-            d = abs(rz[2]) * s[1] + s[0] * np.sqrt(max(0.0, 1 - rz[2] ** 2))
-        elif t == G.mjGEOM_ELLIPSOID:
-            d = np.sqrt(np.sum((rz * s) ** 2))
-        elif t == G.mjGEOM_BOX:
-            d = np.sum(np.abs(rz) * s)
-        else:   # mesh, sdf, ...: the local bounding box (conservative)
-            c, h = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
-            z, d = z + rz @ c, np.sum(np.abs(rz) * h)
-        low = min(low, z - d)
-    return float(low)
-
+def _foot_geoms(model, human: Human) -> list[int]:
+    return foot_geoms(model, human.segment_map, human.name)
 
 def _model_data(human: Human, model=None):
     """``model`` with fresh data, or the human's own model compiled once and cached."""
