@@ -190,6 +190,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 _EXTRA_COMMANDS: list = []
+# Commands defined in their own modules register themselves here.
+from . import cli_run, cli_train  # noqa: E402,F401
 
 
 def main(argv=None) -> int:
@@ -219,4 +221,3 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-from . import cli_run  # noqa: F401

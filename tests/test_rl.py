@@ -1,0 +1,153 @@
+"""RL human motor policy: synergies, a short PPO training that must learn, the frozen controller.
+
+The learning check compares the deterministic policy on the same 8 fixed start states before and after
+training (first episode of each).  With learning rate 0 the same run stays flat (measured: length
+30.1 -> 29.5 steps, return 57.1 -> 55.6), with learning it rises (30.1 -> 41.3, 57.1 -> 72.3), so the
+thresholds below are met only by learning.  (rsl-rl's own per-iteration mean episode stats are not
+used for this: early iterations only see the episodes that end soonest, so they rise even at lr 0.)
+"""
+import importlib.util
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from codesign import registry
+from codesign.interfaces import CodesignError
+
+torch.set_num_threads(1)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def legs():
+    h = registry.create("humans", "myolegs")
+    return h, registry.create("tasks", "walk").references(h, {"trials": 10})
+
+
+def test_synergies_partition_deterministic_vasti(legs):
+    from codesign.rl.synergy import compute_synergies
+    h, refs = legs
+    a = compute_synergies(h, 20, seed=3, references=refs, samples=400)
+    b = compute_synergies(h, 20, seed=3, references=refs, samples=400)
+    assert len(a.muscles) == 80 and sorted(sum(a.group_members(), [])) == sorted(a.muscles)
+    assert a.groups == 20 and all(len(g) > 0 for g in a.group_members())
+    assert np.array_equal(a.labels, b.labels)
+    lab = dict(zip(a.muscles, a.labels))
+    for s in "rl":
+        assert lab[f"vasmed_{s}"] == lab[f"vaslat_{s}"] == lab[f"vasint_{s}"]
+    assert lab["vaslat_r"] != lab["vaslat_l"]
+    # JSON round trip
+    from codesign.rl.synergy import SynergyMap
+    c = SynergyMap.from_json(json.loads(json.dumps(a.to_json())))
+    assert np.array_equal(c.labels, a.labels)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    from codesign.rl.env import EnvConfig
+    from codesign.rl.train import TrainConfig, train
+    out = tmp_path_factory.mktemp("policy")
+    t = time.perf_counter()
+    s = train("myolegs", out=out, envs=32, iterations=40, synergies=8, seed=0, trials=10, quiet=True, eval_envs=8,
+              train_cfg=TrainConfig(hidden=(128, 128), learning_rate=1e-3, init_std=0.3, num_steps_per_env=16,
+                                    save_interval=20),
+              env_cfg=EnvConfig(push_prob=0.0, episode_s=2.0))
+    s["total_s"] = time.perf_counter() - t
+    return out, s
+
+
+def test_short_training_learns(trained):
+    out, s = trained
+    print("train", {k: s[k] for k in ("wall_s", "total_s", "env_steps", "env_steps_per_s", "eval_before", "eval_after")})
+    assert s["wall_s"] < 60.0
+    before, after = s["eval_before"], s["eval_after"]
+    assert after["mean_length"] >= 1.2 * before["mean_length"], (before, after)
+    assert after["mean_return"] >= 1.15 * before["mean_return"], (before, after)
+    # artifacts: TensorBoard events, periodic + final checkpoints, meta
+    assert list(out.glob("events.out.tfevents.*"))
+    assert {p.name for p in out.glob("model_*.pt")} >= {"model_0.pt", "model_20.pt", "model_39.pt"}
+    meta = json.loads((out / "policy_meta.json").read_text())
+    assert meta["num_actions"] == 8 and len(meta["muscles"]) == 80
+
+
+def test_policy_controller_in_rollout(trained, legs):
+    import mujoco
+    from codesign.compose import Composition
+    from codesign.rl.policy import PolicyController
+    from codesign.rollout import rollout
+    out, _ = trained
+    h, refs = legs
+    comp = Composition(h, reference=refs[2])
+    ctrl = PolicyController(checkpoint=str(out))          # directory: latest checkpoint
+    assert ctrl.policy.path.name == "model_39.pt"
+    rec, meta = rollout(comp, ctrl, None, 0.2, t0=0.1)
+    assert not meta["diverged"] and meta["duration_s"] == pytest.approx(0.2)
+    assert rec["act"].min() >= 0.0 and rec["act"].max() <= 1.0
+    d = mujoco.MjData(comp.model)
+    comp.reset(d, refs[2].pose(0.0))
+    ctrl.reset(comp.ctx, d, 0.0)
+    ctrl(comp.ctx, d, 0.0)
+    u = d.ctrl[comp.ctx.human_actuators]
+    assert u.min() >= 0.0 and u.max() <= 1.0 and u.max() > 0.0
+    # held between policy steps (100 Hz with 2 ms physics)
+    d.ctrl[:] = -1
+    ctrl(comp.ctx, d, 0.002)
+    assert np.array_equal(d.ctrl[comp.ctx.human_actuators], u)
+
+
+def test_resume_continues(trained, tmp_path):
+    from codesign.rl.train import TrainConfig, train
+    out, _ = trained
+    s = train(out=tmp_path, envs=4, iterations=1, resume=out / "model_39.pt", quiet=True,
+              train_cfg=TrainConfig(num_steps_per_env=8))
+    assert s["start_iteration"] == 40 and (tmp_path / "model_40.pt").is_file()
+
+
+def test_bad_checkpoints_are_one_line_errors(trained, tmp_path):
+    from codesign.rl.policy import PolicyController
+    out, _ = trained
+    with pytest.raises(CodesignError, match="not found"):
+        PolicyController(checkpoint=str(tmp_path / "nope.pt"))
+    with pytest.raises(CodesignError, match="needs a checkpoint"):
+        PolicyController()
+    bad = tmp_path / "model_1.pt"
+    bad.write_bytes(b"not a torch file")
+    (tmp_path / "policy_meta.json").write_text((out / "policy_meta.json").read_text())
+    with pytest.raises(CodesignError, match="cannot load"):
+        PolicyController(checkpoint=str(bad))
+    (tmp_path / "policy_meta.json").write_text("{broken")
+    with pytest.raises(CodesignError, match="not readable"):
+        PolicyController(checkpoint=str(bad))
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="a GPU is present")
+def test_cuda_refused_without_gpu():
+    from codesign.rl.train import check_device
+    with pytest.raises(CodesignError, match="CUDA"):
+        check_device("cuda")
+
+
+def test_plugin_registers_policy_controller():
+    spec = importlib.util.spec_from_file_location("codesign_policy_plugin_test",
+                                                  ROOT / "plugins/codesign_policy/plugin.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    from codesign.rl.policy import PolicyController
+    assert mod.codesign_controllers() == {"policy": PolicyController}
+    assert PolicyController.role == "human" and PolicyController.name == "policy"
+
+
+def test_cli_synergies_and_train_errors(tmp_path, capsys):
+    import codesign.cli_train  # noqa: F401 - registers the commands
+    from codesign.cli import main
+    f = tmp_path / "syn.json"
+    assert main(["synergies", "--human", "myolegs", "--groups", "12", "--samples", "200", "--out", str(f)]) == 0
+    assert len(json.loads(f.read_text())["muscle_to_group"]) == 80
+    assert main(["train", "--synergies", "x", "--out", str(tmp_path / "r")]) == 2
+    if not torch.cuda.is_available():
+        assert main(["train", "--device", "cuda", "--out", str(tmp_path / "r")]) == 2
+    assert "error" in capsys.readouterr().err
