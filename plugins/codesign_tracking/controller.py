@@ -31,7 +31,8 @@ import mujoco
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-from codesign.interfaces import MAJOR_JOINTS, Controller, Pose, SimContext
+from codesign.humankit import lowest_point, subtree_bodies
+from codesign.interfaces import MAJOR_JOINTS, CodesignError, Controller, Pose, SimContext
 
 from .qp import solve_box_lsq
 
@@ -41,57 +42,69 @@ try:  # BLAS threads fight over the two cores of a laptop-class machine; one is 
 except Exception:  # pragma: no cover - threadpoolctl ships with scipy's usual installs
     _POOL = None
 
-#: Default options.  Weights are per joint group (see ``_dof_groups``): ``major`` = the canonical
-#: MAJOR_JOINTS the human has, ``other`` = every other human DoF (coupled knee DoFs, subtalar, mtp,
-#: spine segments, shoulder girdle, hands), ``root_rot`` / ``root_z`` / ``root_xy`` = the root.
+#: Default options.  Weights are per joint group: ``major`` = the canonical MAJOR_JOINTS the human
+#: has; ``coupled`` = joints driven by a joint-equality polynomial (knee translations, patella, spine
+#: segments, shoulder girdle); ``hand`` = DoFs distal to the wrist; ``other`` = every other human DoF
+#: (subtalar, mtp, wrist, forearm, shoulder rotation, ...); ``root_rot`` / ``root_z`` / ``root_xy``.
 DEFAULTS: dict[str, Any] = dict(
     kp=100.0, kd=20.0,
     # horizontal root position is tracked weakly (its absolute value drifts; see the README)
-    root_xy_kp=4.0, root_xy_kd=10.0,
-    weights=dict(major=1.0, other=0.1, root_rot=4.0, root_z=1.0, root_xy=0.5),
+    root_xy_kp=0.0, root_xy_kd=10.0,
+    # root orientation and height (None: kp / kd); softer than the joints (see the README)
+    root_kp=25.0, root_kd=10.0,
+    weights=dict(major=1.0, other=0.01, coupled=0.0, hand=0.0, root_rot=4.0, root_z=1.0, root_xy=0.5),
     wa=1.0, wr=1.0,
     force_cap=40.0, moment_cap=20.0,
     control_every=1,
     qp_iterations=100,
-    ref_dt=0.005,
+    ref_dt=0.01,
+    # mean depth of the lower foot in the reference the controller tracks (m; None: as given)
+    foot_depth=None,
     init_activation=True,
     set_initial_pose=True,
     blas_threads=1,
+    # foot-placement balance feedback (rad per m/s and rad per m; 0 disables), its swing gating
+    # (reference foot height, m) and offset cap (rad)
+    fp_sag_v=0.5, fp_sag_d=0.0, fp_lat_v=0.5, fp_lat_d=0.5, fp_h0=0.005, fp_h1=0.02, fp_max=0.35,
+    # compare COM velocities relative to the stance foot (True) or absolute (False)
+    fp_relative=False,
 )
 
 
 def fell(ctx: SimContext, data, pelvis_fraction: float = 0.65, upper_fraction: float = 0.7) -> bool:
     """True when the human has fallen: pelvis below ``pelvis_fraction`` of its standing height, or the
-    head (torso if there is no head body) below ``upper_fraction`` of its standing height.  Standing
-    heights come from the human's ``default_pose`` (myo_sim: pelvis 0.94 m -> 0.61 m, head 1.55 m ->
-    1.08 m)."""
-    heights = _standing_heights(ctx)
-    for body, (h0, frac) in heights.items():
-        if data.xpos[body, 2] < frac * h0:
-            return True
-    return False
+    head (the torso if there is no body named ``head``) below ``upper_fraction`` of its standing
+    height.  Standing heights come from the human's ``default_pose`` (myo_sim: pelvis 0.94 m -> fall
+    below 0.61 m; head 1.55 m -> below 1.08 m)."""
+    (pelvis, hp), upper = _standing_heights(ctx)
+    if data.xpos[pelvis, 2] < pelvis_fraction * hp:
+        return True
+    return upper is not None and data.xpos[upper[0], 2] < upper_fraction * upper[1]
 
 
-def _standing_heights(ctx: SimContext) -> dict[int, tuple[float, float]]:
-    cache = ctx.options.setdefault("_tracking_standing_heights", {})
-    if cache:
-        return cache
+_HEIGHTS: dict[int, tuple] = {}
+
+
+def _standing_heights(ctx: SimContext):
+    """((pelvis body, height), (head-or-torso body, height) or None), cached per model."""
     m = ctx.model
+    hit = _HEIGHTS.get(id(m))
+    if hit is not None and hit[0] is m:
+        return hit[1]
     d = mujoco.MjData(m)
     ctx.human.set_pose(m, d, ctx.human.default_pose())
     mujoco.mj_kinematics(m, d)
     seg = ctx.human.segment_map
     pelvis = m.body(seg["pelvis"]).id
-    cache[pelvis] = (float(d.xpos[pelvis, 2]), 0.65)
     upper = None
-    try:
-        upper = m.body("head").id
-    except KeyError:
-        if "torso" in seg:
-            upper = m.body(seg["torso"]).id
-    if upper is not None and upper != pelvis:
-        cache[upper] = (float(d.xpos[upper, 2]), 0.7)
-    return cache
+    head = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "head")
+    if head < 0 and "torso" in seg:
+        head = m.body(seg["torso"]).id
+    if head >= 0 and head != pelvis:
+        upper = (head, float(d.xpos[head, 2]))
+    out = ((pelvis, float(d.xpos[pelvis, 2])), upper)
+    _HEIGHTS[id(m)] = (m, out)
+    return out
 
 
 _T = mujoco.mjtConstraint
@@ -123,6 +136,13 @@ def _quadratic_rows(p, J, qacc):
     return np.flatnonzero(active)
 
 
+GROUPS = ("major", "other", "coupled", "hand", "root_rot", "root_z", "root_xy")
+# layout of the reference's balance quantities: COM, COM velocity, calcaneus positions (r, l) and the
+# lowest point of each foot (r, l)
+_XCOM, _XCOMV, _XFOOT, _XLOW, _XLEN = 0, 3, 6, 12, 14
+_XPOS = (_XCOM, _XFOOT, _XFOOT + 3)
+
+
 class _ReferenceCache:
     """Reference qpos/qvel/qacc of the human on a time grid, from ``human.set_pose``.
 
@@ -131,10 +151,23 @@ class _ReferenceCache:
     with accelerations).  A reference whose joints repeat after ``period`` is cached over one period
     only; the root's translation then advances by its per-period displacement."""
 
-    def __init__(self, ctx: SimContext, t0: float, h: float, qidx, qpos_dof, quats):
+    def __init__(self, ctx: SimContext, t0: float, h: float, qidx, qpos_dof, quats, foot_depth=None):
         self.ctx, self.m = ctx, ctx.model
         self.scratch = mujoco.MjData(ctx.model)
         self.t0 = t0
+        m = ctx.model
+        self.root_body = int(m.jnt_bodyid[m.joint(ctx.human.root_joint).id])
+        self.feet = []
+        for side in "rl":
+            seg = ctx.human.segment_map.get(f"calcn_{side}")
+            if seg is None:
+                self.feet = []
+                break
+            bid = m.body(seg).id
+            bodies = subtree_bodies(m, bid)
+            geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in bodies
+                     and (m.geom_contype[g] or m.geom_conaffinity[g])]
+            self.feet.append((bid, geoms))
         self.qidx = qidx            # human qpos indices (into nq)
         self.qpos_dof = qpos_dof    # for scalar qpos entries: their dof (or -1 for quaternion entries)
         self.quats = quats          # list of (qpos address of w, dof address of omega)
@@ -152,15 +185,40 @@ class _ReferenceCache:
         period = float(getattr(ref, "period", 0.0) or 0.0)
         if period > 0:
             n = max(2, int(round(period / h)))
-            q0, v0 = self._eval(t0)
-            q1, v1 = self._eval(t0 + period)
+            q0, v0, x0 = self._eval(t0)
+            q1, v1, x1 = self._eval(t0 + period)
             dq = q1 - q0
             dq[self.root_lin] = 0.0
             if np.abs(dq).max() < 1e-6 and np.abs(v1 - v0).max() < 1e-5:
                 self.periodic, self.n, self.h = True, n, period / n
                 self.shift = np.zeros_like(q0)
                 self.shift[self.root_lin] = (q1 - q0)[self.root_lin]
-                self.samples[0] = (q0, v0)
+                move = (q1 - q0)[self.root_lin]
+                self.xshift = np.zeros_like(x0)
+                for a in _XPOS:
+                    self.xshift[a:a + 3] = move
+                self.samples[0] = (q0, v0, x0)
+                if foot_depth is not None and self.feet:
+                    self._refit_height(float(foot_depth))
+
+    def _refit_height(self, depth: float) -> None:
+        """Shift the whole reference vertically so that the lower foot sits ``depth`` (m, < 0: into the
+        floor) on average over the cycle.  Tasks may sink the feet ~1 cm to make sure they carry
+        weight, but MuJoCo's contact only yields ~1-2 mm under body weight: with the deeper feet the
+        joint angles cannot all be met on the real floor and the aid ended up carrying ~4 % BW."""
+        for k in range(self.n):
+            self._sample(k)
+        low = np.mean([min(x[_XLOW], x[_XLOW + 1]) for _, _, x in self.samples.values()])
+        dz = depth - low
+        zq = self.root_lin[2]
+        for k, (q, v, x) in self.samples.items():
+            q, x = q.copy(), x.copy()
+            q[zq] += dz
+            for a in _XPOS:
+                x[a + 2] += dz
+            x[_XLOW:_XLOW + 2] += dz
+            self.samples[k] = (q, v, x)
+        self.height_shift = dz
 
     def _pose(self, t: float) -> Pose:
         if self.static:
@@ -168,18 +226,29 @@ class _ReferenceCache:
         return self.ctx.reference.pose(t)
 
     def _eval(self, t: float):
-        d = self.scratch
-        self.ctx.human.set_pose(self.m, d, self._pose(t))
-        return d.qpos[self.qidx].copy(), d.qvel[self.dofs].copy()
+        """qpos (human entries), qvel (human dofs) and the balance quantities ``_X*``."""
+        d, m = self.scratch, self.m
+        self.ctx.human.set_pose(m, d, self._pose(t))
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_comVel(m, d)
+        mujoco.mj_subtreeVel(m, d)
+        x = np.zeros(_XLEN)
+        x[_XCOM:_XCOM + 3] = d.subtree_com[self.root_body]
+        x[_XCOMV:_XCOMV + 3] = d.subtree_linvel[self.root_body]
+        for k, (bid, geoms) in enumerate(self.feet):
+            x[_XFOOT + 3 * k:_XFOOT + 3 * k + 3] = d.xpos[bid]
+            x[_XLOW + k] = lowest_point(m, d, geoms) if geoms else d.xpos[bid, 2]
+        return d.qpos[self.qidx].copy(), d.qvel[self.dofs].copy(), x
 
     def _sample(self, j: int):
-        """(q, v) at grid index j (absolute, from t0)."""
+        """(q, v, x) at grid index j (absolute, from t0)."""
         if self.periodic:
             k, c = j % self.n, j // self.n
             if k not in self.samples:
                 self.samples[k] = self._eval(self.t0 + k * self.h)
-            q, v = self.samples[k]
-            return (q + c * self.shift if c else q), v
+            q, v, x = self.samples[k]
+            return ((q + c * self.shift, v, x + c * self.xshift) if c else (q, v, x))
         if j not in self.samples:
             self.samples[j] = self._eval(self.t0 + j * self.h)
         return self.samples[j]
@@ -202,12 +271,12 @@ class _ReferenceCache:
     def at(self, t: float):
         """Reference (q over human qpos entries, v and a over human dofs) at time t."""
         if self.static:
-            q, v = self._sample(0)
-            return q, v, np.zeros_like(v)
+            q, v, x = self._sample(0)
+            return q, v, np.zeros_like(v), np.r_[x, np.zeros(6)]
         u = (t - self.t0) / self.h
         j = int(np.floor(u))
         s = u - j
-        qs, vs = zip(*(self._sample(k) for k in (j - 1, j, j + 1, j + 2)))
+        qs, vs, xs = zip(*(self._sample(k) for k in (j - 1, j, j + 1, j + 2)))
         a0 = (vs[2] - vs[0]) / (2 * self.h)
         a1 = (vs[3] - vs[1]) / (2 * self.h)
         h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
@@ -217,28 +286,39 @@ class _ReferenceCache:
             q[qa:qa + 4] /= np.linalg.norm(q[qa:qa + 4])
         v = h00 * vs[1] + h10 * hh * a0 + h01 * vs[2] + h11 * hh * a1
         a = (1 - s) * a0 + s * a1
-        return q, v, a
+        x = (1 - s) * xs[1] + s * xs[2]
+        # the feet's reference velocities (finite difference over the grid cell), appended
+        return q, v, a, np.r_[x, (xs[2] - xs[1])[_XFOOT:_XFOOT + 6] / self.h]
 
 
 class TrackingController(Controller):
     """Muscle-driven tracking of ``ctx.reference`` with a bounded root residual ("balance aid").
 
     Options (keyword arguments; defaults in ``DEFAULTS``):
-      kp, kd              PD gains of the desired acceleration (1/s^2, 1/s) on every tracked DoF
-      root_xy_kp/kd       gains on the root's horizontal translation (weak: absolute position drifts)
-      weights             per-group tracking weights {major, other, root_rot, root_z, root_xy}; keys
-                          may also be canonical or model joint names (that joint's DoFs)
+      kp, kd              PD gains of the desired acceleration (1/s^2, 1/s) on the tracked joints
+      root_kp, root_kd    gains on root orientation and height (None: kp, kd)
+      root_xy_kp/kd       gains on the root's horizontal translation (default: velocity only; the
+                          absolute position drifts and is not a tracking goal)
+      weights             per-group tracking weights {major, other, coupled, hand, root_rot, root_z,
+                          root_xy}; any other key is a canonical or model joint name (its DoFs)
       wa                  activation regularisation weight (sum a^2)
-      wr                  residual regularisation weight (sum (r_i / cap_i)^2)
+      wr                  balance-aid regularisation weight (sum (r_i / cap_i)^2)
       force_cap           balance-aid force cap per world axis (N)
       moment_cap          balance-aid moment cap per world axis (N m)
-      control_every       solve the QP every k physics steps; in between the target activations and
-                          the aid are held (the excitation is recomputed each step to keep a*)
-      qp_iterations       projected-Newton iteration cap
+      control_every       solve the QP every k physics steps, holding the target activations and the
+                          aid in between (the excitation is recomputed each step to keep a*)
+      qp_iterations       active-set iteration cap (the plan needs the exact optimum: see README)
       ref_dt              reference cache grid (s)
+      foot_depth          refit the reference height so the lower foot sits this deep (m), or None
       init_activation     at reset, set the muscles' activations to a static plan (no start transient)
       set_initial_pose    at reset, put the human on the reference pose at t0 (with velocities)
       blas_threads        BLAS threads used inside the controller (None: leave as is)
+      fp_sag_v, fp_sag_d  foot placement: swing-hip flexion offset per m/s of COM velocity error and
+                          per m of COM-over-stance-foot error (rad per m/s, rad per m)
+      fp_lat_v, fp_lat_d  the same on hip adduction, lateral direction
+      fp_h0, fp_h1        swing gating: offsets ramp in as the reference foot rises from h0 to h0+h1 (m)
+      fp_max              offset cap (rad)
+      fp_relative         velocity error relative to the stance foot instead of absolute
     """
     role = "human"
     name = "tracking"
@@ -246,13 +326,14 @@ class TrackingController(Controller):
     def __init__(self, **options):
         unknown = set(options) - set(DEFAULTS)
         if unknown:
-            raise ValueError(f"tracking: unknown options {sorted(unknown)}; known: {sorted(DEFAULTS)}")
+            raise CodesignError(f"tracking: unknown option(s) {', '.join(sorted(unknown))} "
+                                f"(known: {', '.join(sorted(DEFAULTS))})")
         opts = {**DEFAULTS, **options}
         opts["weights"] = {**DEFAULTS["weights"], **(options.get("weights") or {})}
         self.options = opts
         self._aid = np.zeros(6)
         self._extras: dict[str, np.ndarray] = {}
-        self.timing = {"plan": 0.0, "calls": 0, "plans": 0}
+        self.timing = {"plan": 0.0, "calls": 0, "plans": 0, "qp_iters": 0}
 
     # ------------------------------------------------------------------ setup
     def reset(self, ctx: SimContext, data, t0: float) -> None:
@@ -297,6 +378,7 @@ class TrackingController(Controller):
         # per-DoF weights and gains
         w, kp, kd = self._dof_weights(ctx)
         self.track = np.flatnonzero(w > 0)
+        self._eye_T = np.ascontiguousarray(np.eye(m.nv)[:, self.track])
         self.sqrt_w = np.sqrt(w[self.track])
         self.kp, self.kd = kp, kd
         self.major_dofs = self._major_dofs(ctx)
@@ -311,12 +393,26 @@ class TrackingController(Controller):
         self.pred = mujoco.MjData(m)
         self.Mfull = np.zeros((m.nv, m.nv))
         self.Rfull = np.zeros((m.nu, m.nv))
-        self._ref = _ReferenceCache(ctx, t0, float(o["ref_dt"]), self.qidx, qdof, quats)
+        # muscles that cross no tracked DoF (finger intrinsics when the hand is untracked) stay out of
+        # the QP: their target is the fastest decay, so they relax
+        mujoco.mj_forward(m, data)
+        mujoco.mju_sparse2dense(self.Rfull, data.actuator_moment, data.moment_rownnz, data.moment_rowadr,
+                                data.moment_colind)
+        self.idle = np.abs(self.Rfull[self.hum_act][:, self.track]).max(axis=1, initial=0.0) < 1e-9
+        self._ref = _ReferenceCache(ctx, t0, float(o["ref_dt"]), self.qidx, qdof, quats, o["foot_depth"])
         self._qref_full = np.zeros(m.nq)
         self._err = np.zeros(m.nv)
+        self._heading = np.array([1.0, 0.0])
+        self._setup_foot_placement(ctx)
 
         if o["set_initial_pose"]:
             ctx.human.set_pose(m, data, self._ref._pose(t0))
+            dz = getattr(self._ref, "height_shift", 0.0)
+            if dz:   # start on the refitted height; free device modules move with the human
+                data.qpos[self.root_qa + 2] += dz
+                for j in np.unique(m.dof_jntid[np.asarray(ctx.device_dofs, int)]):
+                    if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+                        data.qpos[m.jnt_qposadr[j] + 2] += dz
         mujoco.mj_forward(m, data)
         self._step = 0
         self._warm = None
@@ -327,7 +423,7 @@ class TrackingController(Controller):
         if o["init_activation"]:
             with self._threads():
                 mujoco.mj_copyData(self.pred, m, data)
-                u = self._plan(self.pred, t0, data.act[self.actadr], np.zeros(n_a), np.ones(n_a),
+                u = self._plan(self.pred, t0, data.act[self.actadr], np.zeros(n_a), np.where(self.idle, 0.0, 1.0),
                                forward=True)
             data.act[self.actadr] = u[:n_a]
             self._u = u
@@ -348,23 +444,56 @@ class TrackingController(Controller):
         nv = m.nv
         w, kp, kd = np.zeros(nv), np.full(nv, float(o["kp"])), np.full(nv, float(o["kd"]))
         w[self.hdofs] = W["other"]
+        w[self._coupled_dofs(ctx)] = W["coupled"]
+        w[self._hand_dofs(ctx)] = W["hand"]
         major = self._major_dofs(ctx)
         w[major] = W["major"]
         r = self.root_da
         w[r:r + 2], w[r + 2], w[r + 3:r + 6] = W["root_xy"], W["root_z"], W["root_rot"]
+        if o["root_kp"] is not None:
+            kp[r + 2:r + 6] = float(o["root_kp"])
+        if o["root_kd"] is not None:
+            kd[r + 2:r + 6] = float(o["root_kd"])
         kp[r:r + 2], kd[r:r + 2] = float(o["root_xy_kp"]), float(o["root_xy_kd"])
         names = {**{k: m.joint(v).name for k, v in ctx.human_joints.items()}}
         for key, val in W.items():
-            if key in ("major", "other", "root_rot", "root_z", "root_xy"):
+            if key in GROUPS:
                 continue
             jname = names.get(key, key)
             try:
                 j = m.joint(jname)
             except KeyError:
-                raise ValueError(f"tracking: weights key {key!r} is neither a group nor a joint") from None
+                raise CodesignError(f"tracking: weights key {key!r} is neither a group ({', '.join(GROUPS)}) "
+                                    f"nor a joint") from None
             nd = {0: 6, 1: 3}.get(int(m.jnt_type[j.id]), 1)
             w[j.dofadr[0]:j.dofadr[0] + nd] = float(val)
         return w, kp, kd
+
+    @staticmethod
+    def _coupled_dofs(ctx):
+        """DoFs of joints driven by an active joint-equality polynomial (knee translations, patella,
+        spine segments, shoulder girdle): their motion follows the independent joint, so tracking
+        them would only duplicate (and, the equalities being soft, fight) the independent one."""
+        m = ctx.model
+        out = [m.jnt_dofadr[m.eq_obj1id[e]] for e in range(m.neq)
+               if m.eq_type[e] == mujoco.mjtEq.mjEQ_JOINT and m.eq_active0[e]]
+        return np.intersect1d(np.asarray(out, int), np.asarray(ctx.human_dofs, int))
+
+    @staticmethod
+    def _hand_dofs(ctx):
+        """DoFs distal to the wrist (fingers and thumb): bodies below the body of the canonical
+        ``wrist_flexion_*`` joint.  Untracked by default: 40 DoFs of a 416-muscle body that walking
+        does not need, and with them the muscles that only cross them leave the QP."""
+        m = ctx.model
+        out = []
+        for side in "rl":
+            j = ctx.human_joints.get(f"wrist_flexion_{side}")
+            if j is None:
+                continue
+            wb = m.jnt_bodyid[j]
+            below = subtree_bodies(m, wb) - {wb}
+            out += [v for v in range(m.nv) if m.dof_bodyid[v] in below]
+        return np.intersect1d(np.asarray(out, int), np.asarray(ctx.human_dofs, int))
 
     def _major_dofs(self, ctx):
         m = ctx.model
@@ -381,6 +510,7 @@ class TrackingController(Controller):
         if self._step % int(self.options["control_every"]) == 0:
             act = data.act[self.actadr]
             lo, hi = self._reachable(act)
+            hi = np.where(self.idle, lo, hi)
             with self._threads():
                 mujoco.mj_copyData(self.pred, m, data)
                 mujoco.mj_step(m, self.pred)     # s(t + dt); ctrl cannot change it (actearly = 0)
@@ -457,12 +587,16 @@ class TrackingController(Controller):
         B[da:da + 3, n_a:n_a + 3] = np.eye(3)
         B[da + 3:da + 6, n_a + 3:] = Rroot.T      # world moment -> body-frame generalized force
         Kc = cho_factor(K, lower=True, check_finite=False)
-        A = cho_solve(Kc, B, check_finite=False)
+        T = self.track
+        # only the tracked rows of K^-1 B are needed: (K^-1)[T] = solve(K, I[:, T])' (K symmetric)
+        A_T = cho_solve(Kc, self._eye_T, check_finite=False).T @ B
         # desired acceleration
-        qr, vr, ar = self._ref.at(t)
+        qr, vr, ar, xr = self._ref.at(t)
         qfull = self._qref_full
         qfull[:] = p.qpos
         qfull[self.qidx] = qr
+        if self._fp_joints:
+            self._foot_placement(p, qfull, xr)
         err = self._err
         mujoco.mj_differentiatePos(m, err, 1.0, p.qpos, qfull)
         vfull = p.qvel.copy()
@@ -471,21 +605,88 @@ class TrackingController(Controller):
         afull[self.hdofs] = ar
         qdes = afull + self.kp * err + self.kd * (vfull - p.qvel)
         u0 = np.r_[a0, np.zeros(6)]
-        c = qacc0 - A @ u0
-        T = self.track
-        At = A[T] * self.sqrt_w[:, None]
-        bt = (qdes[T] - c[T]) * self.sqrt_w
+        c_T = qacc0[T] - A_T @ u0
+        At = A_T * self.sqrt_w[:, None]
+        bt = (qdes[T] - c_T) * self.sqrt_w
         lo = np.r_[a_lo, self.u_lo[n_a:]]
         hi = np.r_[a_hi, self.u_hi[n_a:]]
         res = solve_box_lsq(At, bt, self.reg, lo, hi, x0=np.clip(self._u, lo, hi), warm=self._warm,
-                            max_iter=int(self.options["qp_iterations"]))
+                               max_iter=int(self.options["qp_iterations"]))
+        self.timing["qp_iters"] += res.iterations
         self._warm = res.warm
-        self._debug = (c, A, res.x, qdes)
+        if getattr(self, "_keep_debug", False):   # development: the full affine model
+            A = cho_solve(Kc, B, check_finite=False)
+            self._debug = (qacc0 - A @ u0, A, res.x, qdes)
         md = self.major_dofs
         self._extras = {"qp_iterations": np.array(res.iterations),
                         "qp_converged": np.array(res.converged),
                         "major_error": np.array(float(np.sqrt(np.mean(err[md] ** 2))) if md.size else 0.0)}
         return res.x
+
+    def _setup_foot_placement(self, ctx):
+        """Hip joints the foot-placement feedback moves: {side: (flexion qpos, sign, adduction qpos, sign)}."""
+        m = ctx.model
+        self._fp_joints = {}
+        gains = [self.options[k] for k in ("fp_sag_v", "fp_sag_d", "fp_lat_v", "fp_lat_d")]
+        if not any(gains) or not self._ref.feet or self._ref.static:
+            return
+        for side in "rl":
+            names = (f"hip_flexion_{side}", f"hip_adduction_{side}")
+            if all(n in ctx.human_joints for n in names):
+                self._fp_joints[side] = tuple(
+                    v for n in names for v in (m.jnt_qposadr[ctx.human_joints[n]], ctx.human.joint_sign(n),
+                                               m.jnt_range[ctx.human_joints[n]] if m.jnt_limited[ctx.human_joints[n]]
+                                               else np.array([-np.inf, np.inf])))
+        self._fp_offsets = np.zeros(4)
+
+    def _foot_placement(self, p, qref, xr):
+        """SIMBICON-style balance feedback on the reference: the swing hip's flexion and adduction targets
+        move with the deviation of the COM velocity (and of the COM-to-stance-foot offset) from the
+        reference's, so a body that runs ahead or drifts sideways steps to catch itself.  The swing
+        weight of a foot ramps from 0 to 1 as its reference height goes from ``fp_h0`` to ``fp_h0 + fp_h1``."""
+        o, m = self.options, self.m
+        mujoco.mj_subtreeVel(m, p)
+        rb = self.root_body
+        com, comv = p.subtree_com[rb], p.subtree_linvel[rb]
+        vref = xr[_XCOMV:_XCOMV + 3]
+        f = vref[:2].copy()
+        speed = float(np.hypot(*f))
+        if speed > 0.1:
+            self._heading = f / speed
+        f = self._heading
+        r = np.array([f[1], -f[0]])                       # heading x up: the walker's right
+        lows = xr[_XLOW:_XLOW + 2]
+        k = int(np.argmin(lows))                          # stance foot in the reference
+        bid = self._ref.feet[k][0]
+        foot_ref = xr[_XFOOT + 3 * k:_XFOOT + 3 * k + 3]
+        foot_vref = xr[_XLEN + 3 * k:_XLEN + 3 * k + 3]
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(m, p, mujoco.mjtObj.mjOBJ_BODY, bid, vel, 0)
+        # relative to the stance foot: a reference whose stance foot slides (legs shorter than the
+        # subject's) then asks for the speed the legs actually produce, not the reference's
+        dd = (com - p.xpos[bid])[:2] - (xr[_XCOM:_XCOM + 3] - foot_ref)[:2]
+        if o["fp_relative"]:
+            dv = (comv - vel[3:])[:2] - (vref - foot_vref)[:2]
+        else:
+            dv = (comv - vref)[:2]
+        sag = float(o["fp_sag_v"]) * (dv @ f) + float(o["fp_sag_d"]) * (dd @ f)
+        lat = float(o["fp_lat_v"]) * (dv @ r) + float(o["fp_lat_d"]) * (dd @ r)
+        cap = float(o["fp_max"])
+        offsets = np.zeros(4)
+        for i, side in enumerate("rl"):
+            if side not in self._fp_joints:
+                continue
+            w = float(np.clip((lows[i] - o["fp_h0"]) / o["fp_h1"], 0.0, 1.0))
+            if w <= 0.0:
+                continue
+            qf, sf, rf, qa, sa, ra = self._fp_joints[side]
+            dflex = np.clip(w * sag, -cap, cap)
+            # COM drifting to the walker's right: the right swing leg abducts, the left one adducts
+            dadd = np.clip(w * lat * (-1.0 if side == "r" else 1.0), -cap, cap)
+            qref[qf] = np.clip(qref[qf] + sf * dflex, *rf)
+            qref[qa] = np.clip(qref[qa] + sa * dadd, *ra)
+            offsets[2 * i:2 * i + 2] = dflex, dadd
+        self._fp_offsets = offsets
 
     # ------------------------------------------------------------------ reports
     def aid(self) -> np.ndarray:

@@ -1,0 +1,152 @@
+"""The ``tracking`` human controller: box-QP solver, walking on myolegs, the balance aid's bookkeeping,
+and use with an exoskeleton in the model."""
+import mujoco
+import numpy as np
+import pytest
+from scipy.optimize import lsq_linear
+
+from codesign import registry
+from codesign.compose import Composition
+from codesign.interfaces import MAJOR_JOINTS, CodesignError
+from codesign_tracking.controller import TrackingController, fell
+from codesign_tracking.qp import solve_box_lsq, solve_box_qp
+
+# Measured (myolegs, built-in normative gait, defaults, 0.6 s from t0 = 0): mean major-joint RMS
+# 1.07 deg (0.8 s: 1.3 deg); the bound leaves margin for platform differences and reference edits.
+WALK_RMS_BOUND_DEG = 3.0
+
+
+def _random_problem(rng, m, n):
+    A = rng.normal(size=(m, n)) * rng.uniform(1, 100)
+    b = rng.normal(size=m) * 100
+    d = np.full(n, rng.uniform(0.01, 10))
+    lo, hi = np.zeros(n), np.ones(n)
+    lo[-6:], hi[-6:] = -40.0, 40.0            # like the 6 capped root residuals
+    return A, b, d, lo, hi
+
+
+def _reference_solution(A, b, d, lo, hi):
+    aug = np.vstack([A, np.diag(np.sqrt(d))])
+    return lsq_linear(aug, np.r_[b, np.zeros(len(d))], bounds=(lo, hi), method="bvls", tol=1e-12).x
+
+
+def test_box_qp_matches_scipy_bounded_least_squares():
+    rng = np.random.default_rng(0)
+    for trial in range(30):
+        m = int(rng.integers(3, 25))
+        A, b, d, lo, hi = _random_problem(rng, m, int(rng.integers(m + 6, 70)))
+        ref = _reference_solution(A, b, d, lo, hi)
+        H, f = A.T @ A + np.diag(d), -A.T @ b
+
+        def value(x):
+            return 0.5 * x @ H @ x + f @ x
+
+        for res in (solve_box_lsq(A, b, d, lo, hi, max_iter=500), solve_box_qp(H, f, lo, hi, max_iter=500)):
+            assert res.converged
+            assert np.all(res.x >= lo) and np.all(res.x <= hi)
+            # same optimum (the objective is strictly convex, so the minimiser is unique)
+            assert value(res.x) <= value(ref) + 1e-9 * abs(value(ref))
+            assert np.abs(res.x - ref).max() < 1e-6 * (1 + np.abs(ref).max())
+
+
+def test_box_qp_warm_start_reuses_the_active_set():
+    rng = np.random.default_rng(1)
+    A, b, d, lo, hi = _random_problem(rng, 30, 120)
+    cold = solve_box_lsq(A, b, d, lo, hi, max_iter=500)
+    b2 = b + rng.normal(size=b.size)                # the next control step: a nearby problem
+    warm = solve_box_lsq(A, b2, d, lo, hi, x0=cold.x, warm=cold.warm, max_iter=500)
+    again = solve_box_lsq(A, b2, d, lo, hi, max_iter=500)
+    assert warm.converged and np.allclose(warm.x, again.x, atol=1e-8)
+    assert warm.iterations < again.iterations
+
+
+@pytest.fixture(scope="module")
+def legs():
+    human = registry.create("humans", "myolegs")
+    ref = registry.create("tasks", "walk").references(human)[0]
+    return Composition(human, reference=ref)
+
+
+def test_registered_as_human_controller():
+    c = registry.create("controllers", "tracking")
+    assert isinstance(c, TrackingController) and c.role == "human" and c.name == "tracking"
+    with pytest.raises(CodesignError, match="unknown option"):
+        TrackingController(kpp=1.0)
+
+
+def test_fell_helper(legs):
+    m, ctx = legs.model, legs.ctx
+    d = mujoco.MjData(m)
+    legs.reset(d)
+    assert not fell(ctx, d)
+    d.qpos[2] -= 0.5                                # drop the root half a metre
+    mujoco.mj_kinematics(m, d)
+    assert fell(ctx, d)
+
+
+def test_walks_myolegs_with_bounded_aid(legs):
+    m, ctx = legs.model, legs.ctx
+    ctrl = TrackingController()
+    d = mujoco.MjData(m)
+    legs.reset(d, ctx.reference.pose(0.0))
+    ctrl.reset(ctx, d, 0.0)
+    root = m.joint(ctx.human.root_joint)
+    da = root.dofadr[0]
+    root_body = m.jnt_bodyid[root.id]
+    caps = np.r_[np.full(3, ctrl.options["force_cap"]), np.full(3, ctrl.options["moment_cap"])]
+    scratch = mujoco.MjData(m)
+    majors = [c for c in MAJOR_JOINTS if c in ctx.human_joints]
+    qadr = np.array([m.jnt_qposadr[ctx.human_joints[c]] for c in majors])
+    err, aids = [], []
+    steps = int(round(0.6 / m.opt.timestep))
+    for k in range(steps):
+        t = k * m.opt.timestep
+        d.qfrc_applied[:] = 0.0
+        d.qfrc_applied[6:] = 0.25                   # someone else's entries: must survive
+        ctrl(ctx, d, t)
+        u = d.ctrl[ctx.human_actuators]
+        assert np.all((u >= 0.0) & (u <= 1.0))
+        aid = ctrl.aid()
+        assert np.all(np.abs(aid) <= caps + 1e-9)
+        # the reported world wrench is exactly what went into qfrc_applied on the root DoFs
+        R = d.xmat[root_body].reshape(3, 3)
+        np.testing.assert_allclose(d.qfrc_applied[da:da + 3], aid[:3], atol=1e-12)
+        np.testing.assert_allclose(R @ d.qfrc_applied[da + 3:da + 6], aid[3:], atol=1e-9)
+        assert np.all(d.qfrc_applied[6:] == 0.25)
+        d.qfrc_applied[6:] = 0.0
+        aids.append(aid)
+        mujoco.mj_step(m, d)
+        assert np.isfinite(d.qacc).all()
+        assert not fell(ctx, d), f"fell at t = {t:.3f} s"
+        if k % 10 == 9:
+            ctx.human.set_pose(m, scratch, ctx.reference.pose(t + m.opt.timestep))
+            err.append(d.qpos[qadr] - scratch.qpos[qadr])
+    rms = np.sqrt(np.mean(np.square(err), axis=0))
+    assert np.degrees(rms.mean()) < WALK_RMS_BOUND_DEG, dict(zip(majors, np.degrees(rms).round(2)))
+    aids = np.array(aids)
+    assert np.abs(aids).max() > 0.0                 # the aid exists and is used ...
+    assert np.sqrt(np.mean(np.sum(aids[:, :3] ** 2, 1))) < np.linalg.norm(caps[:3])   # ... within caps
+    assert ctrl.extras()["qp_iterations"] >= 0
+
+
+def test_with_exoskeleton_writes_only_human_actuators():
+    human = registry.create("humans", "myolegs")
+    ref = registry.create("tasks", "walk").references(human)[0]
+    comp = Composition(human, registry.create("devices", "openexo"), registry.create("interfaces", "straps"),
+                       reference=ref)
+    m, ctx = comp.model, comp.ctx
+    assert ctx.device_actuators.size and ctx.device_dofs.size
+    d = mujoco.MjData(m)
+    comp.reset(d, ctx.reference.pose(0.0))
+    ctrl = TrackingController(control_every=2)
+    ctrl.reset(ctx, d, 0.0)
+    sentinel = np.linspace(-0.5, 0.5, ctx.device_actuators.size)
+    for k in range(100):
+        d.ctrl[ctx.device_actuators] = sentinel
+        ctrl(ctx, d, k * m.opt.timestep)
+        assert np.array_equal(d.ctrl[ctx.device_actuators], sentinel)
+        assert np.all(d.qfrc_applied[ctx.device_dofs] == 0.0)
+        d.ctrl[ctx.device_actuators] = 0.0          # unpowered exo while it walks
+        mujoco.mj_step(m, d)
+        assert np.isfinite(d.qacc).all()
+    assert not fell(ctx, d)
