@@ -44,6 +44,13 @@ class Recorder:
         self.jq = np.array([m.jnt_qposadr[ctx.human_joints[j]] for j in self.joints], int)
         self.jd = np.array([m.jnt_dofadr[ctx.human_joints[j]] for j in self.joints], int)
         self.sign = np.array([h.joint_sign(j) for j in self.joints])
+        # The reference is recorded as the model can reach it: clipped to each joint's range (the
+        # human's set_pose clips the same way), so tracking error never counts unreachable angles.
+        lim = [m.jnt_range[ctx.human_joints[j]] if m.jnt_limited[ctx.human_joints[j]] else (-np.inf, np.inf)
+               for j in self.joints]
+        lo, hi = np.array([a for a, _ in lim]), np.array([b for _, b in lim])
+        self.ref_lo = np.where(self.sign > 0, lo, -hi) / np.abs(self.sign)
+        self.ref_hi = np.where(self.sign > 0, hi, -lo) / np.abs(self.sign)
         self.pairs = [p for p in ctx.pairs if p.canonical in ctx.human_joints]
         self.ph = np.array([ctx.human_joints[p.canonical] for p in self.pairs], int)
         self.pd = np.array([m.joint(p.device_joint).id for p in self.pairs], int)
@@ -74,7 +81,7 @@ class Recorder:
         put("human_q", self.sign * data.qpos[self.jq])
         put("human_qd", self.sign * data.qvel[self.jd])
         if ref is not None:
-            put("ref_q", [ref.joints.get(j, np.nan) for j in self.joints])
+            put("ref_q", np.clip([ref.joints.get(j, np.nan) for j in self.joints], self.ref_lo, self.ref_hi))
             put("ref_qd", [ref.joint_velocities.get(j, np.nan) for j in self.joints])
         put("act", data.act[self.act_adr])
         put("muscle_force", -data.actuator_force[self.muscles])

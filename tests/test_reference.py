@@ -11,7 +11,8 @@ from codesign.interfaces import MAJOR_JOINTS, PELVIS_COORDS, CodesignError, Huma
 from codesign_walk import opensim
 from codesign_walk.normative import normative_curves, normative_reference
 from codesign_walk.reference import PeriodicReference, design_matrix
-from codesign_walk.task import WalkTask, fit_pelvis_height, fit_speed, foot_heights, stance_speeds
+from codesign_walk.task import (WalkTask, fit_ground_contact, fit_pelvis_height, fit_speed, foot_heights,
+                                stance_speeds)
 
 SHARED_TRIAL = Path(__file__).resolve().parents[1].parent / "shared/data/gait/opensim_gait10dof18musc_walk_ik.mot"
 DEG = math.pi / 180
@@ -308,7 +309,9 @@ def test_walk_task_builtin_and_file(tmp_path):
     refs = task.references(FakeHuman(), {"trials": 3, "seed": 1})
     assert len(refs) == 3 and all(isinstance(r, PeriodicReference) for r in refs)
     assert len({round(r.period, 6) for r in refs}) == 3
-    assert all(r.pelvis_height_offset < -0.05 for r in refs)
+    # default belt_speed "auto": per-frame ground contact, the lowest foot point 1 cm in the floor
+    low = foot_heights(refs[0], FakeHuman())
+    assert np.abs(low + 0.01).max() < 0.005, np.round(low, 4)
     assert task.default_duration() == pytest.approx(2 * normative_reference(0).period)
     f = tmp_path / "walk.mot"
     f.write_text(_mot_text())
@@ -360,7 +363,7 @@ def test_fit_speed_matches_stance_foot():
     v = stance_speeds(ref, human)
     assert np.median(v) == pytest.approx(ref.speed)
     auto = WalkTask(trials=2, belt_speed="auto").references(human, {})
-    assert auto[0].speed == pytest.approx(ref.speed)
+    assert auto[0].speed == pytest.approx(fit_ground_contact(normative_reference(0), human).speed)
     fixed = WalkTask(trials=2, belt_speed=1.1).references(human, {})
     assert all(r.speed == 1.1 for r in fixed)
 
@@ -371,3 +374,37 @@ def test_reference_pickles():
     ref = normative_reference(3).replace(phase=0.4, pelvis_height_offset=-0.02)
     back = pickle.loads(pickle.dumps(ref))
     assert back.pose(0.3) == ref.pose(0.3) and back.period == ref.period
+
+
+def test_ground_contact_fit_stance_foot_does_not_slip():
+    """After fit_ground_contact the stance foot's lowest material point stands still in the world
+    (away from the instants the stance foot changes) and sits 1 cm in the floor on every frame."""
+    import mujoco
+
+    from codesign.humankit import lowest_point
+    human = FakeHuman()
+    ref = fit_ground_contact(normative_reference(0), human)
+    m = human.build_spec().compile()
+    d = mujoco.MjData(m)
+    from codesign.humankit import foot_geoms
+    feet = {}
+    for g in foot_geoms(m, human.segment_map):
+        feet.setdefault(m.body(m.geom_bodyid[g]).name, []).append(g)
+    slips, h = [], 1e-4
+    for t in np.linspace(0, ref.period, 60, endpoint=False):
+        human.set_pose(m, d, ref.pose(t))
+        foot = min(feet, key=lambda k: lowest_point(m, d, feet[k]))
+        z0 = lowest_point(m, d, feet[foot])
+        g = min(feet[foot], key=lambda k: lowest_point(m, d, [k]))
+        b = m.geom_bodyid[g]
+        p = d.geom_xpos[g].copy()
+        p[2] = z0
+        local = d.xmat[b].reshape(3, 3).T @ (p - d.xpos[b])
+        human.set_pose(m, d, ref.pose(t + h))
+        other = min(feet, key=lambda k: lowest_point(m, d, feet[k]))
+        if other != foot:
+            continue
+        v = (d.xpos[b] + d.xmat[b].reshape(3, 3) @ local - p) / h
+        slips.append(np.linalg.norm(v[:2]))
+        assert z0 == pytest.approx(-0.01, abs=5e-3)   # 8 harmonics smooth the kinks at foot changes
+    assert np.median(slips) < 0.1, np.round(slips, 3)

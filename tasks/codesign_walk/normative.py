@@ -47,11 +47,11 @@ JOINT_TABLES = {
     # Kadaba: small internal rotation in stance, external around toe-off/early swing
     "hip_rotation": [(0, 2), (15, 5), (35, 2), (50, -1), (65, -6), (80, -2), (92, 2), (100, 2)],
     # Perry/Winter: 5 at HS, ~19 loading response at 15 %, ~5 at 40 %, 40 at toe-off, ~62 at 72 %
-    "knee_angle": [(0, 5), (5, 11), (15, 19), (25, 14), (40, 5), (50, 10), (60, 37), (66, 55), (72, 62),
-                   (80, 50), (90, 20), (96, 5), (100, 5)],
+    "knee_angle": [(0, 5), (5, 11), (15, 19), (25, 14), (40, 6), (45, 8), (50, 14), (60, 38), (66, 55),
+                   (72, 62), (80, 52), (86, 38), (91, 22), (96, 8), (100, 5)],
     # Winter/Perry: -6 after HS, +10 dorsiflexion at ~45 %, ~-16 plantarflexion at 62 %
     "ankle_angle": [(0, 0), (7, -6), (15, -2), (30, 5), (45, 10), (52, 7), (58, -5), (62, -16),
-                    (66, -14), (75, -3), (85, 1), (93, 0), (100, 0)],
+                    (66, -12), (72, 0), (78, 8), (84, 11), (90, 9), (95, 4), (100, 0)],
     # Murray 1967: arm swings opposite the ipsilateral leg; right arm back at right heel strike
     "shoulder_elevation": [(0, -14), (8, -15), (30, -6), (55, 9), (65, 8), (85, -6), (100, -14)],
     "elbow_flexion": [(0, 16), (10, 15), (30, 22), (55, 36), (70, 32), (85, 22), (100, 16)],

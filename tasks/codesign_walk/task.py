@@ -13,7 +13,7 @@ from codesign.interfaces import CodesignError, Human, Pose, Task
 
 from .normative import normative_reference
 from .opensim import file_references
-from .reference import PeriodicReference
+from .reference import PeriodicReference, design_matrix, fit_fourier
 
 #: mean over the cycle of the lowest foot point (m): ~1 cm into the floor, so the stance foot carries
 #: weight through MuJoCo's soft contact instead of hovering (see notes/human-control.md)
@@ -108,6 +108,79 @@ def fit_speed(reference: PeriodicReference, human: Human, model=None, samples: i
     return reference.replace(speed=float(np.median(stance_speeds(reference, human, model, samples))))
 
 
+def _support_point(model, data, g) -> np.ndarray:
+    """World point of geom ``g`` that is lowest (its support point along -z)."""
+    import mujoco
+    G = mujoco.mjtGeom
+    t, size = int(model.geom_type[g]), model.geom_size[g]
+    c, r = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)
+    az = r[2]                                   # z components of the local axes
+    down = np.array([0.0, 0.0, 1.0])
+    if t == G.mjGEOM_SPHERE:
+        return c - size[0] * down
+    if t == G.mjGEOM_CAPSULE:
+        return c - np.sign(az[2] or 1.0) * size[1] * r[:, 2] - size[0] * down
+    if t == G.mjGEOM_ELLIPSOID:
+        w = (size ** 2) * az                    # local direction, scaled: support of an ellipsoid
+        return c - r @ w / np.sqrt(np.sum((size * az) ** 2))
+    if t == G.mjGEOM_BOX:
+        return c - r @ (np.sign(az) * size)
+    q = c.copy()                                # meshes etc.: straight below the centre
+    q[2] = lowest_point(model, data, [g])
+    return q
+
+
+def fit_ground_contact(reference: PeriodicReference, human: Human, model=None, samples: int = 100,
+                       depth: float = 0.01, harmonics: int | None = None) -> PeriodicReference:
+    """Make the reference kinematically consistent with this human's legs: per frame, the pelvis
+    moves forward exactly as fast as the stance foot's lowest material point moves backward relative
+    to it (no slip), and rises or sinks so that point sits ``depth`` in the floor.  Replaces
+    pelvis_tx's periodic part, the speed and pelvis_ty; joint angles are untouched.  A constant
+    speed and offset (``fit_speed`` + ``fit_pelvis_height``) left the built-in gait's stance foot
+    sliding 0.2 m/s and the tracking controller falling (measured)."""
+    model, data = _model_data(human, model)
+    fwd = _forward_axis(human, model, data)
+    geoms = _foot_geoms(model, human)
+    cal = {model.body(human.segment_map[f"calcn_{s}"]).id for s in "rl"}
+    feet: dict[int, list[int]] = {}
+    for g in geoms:
+        b = model.geom_bodyid[g]
+        while b not in cal:
+            b = model.body_parentid[b]
+        feet.setdefault(b, []).append(g)
+    base = reference.replace(phase=0.0, speed=0.0, pelvis_height_offset=0.0)
+    flat = dict(base.coeffs)
+    for k in ("pelvis_tx",):
+        if k in flat:
+            flat[k] = np.zeros_like(flat[k])
+    still = base.replace(coeffs=flat)
+    period, h = reference.period, 1e-4
+    ts = np.arange(samples) * period / samples
+    vel, low = np.zeros(samples), np.zeros(samples)
+    for i, t in enumerate(ts):
+        human.set_pose(model, data, still.pose(float(t)))
+        foot = min(feet, key=lambda k: lowest_point(model, data, feet[k]))
+        g = min(feet[foot], key=lambda k: lowest_point(model, data, [k]))
+        p = _support_point(model, data, g)
+        b = model.geom_bodyid[g]
+        local = data.xmat[b].reshape(3, 3).T @ (p - data.xpos[b])       # the material point
+        low[i] = p[2]
+        human.set_pose(model, data, still.pose(float(t) + h))
+        p2 = data.xpos[b] + data.xmat[b].reshape(3, 3) @ local
+        vel[i] = -((p2 - p) @ fwd) / h
+    speed = float(np.mean(vel))
+    # pelvis_tx periodic part: integral of (v - mean v), zero mean
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (vel[1:] + vel[:-1]) - speed) * (period / samples)])[:samples]
+    x -= x.mean()
+    nh = harmonics or reference.harmonics
+    coeffs = dict(reference.coeffs)
+    coeffs["pelvis_tx"], _, _ = fit_fourier(ts, x, period, nh)
+    ty = reference.coeffs.get("pelvis_ty")
+    ty_now = (design_matrix(ts, period, len(ty) // 2) @ ty) if ty is not None else np.zeros(samples)
+    coeffs["pelvis_ty"], _, _ = fit_fourier(ts, ty_now - depth - low, period, nh)
+    return reference.replace(coeffs=coeffs, speed=speed, pelvis_height_offset=0.0)
+
+
 class WalkTask(Task):
     """Walking at a constant speed.  Options: ``reference`` (.mot/.sto path, or None for the built-in
     normative gait), ``trials`` (how many reference variants, default 10), ``belt_speed``: "auto" (default), None (the
@@ -167,8 +240,8 @@ class WalkTask(Task):
         opts.update({k: v for k, v in (options or {}).items() if k in OPTIONS})   # others: not ours
         opts = self._check(opts)
         refs = self._base(opts)
-        if opts["belt_speed"] == "auto":     # the speed at which this human's stance foot stays put
-            refs = [fit_speed(r, human) for r in refs]
+        if opts["belt_speed"] == "auto":     # per-frame no-slip pelvis motion on this human's legs
+            return [fit_ground_contact(r, human) for r in refs]
         return [fit_pelvis_height(r, human) for r in refs]
 
     def default_duration(self) -> float:
