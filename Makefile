@@ -14,9 +14,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[test]'
 	touch $(STAMP)
 
+# The main job on built-in defaults: co-optimize the OpenExo design on the full-body human (budget
+# 100, one gait cycle per evaluation, all cores), then the report.  See the README for its time.
+DEMO_BUDGET ?= 100
 demo: $(STAMP)
-	$(BIN)/codesign simulate --device openexo --task walk --human myofullbody --duration 2 --out runs/demo
-	@echo "demo results in runs/demo (summary.json, episode.npz)"
+	rm -rf runs/demo
+	$(BIN)/codesign run --device openexo --task walk --budget $(DEMO_BUDGET) --cycles 1 --out runs/demo
+	$(BIN)/codesign report runs/demo
+	@echo "demo: runs/demo (evaluations.jsonl, best.json, summary.json) and runs/demo/report/report.md"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -p no:cacheprovider

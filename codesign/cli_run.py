@@ -14,7 +14,7 @@ from .interfaces import CodesignError
 def _episode_args(p):
     p.add_argument("--cycles", type=float, default=None, help="gait cycles per episode (default: task's duration)")
     p.add_argument("--duration", type=float, default=None, help="episode length in s (overrides --cycles)")
-    p.add_argument("--trials", type=int, default=None, help="reference variants averaged per evaluation (default: all)")
+    p.add_argument("--trials", type=int, default=1, help="reference variants averaged per evaluation (default 1)")
     p.add_argument("--budget", type=int, default=300, help="number of evaluations, default design included (300)")
     p.add_argument("--workers", type=int, default=None,
                    help="parallel evaluations (default: os.cpu_count(); with --scheduler: the cluster's threads)")
