@@ -160,3 +160,31 @@ def test_objective_normalization_and_penalty():
     assert _total(obj, {"status": "error", "terms": {}, "survived": 0.0}, base) == pytest.approx(obj.penalty(0.0))
     with pytest.raises(Exception, match="weights"):
         registry.create("objectives", "human_centric", weights=(1.0, 2.0))
+
+
+def test_kill_9_then_resume_budget_24(tmp_path):
+    """The acceptance scenario for real: a 2-worker run of budget 24 is SIGKILLed once it has at
+    least 8 finished evaluations; --resume ends with exactly 24 distinct evaluations."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    exe = Path(sys.executable).with_name("codesign")
+    d = tmp_path / "run"
+    proc = subprocess.Popen([str(exe), "run", *FAST, "--budget", "24", "--workers", "2", "--out", str(d), "--quiet"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 240
+    while time.time() < deadline and proc.poll() is None:
+        if (d / "evaluations.jsonl").is_file() and len(rows_of(d)) >= 8:
+            break
+        time.sleep(0.2)
+    assert proc.poll() is None, "the run finished before it could be killed"
+    os.killpg(proc.pid, signal.SIGKILL)          # the run and its worker processes
+    proc.wait()
+    done = len(rows_of(d))
+    assert 8 <= done < 24
+    run_cli("run", "--resume", d, "--quiet")
+    check_store(d, 24)
