@@ -504,3 +504,11 @@ def summarize(record, meta, warmup: float = 0.0) -> dict[str, Any]:
             out[f"joint_load_peak_bw/{j}"] = v["force_peak_bw"]
     return {k: (_json_float(v) if isinstance(v, (float, np.floating, int, np.integer))
                 and not isinstance(v, bool) else v) for k, v in out.items()}
+
+
+def reference_phase(record: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> np.ndarray:
+    """Gait phase in [0, 1) of the reference at each recorded sample: time over the reference period
+    plus the reference's own phase offset (meta "ref_phase", a cycle fraction), so trials that start
+    at different phases line up."""
+    period = float(meta["period"])
+    return np.mod(np.asarray(record["t"], float) / period + float(meta.get("ref_phase", 0.0)), 1.0)

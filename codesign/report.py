@@ -140,7 +140,7 @@ def alignment_over_cycle(results, n_bins=50) -> dict[str, dict[str, np.ndarray]]
     out: dict[str, dict[str, list]] = {}
     for record, meta in results:
         al = metrics.axis_alignment(record, meta)
-        phase = np.mod(record["t"], meta["period"]) / meta["period"]
+        phase = metrics.reference_phase(record, meta)
         bins = np.minimum((phase * n_bins).astype(int), n_bins - 1)
         per_type: dict[str, dict[str, list]] = {}
         for pair, v in al.items():

@@ -201,7 +201,7 @@ def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller |
     sim = step * dt
     meta.update(status, duration_s=sim, requested_duration_s=duration, wall_s=wall,
                 realtime_factor=sim / wall if wall > 0 else None, t0=t0, record_dt=record_every * dt,
-                period=getattr(ref, "period", None), pushes=[dataclasses.asdict(p) for p in pushes])
+                period=getattr(ref, "period", None), ref_phase=float(getattr(ref, "phase", 0.0)), pushes=[dataclasses.asdict(p) for p in pushes])
     return rec.arrays(), meta
 
 

@@ -26,8 +26,7 @@ def _major(meta) -> list[str]:
 def _phase_profiles(record, meta, n_bins=50):
     """Per-joint simulated and reference angle averaged into gait-phase bins (phase of the reference,
     0 = its start), so trials with different start phases line up."""
-    period = meta["period"]
-    phase = np.mod(record["t"], period) / period
+    phase = metrics.reference_phase(record, meta)
     bins = np.minimum((phase * n_bins).astype(int), n_bins - 1)
     sim = np.full((n_bins, record["human_q"].shape[1]), np.nan)
     ref = np.full_like(sim, np.nan)

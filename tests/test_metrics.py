@@ -281,3 +281,12 @@ def test_summarize_without_device():
     json.dumps(s, allow_nan=False)
     assert "device_positive_work_j" not in s and "alignment_distance_mean_m" not in s
     assert s["peak_strap_force_n"] is None
+
+
+def test_reference_phase_aligns_trials_started_at_different_phases():
+    from codesign.metrics import reference_phase
+    t = np.arange(0, 2.2, 0.01)
+    a = reference_phase({"t": t}, {"period": 1.1, "ref_phase": 0.0})
+    b = reference_phase({"t": t}, {"period": 1.1, "ref_phase": 0.25})
+    np.testing.assert_allclose(np.mod(b - a, 1.0), 0.25, atol=1e-9)
+    assert a.min() >= 0 and a.max() < 1
