@@ -6,6 +6,7 @@ worker count."""
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
 from typing import Callable, Iterable
@@ -58,7 +59,9 @@ def run_jobs(spec: SetupSpec, jobs: Iterable[Job], workers: int | None = None,
                 on_done(i, out[-1][1])
         return out
     results: list = [None] * len(jobs)
-    with ProcessPoolExecutor(workers) as pool:
+    # spawn, not fork: a parent that already loaded torch (policy controller) or BLAS threads
+    # deadlocks its forked children (seen: every worker asleep at 0 % CPU)
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         futures = {pool.submit(run_job, spec, job): i for i, job in enumerate(jobs)}
         from concurrent.futures import as_completed
         for fut in as_completed(futures):

@@ -53,7 +53,7 @@ def trained(tmp_path_factory):
     out = tmp_path_factory.mktemp("policy")
     t = time.perf_counter()
     s = train("myolegs", out=out, envs=32, iterations=40, synergies=8, seed=0, trials=10, quiet=True, eval_envs=8,
-              train_cfg=TrainConfig(hidden=(128, 128), learning_rate=1e-3, init_std=0.3, num_steps_per_env=16,
+              train_cfg=TrainConfig(hidden=(128, 128), learning_rate=3e-4, init_std=0.3, num_steps_per_env=16,
                                     save_interval=20),
               env_cfg=EnvConfig(push_prob=0.0, episode_s=2.0))
     s["total_s"] = time.perf_counter() - t
@@ -151,3 +151,17 @@ def test_cli_synergies_and_train_errors(tmp_path, capsys):
     if not torch.cuda.is_available():
         assert main(["train", "--device", "cuda", "--out", str(tmp_path / "r")]) == 2
     assert "error" in capsys.readouterr().err
+
+
+def test_policy_is_the_evaluator_of_codesign_run(trained, tmp_path):
+    """A trained checkpoint drives the human inside `codesign run` on a 2-process pool (spawned
+    workers: a forked child of a torch-loaded parent deadlocked)."""
+    import json
+
+    from conftest import run_cli
+    out_dir, _ = trained
+    run_cli("run", "--human", "myolegs", "--human-controller", "policy", "--policy", out_dir, "--budget", "3",
+            "--workers", "2", "--duration", "0.3", "--out", tmp_path / "run", "--quiet", timeout=300)
+    rows = [json.loads(line) for line in (tmp_path / "run" / "evaluations.jsonl").read_text().splitlines()]
+    assert len(rows) == 3 and all(r["status"] in ("ok", "fell") for r in rows)
+    assert len({r["worker"] for r in rows}) >= 1

@@ -177,7 +177,8 @@ def evaluate(env: MuscleWalkEnv, act, max_steps: int | None = None) -> dict:
 def train(human: str = "myolegs", task: str = "walk", out="runs/policy", envs: int = 64, iterations: int = 100,
           device: str = "cpu", resume=None, synergies: Any = "auto", seed: int = 0,
           train_cfg: TrainConfig | None = None, env_cfg: EnvConfig | None = None, trials: int = 10,
-          quiet: bool = False, human_options: dict | None = None, eval_envs: int = 0) -> dict:
+          quiet: bool = False, human_options: dict | None = None, eval_envs: int = 0,
+          task_options: dict | None = None) -> dict:
     """Train (or resume) a policy; returns a summary with per-iteration episode statistics."""
     import torch
     from rsl_rl.runners import OnPolicyRunner
@@ -197,13 +198,14 @@ def train(human: str = "myolegs", task: str = "walk", out="runs/policy", envs: i
         human = resume_meta["human"]
         task = resume_meta["task"]
         trials = resume_meta.get("trials", trials)
+        task_options = resume_meta.get("task_options", task_options)
         ec = EnvConfig.from_json(resume_meta["env_cfg"])
         tc = dataclasses.replace(tc, **{k: v for k, v in resume_meta.get("train_cfg", {}).items()
                                         if k in ("hidden", "activation", "init_std")})
     np.random.seed(seed)
     torch.manual_seed(seed)
     h = registry.create("humans", human, **(human_options or {}))
-    refs = registry.create("tasks", task).references(h, {"trials": trials})
+    refs = registry.create("tasks", task).references(h, {**(task_options or {}), "trials": trials})
     if not refs:
         raise CodesignError(f"task '{task}' produced no reference motion")
     from ..compose import _compiled_human
@@ -228,7 +230,7 @@ def train(human: str = "myolegs", task: str = "walk", out="runs/policy", envs: i
                 raise CodesignError(f"cannot load checkpoint {resume_ck} ({type(exc).__name__})") from None
             runner.current_learning_iteration += 1
         meta = {
-            "format": FORMAT, "human": human, "task": task, "trials": trials, "seed": seed,
+            "format": FORMAT, "human": human, "task": task, "trials": trials, "task_options": task_options or {}, "seed": seed,
             "env_cfg": ec.to_json(), "train_cfg": dataclasses.asdict(tc), "obs_dim": env.num_obs,
             "num_actions": env.num_actions, "muscles": env.observer.muscle_names,
             "tracked_joints": env.observer.tracked, "key_segments": env.observer.key_segments,
