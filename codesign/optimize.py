@@ -28,7 +28,6 @@ from .store import Store, code_version, read_config, write_json_atomic
 
 STRATEGIES = ("co", "control", "structure")
 
-_SETUPS: dict[str, Any] = {}
 _OBJECTIVES: dict[str, Any] = {}
 
 
@@ -37,13 +36,11 @@ def _key(d) -> str:
 
 
 def get_setup(spec: dict):
-    """The Setup for ``spec`` (a SetupSpec as dict), built once per process."""
-    k = _key(spec)
-    if k not in _SETUPS:
-        from .session import Setup, SetupSpec
-        warnings.filterwarnings("ignore", message=".*empty prefix.*")
-        _SETUPS[k] = Setup(SetupSpec(**spec))
-    return _SETUPS[k]
+    """The Setup for ``spec`` (a SetupSpec as dict), built once per process (episodes.setup_for)."""
+    from .episodes import setup_for
+    from .session import SetupSpec
+    warnings.filterwarnings("ignore", message=".*empty prefix.*")
+    return setup_for(SetupSpec(**spec))
 
 
 def get_objective(name: str, options: dict | None = None):
