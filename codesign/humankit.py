@@ -97,4 +97,4 @@ def standing_height(human, model, clearance: float = 0.002) -> float:
     d = mujoco.MjData(model)
     human.set_pose(model, d, Pose(joints={}, pelvis={"pelvis_ty": 1.0}))
     mujoco.mj_kinematics(model, d)
-    return 1.0 - lowest_point(model, d, foot_geoms(model, human.segment_map, human.name)) - clearance
+    return 1.0 - lowest_point(model, d, human.foot_geoms(model)) - clearance

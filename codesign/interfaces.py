@@ -104,6 +104,11 @@ class Human(abc.ABC):
         """Model joint angle = sign * canonical angle (override where a model flips an axis)."""
         return 1.0
 
+    def foot_geoms(self, model) -> list[int]:
+        """Collision geoms on both feet (the calcn segments and their descendants)."""
+        from .humankit import foot_geoms   # humankit imports this module
+        return foot_geoms(model, self.segment_map, self.name)
+
     def body_weight(self, model) -> float:
         """Body weight in newtons of the human's bodies (subtree of its root body)."""
         root_body = model.jnt_bodyid[model.joint(self.root_joint).id]

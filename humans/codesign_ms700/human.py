@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from codesign.interfaces import PELVIS_COORDS, CodesignError, Human, Pose
-from codesign.humankit import apply_couplings, foot_geoms, standing_height, subtree_joints
+from codesign.humankit import apply_couplings, standing_height, subtree_joints
 
 VARIANTS = {"locomotion": "MS-Human-700-Locomotion.xml", "full": "MS-Human-700.xml"}
 ENV_VAR = "CODESIGN_MS700_PATH"
@@ -290,10 +290,6 @@ class MSHuman700(Human):
     @functools.cached_property
     def _standing_height(self) -> float:
         return standing_height(self, self._compiled)
-
-    def foot_geoms(self, model) -> list[int]:
-        """Collision geoms on the feet (calcn_skin_*, toes_skin_*)."""
-        return foot_geoms(model, self.segment_map, self.name)
 
     def default_pose(self) -> Pose:
         return Pose(joints={}, pelvis={"pelvis_ty": self._standing_height})

@@ -16,7 +16,7 @@ from typing import Mapping
 import mujoco
 import numpy as np
 
-from codesign.humankit import apply_couplings, foot_geoms, standing_height, subtree_joints
+from codesign.humankit import apply_couplings, standing_height, subtree_joints
 from codesign.interfaces import Human, Pose
 
 # OpenSim axes (x forward, y up, z right) expressed in the MuJoCo world (model faces -y).
@@ -182,9 +182,6 @@ class MyoSimHuman(Human):
     @functools.cached_property
     def _standing_height(self) -> float:
         return standing_height(self, self._compiled)
-
-    def foot_geoms(self, model) -> list[int]:
-        return foot_geoms(model, self.segment_map, self.name)
 
     def default_pose(self) -> Pose:
         return Pose(joints={}, pelvis={"pelvis_ty": self._standing_height})

@@ -8,7 +8,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from codesign.humankit import foot_geoms, lowest_point
+from codesign.humankit import lowest_point
 from codesign.interfaces import CodesignError, Human, Pose, Task
 
 from .normative import normative_reference
@@ -28,9 +28,6 @@ def _human_key(human: Human) -> str:
     return f"{type(human).__module__}.{type(human).__qualname__}:{human.name}:{sorted(human.info().items())!r}"
 
 
-def _foot_geoms(model, human: Human) -> list[int]:
-    return foot_geoms(model, human.segment_map, human.name)
-
 def _model_data(human: Human, model=None):
     """``model`` with fresh data, or the human's own model compiled once and cached."""
     import mujoco
@@ -48,7 +45,7 @@ def _model_data(human: Human, model=None):
 def foot_heights(reference: PeriodicReference, human: Human, model=None, samples: int = 20) -> np.ndarray:
     """Lowest foot point (m) at ``samples`` times over one cycle of ``reference`` on ``human``."""
     model, data = _model_data(human, model)
-    geoms = _foot_geoms(model, human)
+    geoms = human.foot_geoms(model)
     out = []
     for t in np.arange(samples) * reference.period / samples:
         human.set_pose(model, data, reference.pose(float(t)))
@@ -82,7 +79,7 @@ def stance_speeds(reference: PeriodicReference, human: Human, model=None, sample
     slipping means ``speed`` equals these."""
     model, data = _model_data(human, model)
     fwd = _forward_axis(human, model, data)
-    geoms = _foot_geoms(model, human)
+    geoms = human.foot_geoms(model)
     cal = {s: model.body(human.segment_map[f"calcn_{s}"]).id for s in "rl"}
     # geoms of each foot: walk up the tree from the geom's body to a calcaneus
     side = {}
@@ -140,7 +137,7 @@ def fit_ground_contact(reference: PeriodicReference, human: Human, model=None, s
     sliding 0.2 m/s and the tracking controller falling (measured)."""
     model, data = _model_data(human, model)
     fwd = _forward_axis(human, model, data)
-    geoms = _foot_geoms(model, human)
+    geoms = human.foot_geoms(model)
     cal = {model.body(human.segment_map[f"calcn_{s}"]).id for s in "rl"}
     feet: dict[int, list[int]] = {}
     for g in geoms:
