@@ -23,6 +23,9 @@ def _setup_args(p: argparse.ArgumentParser, human_controller="tracking") -> None
     p.add_argument("--human-controller", default=human_controller,
                    help=f"human motor controller plugin (default: {human_controller})")
     p.add_argument("--policy", default=None, help="policy checkpoint for --human-controller policy")
+    p.add_argument("--human-controller-options", default=None, metavar="JSON",
+                   help="options of the human controller as a JSON object, e.g. "
+                        "'{\"force_cap\": 60, \"weights\": {\"root_xy\": 0}}' (tracking: see its README)")
     p.add_argument("--device-controller", default=None, help="device controller (default: the device's own)")
     p.add_argument("--strap-stiffness", type=float, default=None, help="strap stiffness, N/m per strap")
     p.add_argument("--strap-damping", type=float, default=None, help="strap damping, N s/m per strap")
@@ -35,7 +38,7 @@ def _spec_from(args):
         iface["stiffness"] = args.strap_stiffness
     if getattr(args, "strap_damping", None) is not None:
         iface["damping"] = args.strap_damping
-    hc = {}
+    hc = _json_object(getattr(args, "human_controller_options", None), "--human-controller-options")
     if getattr(args, "policy", None):
         hc["checkpoint"] = args.policy
     return SetupSpec(human=args.human, device=None if args.device in (None, "none") else args.device,
@@ -44,6 +47,18 @@ def _spec_from(args):
                      human_options={"path": args.human_path} if args.human_path else {},
                      task_options={"reference": args.reference} if args.reference else {},
                      interface_options=iface, human_controller_options=hc)
+
+
+def _json_object(text, flag: str) -> dict:
+    if not text:
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise CodesignError(f"{flag}: not valid JSON ({e.msg} at character {e.pos})") from None
+    if not isinstance(value, dict):
+        raise CodesignError(f"{flag}: expected a JSON object like '{{\"key\": value}}', got {type(value).__name__}")
+    return value
 
 
 def cmd_plugins(args) -> int:

@@ -98,3 +98,39 @@ def standing_height(human, model, clearance: float = 0.002) -> float:
     human.set_pose(model, d, Pose(joints={}, pelvis={"pelvis_ty": 1.0}))
     mujoco.mj_kinematics(model, d)
     return 1.0 - lowest_point(model, d, human.foot_geoms(model)) - clearance
+
+
+def fallen(ctx, data, pelvis_fraction: float = 0.65, upper_fraction: float = 0.7) -> bool:
+    """The one fall definition (rollout, controllers, metrics).  True when the human has fallen:
+    pelvis below ``pelvis_fraction`` of its standing height, or the head (the torso if there is no body named ``head``) below ``upper_fraction`` of its standing
+    height.  Standing heights come from the human's ``default_pose`` (myo_sim: pelvis 0.94 m -> fall
+    below 0.61 m; head 1.55 m -> below 1.08 m)."""
+    (pelvis, hp), upper = _standing_heights(ctx)
+    if data.xpos[pelvis, 2] < pelvis_fraction * hp:
+        return True
+    return upper is not None and data.xpos[upper[0], 2] < upper_fraction * upper[1]
+
+
+_HEIGHTS: dict[int, tuple] = {}
+
+
+def _standing_heights(ctx):
+    """((pelvis body, height), (head-or-torso body, height) or None), cached per model."""
+    m = ctx.model
+    hit = _HEIGHTS.get(id(m))
+    if hit is not None and hit[0] is m:
+        return hit[1]
+    d = mujoco.MjData(m)
+    ctx.human.set_pose(m, d, ctx.human.default_pose())
+    mujoco.mj_kinematics(m, d)
+    seg = ctx.human.segment_map
+    pelvis = m.body(seg["pelvis"]).id
+    upper = None
+    head = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "head")
+    if head < 0 and "torso" in seg:
+        head = m.body(seg["torso"]).id
+    if head >= 0 and head != pelvis:
+        upper = (head, float(d.xpos[head, 2]))
+    out = ((pelvis, float(d.xpos[pelvis, 2])), upper)
+    _HEIGHTS[id(m)] = (m, out)
+    return out

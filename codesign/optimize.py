@@ -9,7 +9,6 @@ stopped) and continues until ``budget`` evaluations exist."""
 from __future__ import annotations
 
 import concurrent.futures as cf
-import dataclasses
 import json
 import math
 import multiprocessing
@@ -19,7 +18,7 @@ import time
 import traceback
 import warnings
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -239,7 +238,6 @@ def run_optimization(out_dir, config: dict | None = None, *, resume: bool = Fals
     ``config``: spec (SetupSpec as dict), strategy, budget, workers, scheduler, seed, episode
     (duration, t0, trials), objective, objective_options.  With ``resume`` the config is read from
     out_dir/run.json and ``overrides`` (budget, workers, scheduler) replace its entries."""
-    from .progress import Progress
     out_dir = Path(out_dir)
     if resume:
         cfg = read_config(out_dir)

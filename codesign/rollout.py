@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from .compose import Composition
-from .humankit import subtree_bodies
+from .humankit import fallen, subtree_bodies
 from .interfaces import CodesignError, Controller, Pose
 
 LOAD_JOINTS = {"hip": "hip_flexion", "knee": "knee_angle", "ankle": "ankle_angle"}
@@ -144,9 +144,9 @@ class Recorder:
                 "timestep": float(m.opt.timestep)}
 
 
-def fell(comp: Composition, data, start_height: float) -> bool:
-    """Fallen: pelvis below 60% of its starting height."""
-    return bool(data.xpos[comp.ctx.model.body(comp.human.segment_map["pelvis"]).id][2] < 0.6 * start_height)
+def fell(comp: Composition, data) -> bool:
+    """Fallen, by the one definition every controller and metric uses (``humankit.fallen``)."""
+    return fallen(comp.ctx, data)
 
 
 def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller | None, duration: float,
@@ -165,8 +165,6 @@ def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller |
     if device_ctrl is not None:
         device_ctrl.reset(ctx, data, t0)
     rec = Recorder(comp, human_ctrl)
-    pelvis = m.body(comp.human.segment_map["pelvis"]).id
-    start_h = float(data.xpos[pelvis][2])
     push_bodies = [(p, m.body(comp.human.segment_map[p.segment]).id) for p in pushes]
     dt = m.opt.timestep
     n = int(round(duration / dt))
@@ -190,7 +188,7 @@ def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller |
             break
         if step % record_every == 0:
             rec.capture(data, t + dt, ref.pose(t + dt) if ref is not None else None)
-        if fell(comp, data, start_h):
+        if fell(comp, data):
             status.update(fell=True, reason=f"fell at t={t - t0:.3f} s")
             if stop_on_fall:
                 break

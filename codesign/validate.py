@@ -37,6 +37,14 @@ def _phase_profiles(record, meta, n_bins=50):
     return sim, ref
 
 
+def start_time(ref, fraction: float) -> float:
+    """Reference time at which trial ``fraction`` starts: the cycle phase ``fraction`` exactly, whatever
+    phase offset the task already gave the reference (file trials carry ``phase = i / trials``; adding
+    ``i / trials`` of a period on top made trials i and i + trials/2 start at the same phase)."""
+    period = float(getattr(ref, "period", 0.0) or 0.0)
+    return ((fraction - float(getattr(ref, "phase", 0.0))) % 1.0) * period
+
+
 def _trial_summary(record, meta, joints):
     te = metrics.tracking_error(record, meta, joints=joints)
     aid = metrics.aid_summary(record, meta)
@@ -51,7 +59,7 @@ def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, wo
     jobs = []
     for i in range(trials):
         ref = refs[i % len(refs)]
-        jobs.append(Job(trial=i, t0=(i / trials) * ref.period, duration=cycles * ref.period))
+        jobs.append(Job(trial=i, t0=start_time(ref, i / trials), duration=cycles * ref.period))
     bar = Progress(trials, "validate tracking", unit="trial")
     done = []
     t_wall = time.perf_counter()
@@ -144,7 +152,7 @@ def validate_push(spec: SetupSpec, forces, duration: float, trials: int, out: Pa
         for i in range(trials):
             ref = refs[i % len(refs)]
             push = Push("pelvis", tuple(float(f) * fwd), settle, duration)
-            jobs.append(Job(trial=i, t0=(i / trials) * ref.period, duration=settle + duration + after,
+            jobs.append(Job(trial=i, t0=start_time(ref, i / trials), duration=settle + duration + after,
                             pushes=(push,)))
             keys.append(f)
     bar = Progress(len(jobs), "validate push", unit="episode")

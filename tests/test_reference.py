@@ -406,5 +406,23 @@ def test_ground_contact_fit_stance_foot_does_not_slip():
             continue
         v = (d.xpos[b] + d.xmat[b].reshape(3, 3) @ local - p) / h
         slips.append(np.linalg.norm(v[:2]))
-        assert z0 == pytest.approx(-0.01, abs=5e-3)   # 8 harmonics smooth the kinks at foot changes
+        assert z0 == pytest.approx(-0.01, abs=5e-3)   # the pelvis's 4 harmonics smooth the kinks at foot changes
     assert np.median(slips) < 0.1, np.round(slips, 3)
+
+
+def test_ground_contact_fit_keeps_the_pelvis_smooth():
+    """The no-slip pelvis keeps PELVIS_HARMONICS harmonics: less peak acceleration than a fit with the
+    joints' 8 (whose ringing asked muscles for ~5 m/s^2 they cannot give), and the profile it came
+    from is exposed for diagnosis."""
+    from codesign_walk.task import PELVIS_HARMONICS, no_slip_profile
+    human = FakeHuman()
+    smooth = fit_ground_contact(normative_reference(0), human)
+    rough = fit_ground_contact(normative_reference(0), human, harmonics=8)
+    assert len(smooth.coeffs["pelvis_tx"]) == 2 * PELVIS_HARMONICS + 1 < len(rough.coeffs["pelvis_tx"])
+    t = np.linspace(0, smooth.period, 400, endpoint=False)
+    i = smooth.coordinates.index("pelvis_tx")
+    assert np.abs(smooth.evaluate(t, 2)[:, i]).max() < np.abs(rough.evaluate(t, 2)[:, i]).max()
+    ts, vel, low, swing = no_slip_profile(normative_reference(0), human, samples=40)
+    assert len(ts) == len(vel) == len(low) == len(swing) == 40
+    assert smooth.speed == pytest.approx(np.mean(no_slip_profile(normative_reference(0), human)[1]))
+    assert np.all(swing >= 0) and swing.max() > 0.02          # the other foot swings clear

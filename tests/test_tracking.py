@@ -150,3 +150,25 @@ def test_with_exoskeleton_writes_only_human_actuators():
         mujoco.mj_step(m, d)
         assert np.isfinite(d.qacc).all()
     assert not fell(ctx, d)
+
+
+def test_per_axis_aid_caps(legs):
+    """force_cap / moment_cap may be given per world axis; each axis stays within its own cap."""
+    m, ctx = legs.model, legs.ctx
+    caps = np.array([10.0, 30.0, 5.0, 5.0, 2.0, 8.0])
+    ctrl = TrackingController(force_cap=list(caps[:3]), moment_cap=list(caps[3:]))
+    d = mujoco.MjData(m)
+    legs.reset(d, ctx.reference.pose(0.0))
+    ctrl.reset(ctx, d, 0.0)
+    peak = np.zeros(6)
+    for k in range(50):
+        d.qfrc_applied[:] = 0.0
+        ctrl(ctx, d, k * m.opt.timestep)
+        peak = np.maximum(peak, np.abs(ctrl.aid()))
+        mujoco.mj_step(m, d)
+    assert np.all(peak <= caps + 1e-9), peak
+    assert np.any(np.isclose(peak, caps)), peak      # the walk needs the aid: some axis saturates
+    with pytest.raises(CodesignError, match="force_cap must be one number or three"):
+        TrackingController(force_cap=[1.0, 2.0]).reset(ctx, d, 0.0)
+    with pytest.raises(CodesignError, match="moment_cap must be finite and >= 0"):
+        TrackingController(moment_cap=-1.0).reset(ctx, d, 0.0)

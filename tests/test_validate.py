@@ -53,3 +53,35 @@ def test_bad_motion_file_one_line_error(tmp_path, content, needle):
                 "--trials", "1", "--cycles", "0.2", "--out", tmp_path / "o", check=False)
     assert p.returncode == 2, p.stderr
     assert p.stderr.count("\n") == 1 and needle in p.stderr.lower(), p.stderr
+
+
+@pytest.mark.parametrize("text,needle", [('{"force_cap": [1', "not valid json"), ("[1]", "expected a json object"),
+                                         ('{"bogus": 1}', "unknown option")])
+def test_bad_controller_options_one_line_error(tmp_path, text, needle):
+    p = run_cli("validate", "tracking", "--human", "myolegs", "--human-controller-options", text,
+                "--trials", "1", "--cycles", "0.2", "--out", tmp_path / "o", check=False)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.count("\n") == 1 and needle in p.stderr.lower(), p.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_controller_options_reach_the_controller(tmp_path):
+    """--human-controller-options goes to the controller: per-axis caps bound the reported aid."""
+    run_cli("validate", "tracking", "--human", "myolegs", "--device", "none", "--human-controller-options",
+            '{"force_cap": [5, 5, 5], "moment_cap": 2}', "--trials", "1", "--cycles", "0.3", "--out", tmp_path)
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["balance_aid_force_peak_bw"] * s["balance_aid_force_rms_n"] / s["balance_aid_force_rms_bw"] \
+        <= np.sqrt(3) * 5 + 1e-6
+    assert s["balance_aid_moment_peak_nm"] <= np.sqrt(3) * 2 + 1e-6
+
+
+def test_start_phases_spread_evenly_whatever_the_reference_phase():
+    """File trials carry phase i/trials already; validate's trial i must still start at phase i/trials
+    (adding i/trials of a period on top made trials i and i + 5 of 10 start at the same phase)."""
+    from types import SimpleNamespace
+    from codesign.validate import start_time
+    T, n = 1.2, 10
+    for shifted in (True, False):
+        refs = [SimpleNamespace(period=T, phase=(i / n if shifted else 0.0)) for i in range(n)]
+        phases = [round(((start_time(r, i / n) / T + r.phase) % 1.0) * n, 9) % n for i, r in enumerate(refs)]
+        assert phases == pytest.approx(list(range(n)))

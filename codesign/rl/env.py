@@ -201,7 +201,6 @@ class Observer:
 
     # -- observation --------------------------------------------------------------------------
     def observe(self, data, table: RefTable, t: float) -> np.ndarray:
-        m = self.model
         rp = data.xmat[self.pelvis].reshape(3, 3)
         xp = data.xpos[self.pelvis]
         rd = self.root_dof

@@ -9,7 +9,6 @@ model (device attached): only the human's joints, bodies and muscles are read, b
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
@@ -25,7 +24,6 @@ class FrozenPolicy:
 
     def __init__(self, checkpoint, device: str = "cpu"):
         import torch
-        from rsl_rl.models import MLPModel
         from rsl_rl.utils import resolve_class
         from tensordict import TensorDict
         from .train import check_device

@@ -25,12 +25,13 @@ origin, ``[fx, fy, fz]`` capped by ``force_cap`` (N) per world axis and ``[mx, m
 from __future__ import annotations
 
 import time
-from typing import Any, Mapping
+from typing import Any
 
 import mujoco
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
+from codesign.humankit import fallen as fell  # noqa: F401  (re-exported: the one fall definition)
 from codesign.humankit import lowest_point, subtree_bodies
 from codesign.interfaces import MAJOR_JOINTS, CodesignError, Controller, Pose, SimContext
 
@@ -65,46 +66,21 @@ DEFAULTS: dict[str, Any] = dict(
     blas_threads=1,
     # foot-placement balance feedback (rad per m/s and rad per m; 0 disables), its swing gating
     # (reference foot height, m) and offset cap (rad)
-    fp_sag_v=0.5, fp_sag_d=0.0, fp_lat_v=0.5, fp_lat_d=0.5, fp_h0=0.005, fp_h1=0.02, fp_max=0.35,
+    fp_sag_v=0.5, fp_sag_d=0.5, fp_lat_v=0.5, fp_lat_d=0.5, fp_h0=0.005, fp_h1=0.02, fp_max=0.35,
     # compare COM velocities relative to the stance foot (True) or absolute (False)
     fp_relative=False,
 )
 
 
-def fell(ctx: SimContext, data, pelvis_fraction: float = 0.65, upper_fraction: float = 0.7) -> bool:
-    """True when the human has fallen: pelvis below ``pelvis_fraction`` of its standing height, or the
-    head (the torso if there is no body named ``head``) below ``upper_fraction`` of its standing
-    height.  Standing heights come from the human's ``default_pose`` (myo_sim: pelvis 0.94 m -> fall
-    below 0.61 m; head 1.55 m -> below 1.08 m)."""
-    (pelvis, hp), upper = _standing_heights(ctx)
-    if data.xpos[pelvis, 2] < pelvis_fraction * hp:
-        return True
-    return upper is not None and data.xpos[upper[0], 2] < upper_fraction * upper[1]
-
-
-_HEIGHTS: dict[int, tuple] = {}
-
-
-def _standing_heights(ctx: SimContext):
-    """((pelvis body, height), (head-or-torso body, height) or None), cached per model."""
-    m = ctx.model
-    hit = _HEIGHTS.get(id(m))
-    if hit is not None and hit[0] is m:
-        return hit[1]
-    d = mujoco.MjData(m)
-    ctx.human.set_pose(m, d, ctx.human.default_pose())
-    mujoco.mj_kinematics(m, d)
-    seg = ctx.human.segment_map
-    pelvis = m.body(seg["pelvis"]).id
-    upper = None
-    head = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "head")
-    if head < 0 and "torso" in seg:
-        head = m.body(seg["torso"]).id
-    if head >= 0 and head != pelvis:
-        upper = (head, float(d.xpos[head, 2]))
-    out = ((pelvis, float(d.xpos[pelvis, 2])), upper)
-    _HEIGHTS[id(m)] = (m, out)
-    return out
+def _caps(value, name: str) -> np.ndarray:
+    """Per-world-axis aid caps from one number (all axes) or three (x, y, z)."""
+    try:
+        caps = np.broadcast_to(np.asarray(value, float), 3).copy()
+    except (ValueError, TypeError):
+        raise CodesignError(f"tracking: {name} must be one number or three (x, y, z), got {value!r}") from None
+    if not np.all(np.isfinite(caps)) or np.any(caps < 0):
+        raise CodesignError(f"tracking: {name} must be finite and >= 0, got {value!r}")
+    return caps
 
 
 _T = mujoco.mjtConstraint
@@ -303,8 +279,8 @@ class TrackingController(Controller):
                           root_xy}; any other key is a canonical or model joint name (its DoFs)
       wa                  activation regularisation weight (sum a^2)
       wr                  balance-aid regularisation weight (sum (r_i / cap_i)^2)
-      force_cap           balance-aid force cap per world axis (N)
-      moment_cap          balance-aid moment cap per world axis (N m)
+      force_cap           balance-aid force cap per world axis (N): one number, or three (x, y, z)
+      moment_cap          balance-aid moment cap per world axis (N m): one number, or three
       control_every       solve the QP every k physics steps, holding the target activations and the
                           aid in between (the excitation is recomputed each step to keep a*)
       qp_iterations       active-set iteration cap (the plan needs the exact optimum: see README)
@@ -384,7 +360,7 @@ class TrackingController(Controller):
         self.major_dofs = self._major_dofs(ctx)
 
         n_a = len(self.hum_act)
-        caps = np.r_[np.full(3, float(o["force_cap"])), np.full(3, float(o["moment_cap"]))]
+        caps = np.r_[_caps(o["force_cap"], "force_cap"), _caps(o["moment_cap"], "moment_cap")]
         self.caps = caps
         self.reg = np.r_[np.full(n_a, float(o["wa"])), float(o["wr"]) / np.maximum(caps, 1e-9) ** 2]
         self.u_lo = np.r_[np.zeros(n_a), -caps]

@@ -19,6 +19,13 @@ from .reference import PeriodicReference, design_matrix, fit_fourier
 #: weight through MuJoCo's soft contact instead of hovering (see notes/human-control.md)
 FOOT_TARGET = -0.01
 OPTIONS = ("reference", "trials", "belt_speed")
+#: Harmonics of the pelvis translation that the no-slip fit keeps.  The per-frame no-slip pelvis has
+#: kinks where the stance foot changes; with the joints' 8 harmonics the fit turned them into ringing:
+#: on the shared OpenSim trial its 6th and 8th harmonics of pelvis_tx were 5.7 and 3.4 mm (peak forward
+#: accelerations ~5 m/s^2 each) where the measured pelvis has 0.8 and 0.3 mm.  Muscles cannot make
+#: such accelerations, so the tracking controller's balance aid saturated; with 4 harmonics
+#: myofullbody walked 4 of 4 start phases x 4 cycles instead of 1 of 4 (measured, README).
+PELVIS_HARMONICS = 4
 
 _COMPILED: dict[str, tuple[Any, Any]] = {}     # human key -> (model, data), compiled once
 
@@ -127,14 +134,12 @@ def _support_point(model, data, g) -> np.ndarray:
     return q
 
 
-def fit_ground_contact(reference: PeriodicReference, human: Human, model=None, samples: int = 100,
-                       depth: float = 0.01, harmonics: int | None = None) -> PeriodicReference:
-    """Make the reference kinematically consistent with this human's legs: per frame, the pelvis
-    moves forward exactly as fast as the stance foot's lowest material point moves backward relative
-    to it (no slip), and rises or sinks so that point sits ``depth`` in the floor.  Replaces
-    pelvis_tx's periodic part, the speed and pelvis_ty; joint angles are untouched.  A constant
-    speed and offset (``fit_speed`` + ``fit_pelvis_height``) left the built-in gait's stance foot
-    sliding 0.2 m/s and the tracking controller falling (measured)."""
+def no_slip_profile(reference: PeriodicReference, human: Human, model=None, samples: int = 100):
+    """(ts, vel, low, swing): per sample over one cycle, the pelvis forward velocity (m/s) that keeps the
+    stance foot's lowest material point still (the stance foot is the lower one), that point's
+    height with the pelvis at ``reference``'s pelvis_ty, and the other foot's height above it (m).
+    The spread of ``vel`` says how hard the joint angles make the body's forward motion: a person's
+    pelvis speed varies by about +-0.1 m/s over a stride."""
     model, data = _model_data(human, model)
     fwd = _forward_axis(human, model, data)
     geoms = human.foot_geoms(model)
@@ -147,34 +152,48 @@ def fit_ground_contact(reference: PeriodicReference, human: Human, model=None, s
         feet.setdefault(b, []).append(g)
     base = reference.replace(phase=0.0, speed=0.0, pelvis_height_offset=0.0)
     flat = dict(base.coeffs)
-    for k in ("pelvis_tx",):
-        if k in flat:
-            flat[k] = np.zeros_like(flat[k])
+    if "pelvis_tx" in flat:
+        flat["pelvis_tx"] = np.zeros_like(flat["pelvis_tx"])
     still = base.replace(coeffs=flat)
     period, h = reference.period, 1e-4
     ts = np.arange(samples) * period / samples
-    vel, low = np.zeros(samples), np.zeros(samples)
+    vel, low, swing = np.zeros(samples), np.zeros(samples), np.zeros(samples)
     for i, t in enumerate(ts):
         human.set_pose(model, data, still.pose(float(t)))
-        foot = min(feet, key=lambda k: lowest_point(model, data, feet[k]))
+        lows = {k: lowest_point(model, data, feet[k]) for k in feet}
+        foot = min(lows, key=lows.get)
         g = min(feet[foot], key=lambda k: lowest_point(model, data, [k]))
         p = _support_point(model, data, g)
         b = model.geom_bodyid[g]
         local = data.xmat[b].reshape(3, 3).T @ (p - data.xpos[b])       # the material point
         low[i] = p[2]
+        swing[i] = max(lows.values()) - lows[foot]
         human.set_pose(model, data, still.pose(float(t) + h))
         p2 = data.xpos[b] + data.xmat[b].reshape(3, 3) @ local
         vel[i] = -((p2 - p) @ fwd) / h
+    return ts, vel, low, swing
+
+
+def fit_ground_contact(reference: PeriodicReference, human: Human, model=None, samples: int = 100,
+                       depth: float = 0.01, harmonics: int = PELVIS_HARMONICS) -> PeriodicReference:
+    """Make the reference kinematically consistent with this human's legs: per frame, the pelvis
+    moves forward exactly as fast as the stance foot's lowest material point moves backward relative
+    to it (no slip), and rises or sinks so that point sits ``depth`` in the floor.  Replaces
+    pelvis_tx's periodic part, the speed and pelvis_ty; joint angles are untouched.  A constant
+    speed and offset (``fit_speed`` + ``fit_pelvis_height``) left the built-in gait's stance foot
+    sliding 0.2 m/s and the tracking controller falling (measured).  The new pelvis_tx / pelvis_ty keep
+    ``harmonics`` harmonics (``PELVIS_HARMONICS``): smooth enough for muscles to follow."""
+    ts, vel, low, _ = no_slip_profile(reference, human, model, samples)
+    period = reference.period
     speed = float(np.mean(vel))
     # pelvis_tx periodic part: integral of (v - mean v), zero mean
     x = np.concatenate([[0.0], np.cumsum(0.5 * (vel[1:] + vel[:-1]) - speed) * (period / samples)])[:samples]
     x -= x.mean()
-    nh = harmonics or reference.harmonics
     coeffs = dict(reference.coeffs)
-    coeffs["pelvis_tx"], _, _ = fit_fourier(ts, x, period, nh)
+    coeffs["pelvis_tx"], _, _ = fit_fourier(ts, x, period, harmonics)
     ty = reference.coeffs.get("pelvis_ty")
     ty_now = (design_matrix(ts, period, len(ty) // 2) @ ty) if ty is not None else np.zeros(samples)
-    coeffs["pelvis_ty"], _, _ = fit_fourier(ts, ty_now - depth - low, period, nh)
+    coeffs["pelvis_ty"], _, _ = fit_fourier(ts, ty_now - depth - low, period, harmonics)
     return reference.replace(coeffs=coeffs, speed=speed, pelvis_height_offset=0.0)
 
 
