@@ -186,9 +186,14 @@ def _vec_key(u) -> tuple:
     return tuple(np.round(np.asarray(u, float), 12).tolist())
 
 
-def _make_optimizer(k: int, seed: int, workers: int):
+def _make_optimizer(k: int, seed: int, workers: int, init=None):
+    """CMA over the unit box, its mean starting at ``init`` (the default design, normalized).  Left at
+    nevergrad's default, the mean started at the box centre: the gains (defaults at 0.2 of their
+    ranges) were searched around 2.5x their defaults, so control-only and co started off the design
+    they were compared with."""
     import nevergrad as ng
-    param = ng.p.Array(shape=(k,), lower=0.0, upper=1.0)
+    x0 = np.full(k, 0.5) if init is None else np.clip(np.asarray(init, float), 0.0, 1.0)
+    param = ng.p.Array(init=x0, lower=0.0, upper=1.0)
     param.random_state = np.random.RandomState(seed)
     return ng.optimizers.CMA(parametrization=param, budget=None, num_workers=max(1, workers))
 
@@ -297,7 +302,8 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
         store.create(cfg)
         rows = []
 
-    opt = _make_optimizer(len(opt_names), seed, workers)
+    idx = [list(space.names).index(n) for n in opt_names]
+    opt = _make_optimizer(len(opt_names), seed, workers, init=space.normalize(space.default)[idx])
     baseline = rows[0]["terms"] if rows else None
     if rows:
         _tell_value(opt, rows[0]["x"], rows[0]["total"])

@@ -188,3 +188,13 @@ def test_kill_9_then_resume_budget_24(tmp_path):
     assert 8 <= done < 24
     run_cli("run", "--resume", d, "--quiet")
     check_store(d, 24)
+
+
+def test_cma_starts_at_the_default_design():
+    """The search starts around the default design (gains at 0.2 of their ranges), not the box centre."""
+    from codesign.optimize import _make_optimizer
+    init = np.array([0.2, 0.2, 0.5, 0.8])
+    opt = _make_optimizer(len(init), seed=0, workers=1, init=init)
+    asks = np.array([opt.ask().value for _ in range(30)])
+    assert np.all(np.abs(asks.mean(0) - init) < 0.08), asks.mean(0)
+    assert np.all((asks >= 0.0) & (asks <= 1.0))
