@@ -195,7 +195,21 @@ def _make_optimizer(k: int, seed: int, workers: int, init=None):
     x0 = np.full(k, 0.5) if init is None else np.clip(np.asarray(init, float), 0.0, 1.0)
     param = ng.p.Array(init=x0, lower=0.0, upper=1.0)
     param.random_state = np.random.RandomState(seed)
-    return ng.optimizers.CMA(parametrization=param, budget=None, num_workers=max(1, workers))
+    return ng.optimizers.ParametrizedCMA(scale=_cma_scale(k))(parametrization=param, budget=None,
+                                                              num_workers=max(1, workers))
+
+
+#: initial CMA step per coordinate, as a fraction of each dimension's range (every strategy alike)
+STEP0 = 0.05
+
+
+def _cma_scale(k: int) -> float:
+    """nevergrad's CMA on a fully bounded Array starts at sigma = scale * m / 6 per coordinate with
+    m = 0.3 below 18 dimensions and 0.15 from 18 on (nevergrad 1.0.12, optimizerlib._CMA).  Left at
+    scale 1, the 21-dim co search stepped half as far per coordinate (0.025 of the range) as the
+    9-dim structure and 12-dim control searches (0.05); this keeps every strategy at ``STEP0``."""
+    m = 0.3 if k < 18 else 0.15
+    return STEP0 * 6.0 / m
 
 
 def _tell_value(opt, x, loss):

@@ -198,3 +198,13 @@ def test_cma_starts_at_the_default_design():
     asks = np.array([opt.ask().value for _ in range(30)])
     assert np.all(np.abs(asks.mean(0) - init) < 0.08), asks.mean(0)
     assert np.all((asks >= 0.0) & (asks <= 1.0))
+
+
+def test_cma_step_is_the_same_for_every_strategy_size():
+    """co (21 dims), control (12) and structure (9) start with the same per-coordinate step, STEP0 of
+    each range (nevergrad halves its own for >= 18 bounded dims; optimize._cma_scale undoes that)."""
+    from codesign.optimize import STEP0, _make_optimizer
+    for k in (9, 12, 21):
+        opt = _make_optimizer(k, seed=1, workers=1, init=np.full(k, 0.5))
+        asks = np.array([opt.ask().value for _ in range(80)])
+        assert asks.std(0).mean() == pytest.approx(STEP0, rel=0.2), (k, asks.std(0).mean())
