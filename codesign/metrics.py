@@ -73,7 +73,9 @@ def _rms(x, axis=0):
     x = np.asarray(x, float)
     if x.shape[axis] == 0:
         return np.full(np.delete(x.shape, axis), np.nan) if x.ndim > 1 else float("nan")
-    return np.sqrt(np.nanmean(x * x, axis=axis))
+    with warnings.catch_warnings():   # all-NaN columns (a joint the reference lacks) are NaN, quietly
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.sqrt(np.nanmean(x * x, axis=axis))
 
 
 def joint_type(canonical: str) -> str:
