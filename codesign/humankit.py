@@ -102,9 +102,10 @@ def standing_height(human, model, clearance: float = 0.002) -> float:
 
 def fallen(ctx, data, pelvis_fraction: float = 0.65, upper_fraction: float = 0.7) -> bool:
     """The one fall definition (rollout, controllers, metrics).  True when the human has fallen:
-    pelvis below ``pelvis_fraction`` of its standing height, or the head (the torso if there is no body named ``head``) below ``upper_fraction`` of its standing
-    height.  Standing heights come from the human's ``default_pose`` (myo_sim: pelvis 0.94 m -> fall
-    below 0.61 m; head 1.55 m -> below 1.08 m)."""
+    pelvis below ``pelvis_fraction`` of its standing height, or the head (the torso if there is no
+    body named ``head``) below ``upper_fraction`` of its standing height.  Standing heights come
+    from the human's ``default_pose`` (myo_sim: pelvis 0.94 m -> fall below 0.61 m; head 1.55 m ->
+    below 1.08 m)."""
     (pelvis, hp), upper = _standing_heights(ctx)
     if data.xpos[pelvis, 2] < pelvis_fraction * hp:
         return True

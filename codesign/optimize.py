@@ -316,8 +316,7 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
         store.create(cfg)
         rows = []
 
-    idx = [list(space.names).index(n) for n in opt_names]
-    opt = _make_optimizer(len(opt_names), seed, workers, init=space.normalize(space.default)[idx])
+    opt = _make_optimizer(len(opt_names), seed, workers, init=u_default[idx])
     baseline = rows[0]["terms"] if rows else None
     if rows:
         _tell_value(opt, rows[0]["x"], rows[0]["total"])

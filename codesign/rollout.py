@@ -144,11 +144,6 @@ class Recorder:
                 "timestep": float(m.opt.timestep)}
 
 
-def fell(comp: Composition, data) -> bool:
-    """Fallen, by the one definition every controller and metric uses (``humankit.fallen``)."""
-    return fallen(comp.ctx, data)
-
-
 def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller | None, duration: float,
             t0: float = 0.0, record_every: int = 5, pushes: tuple[Push, ...] = (),
             stop_on_fall: bool = True, progress: Callable[[float], None] | None = None):
@@ -188,7 +183,7 @@ def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller |
             break
         if step % record_every == 0:
             rec.capture(data, t + dt, ref.pose(t + dt) if ref is not None else None)
-        if fell(comp, data):
+        if fallen(ctx, data):   # the one fall definition (humankit)
             status.update(fell=True, reason=f"fell at t={t - t0:.3f} s")
             if stop_on_fall:
                 break

@@ -8,7 +8,8 @@ from scipy.optimize import lsq_linear
 from codesign import registry
 from codesign.compose import Composition
 from codesign.interfaces import MAJOR_JOINTS, CodesignError
-from codesign_tracking.controller import TrackingController, fell
+from codesign.humankit import fallen as fell
+from codesign_tracking.controller import TrackingController
 from codesign_tracking.qp import solve_box_lsq, solve_box_qp
 
 # Measured (myolegs, built-in normative gait, defaults, 0.6 s from t0 = 0): mean major-joint RMS

@@ -31,7 +31,6 @@ import mujoco
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-from codesign.humankit import fallen as fell  # noqa: F401  (re-exported: the one fall definition)
 from codesign.humankit import lowest_point, subtree_bodies
 from codesign.interfaces import MAJOR_JOINTS, CodesignError, Controller, Pose, SimContext
 
@@ -670,6 +669,3 @@ class TrackingController(Controller):
 
     def extras(self) -> dict[str, np.ndarray]:
         return dict(self._extras)
-
-    def fell(self, ctx: SimContext, data) -> bool:
-        return fell(ctx, data)
