@@ -153,3 +153,20 @@ def test_set_pose_resets_unlisted_joints():
     h.set_pose(m, d, Pose({"knee_angle_r": 0.8}, {"pelvis_ty": 0.95}))
     h.set_pose(m, d, Pose({}, {"pelvis_ty": 0.95}))
     assert d.qpos[m.joint("knee_angle_r").qposadr[0]] == 0.0
+
+
+def test_set_pose_holds_clipped_coordinates_still():
+    """A coordinate beyond its joint range is held at the limit with zero velocity: a reference velocity
+    there drove the tracking controller into the limit (the built-in arm swing is half clipped at
+    shoulder_elv = 0; fixing this took the built-in gait's 3-cycle screen from 4/4 to 2/4 falls)."""
+    from codesign.interfaces import Pose
+    h = registry.create("humans", "myolegs")
+    m = h.build_spec().compile()
+    d = mujoco.MjData(m)
+    knee = m.joint("knee_angle_r")
+    lo, hi = m.jnt_range[knee.id]
+    h.set_pose(m, d, Pose({"knee_angle_r": hi + 0.3, "hip_flexion_r": 0.2}, {"pelvis_ty": 0.95},
+                          joint_velocities={"knee_angle_r": 2.0, "hip_flexion_r": 1.5}))
+    assert d.qpos[knee.qposadr[0]] == pytest.approx(hi)
+    assert d.qvel[knee.dofadr[0]] == 0.0
+    assert d.qvel[m.joint("hip_flexion_r").dofadr[0]] == pytest.approx(1.5)   # in range: moves

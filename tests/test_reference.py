@@ -87,7 +87,7 @@ def _deg(ref, name, n=400):
 
 
 def test_normative_ranges_are_physiological():
-    ref = normative_reference(0)
+    ref = normative_reference(0, adaptation={})      # the textbook tables
     assert 1.0 <= ref.period <= 1.2 and 1.2 <= ref.speed <= 1.3
     for side in "rl":
         knee, hip, ankle = (_deg(ref, f"{j}_{side}") for j in ("knee_angle", "hip_flexion", "ankle_angle"))
@@ -110,12 +110,13 @@ def test_ten_distinct_deterministic_variants():
     refs = [normative_reference(i) for i in range(10)]
     periods = [r.period for r in refs]
     assert len(set(np.round(periods, 6))) == 10
-    assert all(0.95 * 1.1 / 1.05 <= T <= 1.1 / 0.95 * 1.001 for T in periods)
+    base = refs[0].period
+    assert all(base / 1.05 <= T <= base / 0.95 * 1.001 for T in periods)
     again = normative_reference(7)
     assert again.period == refs[7].period
     assert np.array_equal(again.coeffs["knee_angle_r"], refs[7].coeffs["knee_angle_r"])
     for r in refs[1:]:   # still a sane gait
-        assert 52 <= _deg(r, "knee_angle_r").max() <= 70
+        assert 52 <= _deg(r, "knee_angle_r").max() <= 75
 
 
 # ----------------------------------------------------------------------------- OpenSim files
@@ -321,9 +322,36 @@ def test_walk_task_builtin_and_file(tmp_path):
     assert ftask.default_duration() == pytest.approx(2 * 1.1, abs=0.01)
 
 
+def test_gait_adaptation_changes_what_it_names():
+    """Each adaptation key does what it says on the textbook curves; the shipped adaptation stays
+    inside the search box (a nearby gait, not a different one)."""
+    from codesign_walk.adapt import BOUNDS
+    from codesign_walk.normative import ADAPTATION, IDENTITY, adapted_curves
+    T0, base = adapted_curves({})
+    assert T0 == pytest.approx(1.10)
+    T, c = adapted_curves({"knee_off": 5, "hip_amp": 0.8, "ankle_shift": 0.05, "arm_amp": 0, "period_scale": 1.05})
+    assert T == pytest.approx(1.155)
+    knee = np.degrees(c["knee_angle_r"] - base["knee_angle_r"])
+    assert np.median(knee) == pytest.approx(5, abs=1e-6)     # (clipped at 0.5 deg where it would go below)
+    h0, h = base["hip_flexion_l"], c["hip_flexion_l"]
+    assert np.ptp(h) == pytest.approx(0.8 * np.ptp(h0)) and h.mean() == pytest.approx(h0.mean())
+    assert np.allclose(c["ankle_angle_r"], np.roll(base["ankle_angle_r"], 10), atol=2e-3)   # 5 % of 200
+    assert np.ptp(c["shoulder_elevation_r"]) == 0 and np.ptp(c["elbow_flexion_l"]) == 0
+    assert np.array_equal(c["pelvis_list"], base["pelvis_list"])
+    with pytest.raises(ValueError, match="kne"):
+        adapted_curves({"kne": 1})
+    assert set(BOUNDS) == set(IDENTITY) and set(ADAPTATION) <= set(IDENTITY)
+    for k, v in ADAPTATION.items():
+        assert BOUNDS[k][0] <= v <= BOUNDS[k][1], k
+    # the task offers both
+    assert WalkTask(reference="textbook")._base(WalkTask(reference="textbook").options)[0].name == "textbook#0"
+    assert WalkTask()._base(WalkTask().options)[0].name == "normative#0"
+
+
 @pytest.mark.parametrize("opts,words", [
     ({"reference": "/no/such/file.mot"}, "not found"), ({"trials": 0}, "trials"),
     ({"belt_speed": "fast"}, "belt_speed"), ({"speed": 1}, "unknown option"),
+    ({"adaptation": {"knee": 3}}, "adaptation"), ({"adaptation": {"knee_off": "x"}}, "adaptation"),
 ])
 def test_walk_task_bad_options(opts, words):
     with pytest.raises(CodesignError, match=words):
@@ -383,7 +411,7 @@ def test_ground_contact_fit_stance_foot_does_not_slip():
 
     from codesign.humankit import lowest_point
     human = FakeHuman()
-    ref = fit_ground_contact(normative_reference(0), human)
+    ref = fit_ground_contact(normative_reference(0, adaptation={}), human)
     m = human.build_spec().compile()
     d = mujoco.MjData(m)
     from codesign.humankit import foot_geoms

@@ -173,3 +173,22 @@ def test_per_axis_aid_caps(legs):
         TrackingController(force_cap=[1.0, 2.0]).reset(ctx, d, 0.0)
     with pytest.raises(CodesignError, match="moment_cap must be finite and >= 0"):
         TrackingController(moment_cap=-1.0).reset(ctx, d, 0.0)
+
+
+def test_gait_adaptation_search_runs_and_logs(tmp_path):
+    """The adaptation search end to end on a tiny budget (myolegs, short episodes): the textbook gait
+    is candidate 1, every candidate is logged with what its cost is made of, best.json is the minimum."""
+    import json
+    from codesign_walk import adapt
+    from codesign_walk.normative import IDENTITY
+    assert adapt.main(["--out", str(tmp_path), "--budget", "3", "--starts", "1", "--cycles", "0.15",
+                       "--workers", "1", "--human", "myolegs"]) == 0
+    rows = [json.loads(x) for x in (tmp_path / "log.jsonl").read_text().splitlines()]
+    assert [r["n"] for r in rows] == [1, 2, 3]
+    assert rows[0]["adaptation"] == pytest.approx(IDENTITY)
+    assert rows[1]["adaptation"] != rows[0]["adaptation"]
+    for r in rows:
+        assert r["cost"] == pytest.approx(-np.mean(r["walked"]) + 0.5 * r["aid_force_rms_bw"] + 2 * r["joint_rms_rad"])
+    best = json.loads((tmp_path / "best.json").read_text())
+    assert best["cost"] == min(r["cost"] for r in rows)
+    assert (tmp_path / "adapt.png").stat().st_size > 0

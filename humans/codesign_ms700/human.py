@@ -258,13 +258,17 @@ class MSHuman700(Human):
             j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
             if j >= 0:
                 data.qpos[model.jnt_qposadr[j]] = value
+        clipped = set()
         for canonical, value in pose.joints.items():
             if canonical in jmap:
                 j = model.joint(jmap[canonical]).id
                 lo, hi = model.jnt_range[j] if model.jnt_limited[j] else (-np.inf, np.inf)
-                data.qpos[model.jnt_qposadr[j]] = np.clip(self.joint_sign(canonical) * value, lo, hi)
+                q = self.joint_sign(canonical) * value
+                if not lo <= q <= hi:
+                    clipped.add(canonical)
+                data.qpos[model.jnt_qposadr[j]] = np.clip(q, lo, hi)
         for canonical, value in pose.joint_velocities.items():
-            if canonical in jmap:
+            if canonical in jmap and canonical not in clipped:   # held at a limit: not moving
                 data.qvel[model.joint(jmap[canonical]).dofadr[0]] = self.joint_sign(canonical) * value
         apply_couplings(model, data, set(ids))
         # Root: the six joints are OpenSim's pelvis coordinates (translations offset by the body

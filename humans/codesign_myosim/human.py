@@ -140,13 +140,19 @@ class MyoSimHuman(Human):
         for name, value in _HELD_UPPER.items():
             if name in names:
                 data.qpos[model.joint(name).qposadr[0]] = value
+        clipped = set()
         for canonical, value in pose.joints.items():
             if canonical in jmap:
                 j = model.joint(jmap[canonical])
                 lo, hi = model.jnt_range[j.id] if model.jnt_limited[j.id] else (-np.inf, np.inf)
-                data.qpos[j.qposadr[0]] = np.clip(self.joint_sign(canonical) * value, lo, hi)
+                q = self.joint_sign(canonical) * value
+                if not lo <= q <= hi:
+                    clipped.add(canonical)
+                data.qpos[j.qposadr[0]] = np.clip(q, lo, hi)
         for canonical, value in pose.joint_velocities.items():
-            if canonical in jmap:
+            # a coordinate held at its range limit does not move (a velocity there would drive the
+            # tracking controller into the limit)
+            if canonical in jmap and canonical not in clipped:
                 data.qvel[model.joint(jmap[canonical]).dofadr[0]] = self.joint_sign(canonical) * value
         apply_couplings(model, data, set(human_joints))
         # Root: place the root body so that the pelvis frame has the requested OpenSim pose.

@@ -21,6 +21,8 @@ is left out), so tilt 0 is the human model's neutral pelvis.
 """
 from __future__ import annotations
 
+from typing import Mapping
+
 import numpy as np
 from scipy.interpolate import CubicSpline
 
@@ -29,6 +31,7 @@ from .reference import DEFAULT_HARMONICS, PeriodicReference, fit_fourier
 PERIOD = 1.10        # s, stride time at natural cadence (~109 steps/min; Winter: 105-112)
 SPEED = 1.25         # m/s  -> stride length 1.375 m
 PELVIS_HEIGHT = 0.93  # m, mean pelvis_ty; the task refits it to each human's legs
+KNEE_MIN = np.radians(0.5)
 
 # (% cycle, degrees) for the right side.  "full" tables span the whole cycle; "sym" tables give
 # the first half of a curve that repeats every 50 % (double bump); "anti" ones a half cycle that
@@ -75,6 +78,26 @@ PELVIS_TRANSLATION_TABLES = {  # metres
 }
 
 
+_SAGITTAL = {"hip": "hip_flexion", "knee": "knee_angle", "ankle": "ankle_angle"}
+#: No change: the textbook tables.
+IDENTITY = {**{f"{k}_{p}": v for k in _SAGITTAL for p, v in (("off", 0.0), ("amp", 1.0), ("shift", 0.0))},
+            "tilt_off": 0.0, "lumbar_off": 0.0, "arm_amp": 1.0, "frontal_amp": 1.0, "transverse_amp": 1.0,
+            "period_scale": 1.0}
+#: The tables adapted to the myo_sim body (tasks/codesign_walk/README.md, "Adapted to the model"):
+#: candidate 38 of a 60-candidate search with ``python -m codesign_walk.adapt`` (CMA-ES, myofullbody
+#: and the tracking controller in the loop, 3 start phases x 2.5 cycles).  In words: a slightly
+#: flexed-knee (+7.7 deg) and dorsiflexed (+6.9 deg) gait with 24 % less hip excursion, 6 deg more
+#: posterior pelvic tilt with 3.7 deg of lumbar flexion against it, a third less frontal and 40 %
+#: less transverse motion, and a 4 % longer stride time.
+ADAPTATION: dict[str, float] = {
+    "hip_off": 2.2311, "hip_amp": 0.763, "hip_shift": -0.0245,
+    "knee_off": 7.7326, "knee_amp": 1.1045, "knee_shift": -0.0176,
+    "ankle_off": 6.903, "ankle_amp": 0.9451, "ankle_shift": 0.0192,
+    "tilt_off": 5.8298, "lumbar_off": -3.6629,
+    "arm_amp": 0.9092, "frontal_amp": 0.6467, "transverse_amp": 0.5967, "period_scale": 1.0425,
+}
+
+
 def _expand(kind: str, pts):
     """Whole-cycle (%, value) points from a full, symmetric or antisymmetric half table."""
     if kind == "full":
@@ -97,14 +120,17 @@ def _spline(points, shift: float = 0.0):
     return lambda s: cs((np.asarray(s) - shift - p[0]) % 1.0 + p[0])
 
 
-def normative_curves(n: int = 200) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def normative_curves(n: int = 200, shifts: Mapping[str, float] | None = None
+                     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Cycle fraction (n points in [0, 1)) and every canonical coordinate (rad, m; pelvis_tx without
-    the speed term, pelvis_ty about 0)."""
+    the speed term, pelvis_ty about 0).  ``shifts`` delays joint tables (name without side, cycle
+    fraction) on both sides."""
     s = np.arange(n) / n
+    shifts = shifts or {}
     out = {}
     for joint, pts in JOINT_TABLES.items():
         for side, shift in (("r", 0.0), ("l", 0.5)):
-            out[f"{joint}_{side}"] = np.radians(_spline(pts, shift)(s))
+            out[f"{joint}_{side}"] = np.radians(_spline(pts, shift + shifts.get(joint, 0.0))(s))
     for name, (kind, pts) in BODY_TABLES.items():
         out[name] = np.radians(_spline(_expand(kind, pts))(s))
     for name, (kind, pts) in PELVIS_TRANSLATION_TABLES.items():
@@ -112,15 +138,51 @@ def normative_curves(n: int = 200) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     return s, out
 
 
-def normative_reference(variant: int = 0, harmonics: int = DEFAULT_HARMONICS) -> PeriodicReference:
-    """The built-in gait; ``variant`` 1..9 (any int) changes it deterministically and slightly:
+def adapted_curves(adaptation: Mapping[str, float] | None = None, n: int = 200
+                   ) -> tuple[float, dict[str, np.ndarray]]:
+    """Period (s) and curves of the built-in gait after ``adaptation`` (None: ``ADAPTATION``; missing
+    keys: ``IDENTITY``, so ``{}`` gives the textbook tables).  Each of hip, knee and ankle gets an
+    offset (deg), an amplitude scale about its mean and a delay (cycle fraction); pelvis tilt and
+    lumbar extension an offset; arm swing, frontal-plane and transverse-plane curves an amplitude scale."""
+    a = {**IDENTITY, **(ADAPTATION if adaptation is None else adaptation)}
+    unknown = set(a) - set(IDENTITY)
+    if unknown:
+        raise ValueError(f"unknown gait adaptation key(s): {', '.join(sorted(unknown))}")
+    s, c = normative_curves(n, shifts={j: a[f"{k}_shift"] for k, j in _SAGITTAL.items()})
+
+    def scale(name, gain, offset_deg=0.0):
+        m = c[name].mean()
+        c[name] = m + np.radians(offset_deg) + gain * (c[name] - m)
+
+    for side in "rl":
+        for k, j in _SAGITTAL.items():
+            scale(f"{j}_{side}", a[f"{k}_amp"], a[f"{k}_off"])
+        for j in ("shoulder_elevation", "elbow_flexion"):
+            scale(f"{j}_{side}", a["arm_amp"])
+        scale(f"hip_adduction_{side}", a["frontal_amp"])
+        scale(f"hip_rotation_{side}", a["transverse_amp"])
+        c[f"knee_angle_{side}"] = np.maximum(c[f"knee_angle_{side}"], KNEE_MIN)
+    scale("pelvis_tilt", 1.0, a["tilt_off"])
+    scale("lumbar_extension", 1.0, a["lumbar_off"])
+    for name in ("pelvis_list", "lumbar_bending", "pelvis_tz"):
+        scale(name, a["frontal_amp"])
+    for name in ("pelvis_rotation", "lumbar_rotation"):
+        scale(name, a["transverse_amp"])
+    return PERIOD * a["period_scale"], c
+
+
+def normative_reference(variant: int = 0, harmonics: int = DEFAULT_HARMONICS,
+                        adaptation: Mapping[str, float] | None = None) -> PeriodicReference:
+    """The built-in gait (adapted to the model unless ``adaptation`` says otherwise: ``{}`` is the
+    textbook gait); ``variant`` 1..9 (any int) changes it deterministically and slightly:
     cadence +-5 %, stride length +-3 % (speed follows), each curve's amplitude about its mean +-5 %."""
-    s, curves = normative_curves()
-    period, speed = PERIOD, SPEED
+    period, curves = adapted_curves(adaptation)
+    s = np.arange(len(curves["pelvis_ty"])) / len(curves["pelvis_ty"])
+    speed = SPEED * PERIOD / period       # same stride length
     if variant:
         rng = np.random.default_rng(1000 + int(variant))
         cadence, stride = 1 + rng.uniform(-0.05, 0.05), 1 + rng.uniform(-0.03, 0.03)
-        period, speed = PERIOD / cadence, SPEED * cadence * stride
+        period, speed = period / cadence, speed * cadence * stride
         groups = sorted({k[:-2] if k[-2:] in ("_r", "_l") else k for k in curves})
         gain = {g: 1 + rng.uniform(-0.05, 0.05) for g in groups}
         for k, v in curves.items():
@@ -132,6 +194,7 @@ def normative_reference(variant: int = 0, harmonics: int = DEFAULT_HARMONICS) ->
     for k, y in curves.items():
         coeffs[k], rms[k], _ = fit_fourier(t, y, period, harmonics)
     coeffs["pelvis_tx"][0] = 0.0
-    return PeriodicReference(period=period, coeffs=coeffs, speed=speed, name=f"normative#{variant}",
-                             fit_rms=rms, lower={k: np.radians(0.5) for k in coeffs if k.startswith("knee")},
-                             source="built-in normative gait")
+    kind = "textbook" if adaptation is not None and not adaptation else "normative"
+    return PeriodicReference(period=period, coeffs=coeffs, speed=speed, name=f"{kind}#{variant}",
+                             fit_rms=rms, lower={k: KNEE_MIN for k in coeffs if k.startswith("knee")},
+                             source=f"built-in {kind} gait")

@@ -11,14 +11,14 @@ import numpy as np
 from codesign.humankit import lowest_point
 from codesign.interfaces import CodesignError, Human, Pose, Task
 
-from .normative import normative_reference
+from .normative import IDENTITY, normative_reference
 from .opensim import file_references
 from .reference import PeriodicReference, design_matrix, fit_fourier
 
 #: mean over the cycle of the lowest foot point (m): ~1 cm into the floor, so the stance foot carries
 #: weight through MuJoCo's soft contact instead of hovering (see notes/human-control.md)
 FOOT_TARGET = -0.01
-OPTIONS = ("reference", "trials", "belt_speed")
+OPTIONS = ("reference", "trials", "belt_speed", "adaptation")
 #: Harmonics of the pelvis translation that the no-slip fit keeps.  The per-frame no-slip pelvis has
 #: kinks where the stance foot changes; with the joints' 8 harmonics the fit turned them into ringing:
 #: on the shared OpenSim trial its 6th and 8th harmonics of pelvis_tx were 5.7 and 3.4 mm (peak forward
@@ -198,18 +198,21 @@ def fit_ground_contact(reference: PeriodicReference, human: Human, model=None, s
 
 
 class WalkTask(Task):
-    """Walking at a constant speed.  Options: ``reference`` (.mot/.sto path, or None for the built-in
-    normative gait), ``trials`` (how many reference variants, default 10), ``belt_speed``: "auto" (default), None (the
+    """Walking at a constant speed.  Options: ``reference`` (.mot/.sto path; None or "normative" for the
+    built-in gait adapted to the model, "textbook" for its unadapted tables), ``adaptation`` (built-in
+    gait: a dict of ``normative.IDENTITY`` keys replacing ``normative.ADAPTATION``), ``trials`` (how many reference variants, default 10), ``belt_speed``: "auto" (default), None (the
     built-in gait's own speed, 1.25 m/s nominal; 1.0 m/s for treadmill files), m/s (the built-in gait
     and treadmill files; overground files keep their measured speed), or "auto" (fitted to the human so the stance
     foot does not slide, any reference)."""
     name = "walk"
 
-    def __init__(self, reference: str | None = None, trials: int = 10, belt_speed="auto", **unknown):
+    def __init__(self, reference: str | None = None, trials: int = 10, belt_speed="auto", adaptation=None,
+                 **unknown):
         if unknown:
             raise CodesignError(f"walk task: unknown option(s) {', '.join(sorted(unknown))} "
                                 f"(known: {', '.join(OPTIONS)})")
-        self.options = self._check({"reference": reference, "trials": trials, "belt_speed": belt_speed})
+        self.options = self._check({"reference": reference, "trials": trials, "belt_speed": belt_speed,
+                                    "adaptation": adaptation})
         self._cache: dict[tuple, list[PeriodicReference]] = {}
 
     @staticmethod
@@ -226,8 +229,16 @@ class WalkTask(Task):
                 o["belt_speed"] = float(bs)
             except (TypeError, ValueError):
                 raise CodesignError(f"walk task: belt_speed must be m/s or 'auto', got {bs!r}") from None
+        ad = o.get("adaptation")
+        if ad is not None:
+            if not isinstance(ad, Mapping) or set(ad) - set(IDENTITY) or not all(
+                    isinstance(v, (int, float)) and np.isfinite(v) for v in ad.values()):
+                raise CodesignError(f"walk task: adaptation must map {', '.join(IDENTITY)} to numbers, got {ad!r}")
+            o["adaptation"] = dict(sorted(ad.items()))
         ref = o["reference"]
-        if ref not in (None, "", "normative"):
+        if ref == "textbook":
+            pass
+        elif ref not in (None, "", "normative"):
             p = Path(ref).expanduser()
             if not p.is_file():
                 raise CodesignError(f"walk task: reference file not found: {ref}")
@@ -240,10 +251,12 @@ class WalkTask(Task):
 
     def _base(self, opts: dict) -> list[PeriodicReference]:
         """Reference variants before any human-specific height fit (cached per option set)."""
-        key = (opts["reference"], opts["trials"], opts["belt_speed"])
+        ad = opts.get("adaptation")
+        key = (opts["reference"], opts["trials"], opts["belt_speed"], tuple((ad or {}).items()) if ad is not None else None)
         if key not in self._cache:
-            if opts["reference"] is None:
-                refs = [normative_reference(i) for i in range(opts["trials"])]
+            if opts["reference"] in (None, "textbook"):
+                ad = {} if opts["reference"] == "textbook" else ad
+                refs = [normative_reference(i, adaptation=ad) for i in range(opts["trials"])]
                 if isinstance(opts["belt_speed"], float):
                     refs = [r.replace(speed=opts["belt_speed"]) for r in refs]
                 self._cache[key] = refs
