@@ -19,7 +19,8 @@ def _setup_args(p: argparse.ArgumentParser, human_controller="tracking") -> None
     p.add_argument("--device", default="openexo", help="device plugin, or 'none' (default: openexo)")
     p.add_argument("--interface", default="straps", help="human-device interface plugin (default: straps)")
     p.add_argument("--task", default="walk", help="task plugin (default: walk)")
-    p.add_argument("--reference", default=None, help="reference motion file (OpenSim .mot/.sto) for the task")
+    p.add_argument("--reference", default=None, help="reference motion file (OpenSim .mot/.sto) for the task, "
+                   "or 'textbook' for the built-in gait's unadapted tables")
     p.add_argument("--human-controller", default=human_controller,
                    help=f"human motor controller plugin (default: {human_controller})")
     p.add_argument("--policy", default=None, help="policy checkpoint for --human-controller policy")

@@ -80,7 +80,19 @@ class MyoSimHuman(Human):
             spec = build_spec(self.variant)
         spec.compiler.degree = False
         self._flat_floor(spec)
+        self._free_upper_arms(spec)
         return spec
+
+    @staticmethod
+    def _free_upper_arms(spec) -> None:
+        """Drop myo_sim's explicit thorax-humerus contact pairs.  Their capsules overlap by 8-11 mm at
+        every shoulder elevation an arm swing uses (0-8 deg measured), so the pair pushed a hanging
+        arm out to 4-5 deg and the arm could not follow a swing that returns to the side (shoulder
+        tracking RMS 0.072 rad on the built-in gait).  The forearm-thorax and arm-arm pairs stay."""
+        for pair in list(spec.pairs):
+            names = {pair.geomname1, pair.geomname2}
+            if any(n.startswith("thorax_coll") for n in names) and any(n.startswith("humerus_coll") for n in names):
+                spec.delete(pair)
 
     @staticmethod
     def _flat_floor(spec) -> None:
