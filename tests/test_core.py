@@ -170,3 +170,19 @@ def test_set_pose_holds_clipped_coordinates_still():
     assert d.qpos[knee.qposadr[0]] == pytest.approx(hi)
     assert d.qvel[knee.dofadr[0]] == 0.0
     assert d.qvel[m.joint("hip_flexion_r").dofadr[0]] == pytest.approx(1.5)   # in range: moves
+
+
+def test_hanging_arm_is_not_pushed_off_the_thorax():
+    """myo_sim's thorax-humerus capsules overlap at every swing angle; their explicit pairs are dropped
+    (the arm was held 4-5 deg out and could not follow the reference), the forearm pairs are kept."""
+    from codesign.interfaces import Pose
+    h = registry.create("humans", "myofullbody")
+    m = h.build_spec().compile()
+    names = [{m.geom(m.pair_geom1[i]).name, m.geom(m.pair_geom2[i]).name} for i in range(m.npair)]
+    assert not [n for n in names if any(x.startswith("thorax") for x in n) and any(x.startswith("humerus") for x in n)]
+    assert [n for n in names if any(x.startswith("thorax") for x in n) and any(x.startswith("radius") for x in n)]
+    d = mujoco.MjData(m)
+    h.set_pose(m, d, Pose({"shoulder_elevation_l": 0.0, "shoulder_elevation_r": 0.0}, {"pelvis_ty": 1.2}))
+    mujoco.mj_forward(m, d)
+    arm = {m.body("humerus_l").id, m.body("humerus_r").id}
+    assert not [i for i in range(d.ncon) if {m.geom_bodyid[d.contact[i].geom1], m.geom_bodyid[d.contact[i].geom2]} & arm]

@@ -37,7 +37,9 @@ _UPPER_SEGMENTS = {"torso": "torso", **{f"{b}_{s}": f"{b}_{s}" for s in "rl" for
 # Arm swing is sagittal: hold the plane of elevation forward (1.4 rad measured to move the elbow
 # forward when shoulder_elv grows).  Backward swing below 0 is clipped by the joint range.
 _SCALAR_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-_HELD_UPPER = {"elv_angle_r": 1.4, "elv_angle_l": 1.4}
+# A reference without arm angles holds the arm 5 deg forward, clear of the shoulder_elv = 0 limit (a
+# joint tracked at its limit fights the limit constraint).
+_HELD_UPPER = {"elv_angle_r": 1.4, "elv_angle_l": 1.4, "shoulder_elv_r": 0.087, "shoulder_elv_l": 0.087}
 
 
 @contextlib.contextmanager

@@ -127,7 +127,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     best = search(a.out, a.budget, a.starts, a.cycles, a.workers, a.human, a.seed)
     print(json.dumps(best["adaptation"], indent=1))
-    print(f"best cost {best['cost']:+.3f}: walked {np.round(best['walked'], 2).tolist()}, aid {100 * best['aid_force_rms_bw']:.1f} % BW, "
+    walked = np.round(best["walked"], 2).tolist()
+    print(f"best cost {best['cost']:+.3f}: walked {walked}, aid {100 * best['aid_force_rms_bw']:.1f} % BW, "
           f"joint RMS {best['joint_rms_rad']:.3f} rad; wrote {a.out}/best.json, log.jsonl, adapt.png")
     return 0
 

@@ -198,12 +198,16 @@ def fit_ground_contact(reference: PeriodicReference, human: Human, model=None, s
 
 
 class WalkTask(Task):
-    """Walking at a constant speed.  Options: ``reference`` (.mot/.sto path; None or "normative" for the
-    built-in gait adapted to the model, "textbook" for its unadapted tables), ``adaptation`` (built-in
-    gait: a dict of ``normative.IDENTITY`` keys replacing ``normative.ADAPTATION``), ``trials`` (how many reference variants, default 10), ``belt_speed``: "auto" (default), None (the
-    built-in gait's own speed, 1.25 m/s nominal; 1.0 m/s for treadmill files), m/s (the built-in gait
-    and treadmill files; overground files keep their measured speed), or "auto" (fitted to the human so the stance
-    foot does not slide, any reference)."""
+    """Walking at a constant speed.  Options:
+
+    * ``reference``: a .mot/.sto path; None or "normative" for the built-in gait adapted to the model;
+      "textbook" for its unadapted tables.
+    * ``adaptation``: built-in gait only, a dict of ``normative.IDENTITY`` keys replacing
+      ``normative.ADAPTATION``.
+    * ``trials``: how many reference variants (default 10).
+    * ``belt_speed``: "auto" (default: fitted to the human so the stance foot does not slide, any
+      reference), None (the built-in gait's own speed, 1.25 m/s nominal; 1.0 m/s for treadmill
+      files), or m/s (the built-in gait and treadmill files; overground files keep their speed)."""
     name = "walk"
 
     def __init__(self, reference: str | None = None, trials: int = 10, belt_speed="auto", adaptation=None,
@@ -252,7 +256,7 @@ class WalkTask(Task):
     def _base(self, opts: dict) -> list[PeriodicReference]:
         """Reference variants before any human-specific height fit (cached per option set)."""
         ad = opts.get("adaptation")
-        key = (opts["reference"], opts["trials"], opts["belt_speed"], tuple((ad or {}).items()) if ad is not None else None)
+        key = (opts["reference"], opts["trials"], opts["belt_speed"], None if ad is None else tuple(ad.items()))
         if key not in self._cache:
             if opts["reference"] in (None, "textbook"):
                 ad = {} if opts["reference"] == "textbook" else ad
