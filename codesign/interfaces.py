@@ -101,7 +101,8 @@ class Human(abc.ABC):
         """A standing pose with both feet on the floor."""
 
     def joint_sign(self, canonical: str) -> float:
-        """Model joint angle = sign * canonical angle (override where a model flips an axis)."""
+        """Model joint angle = sign * canonical angle: -1 where a model flips an axis, any other factor
+        where one model joint spreads a canonical angle over several coupled ones (recorders divide)."""
         return 1.0
 
     def foot_geoms(self, model) -> list[int]:

@@ -78,8 +78,8 @@ class Recorder:
         r = self.rows
         put = lambda k, v: r.setdefault(k, []).append(np.array(v, float, copy=True))
         put("t", t)
-        put("human_q", self.sign * data.qpos[self.jq])
-        put("human_qd", self.sign * data.qvel[self.jd])
+        put("human_q", data.qpos[self.jq] / self.sign)      # model angle = sign * canonical angle
+        put("human_qd", data.qvel[self.jd] / self.sign)
         if ref is not None:
             put("ref_q", np.clip([ref.joints.get(j, np.nan) for j in self.joints], self.ref_lo, self.ref_hi))
             put("ref_qd", [ref.joint_velocities.get(j, np.nan) for j in self.joints])

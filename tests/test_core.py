@@ -186,3 +186,24 @@ def test_hanging_arm_is_not_pushed_off_the_thorax():
     mujoco.mj_forward(m, d)
     arm = {m.body("humerus_l").id, m.body("humerus_r").id}
     assert not [i for i in range(d.ncon) if {m.geom_bodyid[d.contact[i].geom1], m.geom_bodyid[d.contact[i].geom2]} & arm]
+
+
+def test_lumbar_angles_are_torso_relative_to_pelvis():
+    """A canonical lumbar angle turns the torso by that angle relative to the pelvis (OpenSim's one
+    lumbar joint), although myofullbody spreads it over five coupled vertebrae; the recorder reads the
+    canonical angle back."""
+    from codesign.interfaces import Pose
+    h = registry.create("humans", "myofullbody")
+    m = h.build_spec().compile()
+    d = mujoco.MjData(m)
+    pelvis, torso = m.body("pelvis").id, m.body("torso").id
+    for name in ("lumbar_extension", "lumbar_bending", "lumbar_rotation"):
+        h.set_pose(m, d, Pose({}, {"pelvis_ty": 1.0}))
+        r0 = d.xmat[pelvis].reshape(3, 3).T @ d.xmat[torso].reshape(3, 3)
+        h.set_pose(m, d, Pose({name: 0.3}, {"pelvis_ty": 1.0}))
+        r = r0.T @ d.xmat[pelvis].reshape(3, 3).T @ d.xmat[torso].reshape(3, 3)
+        assert np.degrees(np.arccos((np.trace(r) - 1) / 2)) == pytest.approx(np.degrees(0.3), abs=0.3), name
+        j = m.joint(h.joint_map[name])
+        assert d.qpos[j.qposadr[0]] / h.joint_sign(name) == pytest.approx(0.3)
+        assert 1.1 < 1 / h.joint_sign(name) < 1.9
+    assert h.joint_sign("hip_flexion_r") == 1.0

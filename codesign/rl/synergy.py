@@ -108,10 +108,10 @@ def passive_lengths(human, references: Sequence | None = None, samples: int = 60
             a, b = lo[c] - margin, hi[c] + margin
         else:   # canonical joint the reference does not drive: within its range around neutral
             half = other_fraction * 0.5 * (rhi - rlo)
-            q0 = sign * m.qpos0[m.jnt_qposadr[j]]
+            q0 = m.qpos0[m.jnt_qposadr[j]] / sign
             a, b = q0 - half, q0 + half
         # clip to the model range (in canonical sign)
-        clo, chi = sorted((sign * rlo, sign * rhi))
+        clo, chi = sorted((rlo / sign, rhi / sign))
         canon_ranges[c] = (max(a, clo), min(b, chi))
     canonical_joint_ids = {m.joint(jn).id for jn in jmap.values()}
     dependents = {int(m.eq_obj1id[e]) for e in range(m.neq)

@@ -199,6 +199,37 @@ class MyoSimHuman(Human):
         w = (r1 @ r0.T - np.eye(3)) / h
         return np.array([w[2, 1], w[0, 2], w[1, 0]])
 
+    def joint_sign(self, canonical: str) -> float:
+        """Model angle per canonical angle: 1, except the spine.  Canonical lumbar angles are the torso
+        relative to the pelvis (OpenSim's one lumbar joint); myofullbody spreads them over L5/S1 and
+        four coupled vertebrae, so one radian of its joint turns the torso 1.88 (flexion), 1.86
+        (bending) and 1.14 rad (rotation) relative to the pelvis."""
+        return 1.0 / self._spine_gain.get(canonical, 1.0)
+
+    @functools.cached_property
+    def _spine_gain(self) -> dict[str, float]:
+        """Torso-relative-to-pelvis rotation per unit of each lumbar joint (couplings applied)."""
+        m, jmap, seg = self._compiled, self.joint_map, self.segment_map
+        if "torso" not in seg:
+            return {}
+        d = mujoco.MjData(m)
+        pelvis, torso = m.body(seg["pelvis"]).id, m.body(seg["torso"]).id
+
+        def relative(qpos):
+            d.qpos[:] = qpos
+            apply_couplings(m, d)
+            mujoco.mj_kinematics(m, d)
+            return d.xmat[pelvis].reshape(3, 3).T @ d.xmat[torso].reshape(3, 3)
+
+        r0, out, h = relative(m.qpos0), {}, 0.05
+        for canonical in ("lumbar_extension", "lumbar_bending", "lumbar_rotation"):
+            if canonical in jmap:
+                q = m.qpos0.copy()
+                q[m.joint(jmap[canonical]).qposadr[0]] += h
+                r = r0.T @ relative(q)
+                out[canonical] = float(np.arccos(np.clip((np.trace(r) - 1) / 2, -1, 1)) / h)
+        return out
+
     @functools.cached_property
     def _standing_height(self) -> float:
         return standing_height(self, self._compiled)

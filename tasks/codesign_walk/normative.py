@@ -93,7 +93,7 @@ ADAPTATION: dict[str, float] = {
     "hip_off": 2.2311, "hip_amp": 0.763, "hip_shift": -0.0245,
     "knee_off": 7.7326, "knee_amp": 1.1045, "knee_shift": -0.0176,
     "ankle_off": 6.903, "ankle_amp": 0.9451, "ankle_shift": 0.0192,
-    "tilt_off": 5.8298, "lumbar_off": -3.6629,
+    "tilt_off": 5.8298, "lumbar_off": -6.868,
     "arm_amp": 0.9092, "frontal_amp": 0.6467, "transverse_amp": 0.5967, "period_scale": 1.0425,
 }
 
