@@ -87,7 +87,8 @@ IDENTITY = {**{f"{k}_{p}": v for k in _SAGITTAL for p, v in (("off", 0.0), ("amp
 #: candidate 38 of a 60-candidate search with ``python -m codesign_walk.adapt`` (CMA-ES, myofullbody
 #: and the tracking controller in the loop, 3 start phases x 2.5 cycles).  In words: a slightly
 #: flexed-knee (+7.7 deg) and dorsiflexed (+6.9 deg) gait with 24 % less hip excursion, 6 deg more
-#: posterior pelvic tilt with 3.7 deg of lumbar flexion against it, a third less frontal and 40 %
+#: posterior pelvic tilt with 6.9 deg of lumbar flexion against it (3.7 in the search, which ran before
+#: the lumbar joints were scaled to torso-vs-pelvis angles: the same posture), a third less frontal and 40 %
 #: less transverse motion, and a 4 % longer stride time.
 ADAPTATION: dict[str, float] = {
     "hip_off": 2.2311, "hip_amp": 0.763, "hip_shift": -0.0245,
