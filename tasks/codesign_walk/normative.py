@@ -84,7 +84,7 @@ IDENTITY = {**{f"{k}_{p}": v for k in _SAGITTAL for p, v in (("off", 0.0), ("amp
             "tilt_off": 0.0, "lumbar_off": 0.0, "arm_amp": 1.0, "frontal_amp": 1.0, "transverse_amp": 1.0,
             "period_scale": 1.0}
 #: The tables adapted to the myo_sim body (tasks/codesign_walk/README.md, "Adapted to the model"):
-#: candidate 38 of a 60-candidate search with ``python -m codesign_walk.adapt`` (CMA-ES, myofullbody
+#: candidate 38 of a 58-candidate search with ``python -m codesign_walk.adapt`` (CMA-ES, myofullbody
 #: and the tracking controller in the loop, 3 start phases x 2.5 cycles).  In words: a slightly
 #: flexed-knee (+7.7 deg) and dorsiflexed (+6.9 deg) gait with 24 % less hip excursion, 6 deg more
 #: posterior pelvic tilt with 6.9 deg of lumbar flexion against it (3.7 in the search, which ran before
