@@ -185,7 +185,8 @@ def test_hanging_arm_is_not_pushed_off_the_thorax():
     h.set_pose(m, d, Pose({"shoulder_elevation_l": 0.0, "shoulder_elevation_r": 0.0}, {"pelvis_ty": 1.2}))
     mujoco.mj_forward(m, d)
     arm = {m.body("humerus_l").id, m.body("humerus_r").id}
-    assert not [i for i in range(d.ncon) if {m.geom_bodyid[d.contact[i].geom1], m.geom_bodyid[d.contact[i].geom2]} & arm]
+    touching = [{m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]} for c in d.contact[:d.ncon]]
+    assert not [b for b in touching if b & arm]
 
 
 def test_lumbar_angles_are_torso_relative_to_pelvis():
