@@ -91,6 +91,26 @@ def apply_couplings(model, data, joints: set[int] | None = None) -> None:
             data.qvel[v1] = (c[1] + 2 * c[2] * x + 3 * c[3] * x**2 + 4 * c[4] * x**3) * data.qvel[model.jnt_dofadr[j2]]
 
 
+def write_joint_angles(human, model, data, pose) -> None:
+    """Write ``pose``'s canonical joint angles and rates into ``data`` through ``human.joint_map`` and
+    ``joint_sign``, each angle clipped to its joint range.  A clipped coordinate is held at the limit
+    with zero rate: a reference rate there drove the tracking controller into the limit (the built-in
+    arm swing goes below shoulder_elv = 0 for half of every cycle)."""
+    jmap = human.joint_map
+    clipped = set()
+    for canonical, value in pose.joints.items():
+        if canonical in jmap:
+            j = model.joint(jmap[canonical])
+            lo, hi = model.jnt_range[j.id] if model.jnt_limited[j.id] else (-np.inf, np.inf)
+            q = human.joint_sign(canonical) * value
+            if not lo <= q <= hi:
+                clipped.add(canonical)
+            data.qpos[j.qposadr[0]] = np.clip(q, lo, hi)
+    for canonical, value in pose.joint_velocities.items():
+        if canonical in jmap and canonical not in clipped:
+            data.qvel[model.joint(jmap[canonical]).dofadr[0]] = human.joint_sign(canonical) * value
+
+
 def standing_height(human, model, clearance: float = 0.002) -> float:
     """pelvis_ty that puts the lowest foot point ``clearance`` into the floor at zero angles."""
     from .interfaces import Pose

@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from codesign.interfaces import PELVIS_COORDS, CodesignError, Human, Pose
-from codesign.humankit import apply_couplings, standing_height, subtree_joints
+from codesign.humankit import apply_couplings, standing_height, subtree_joints, write_joint_angles
 
 VARIANTS = {"locomotion": "MS-Human-700-Locomotion.xml", "full": "MS-Human-700.xml"}
 ENV_VAR = "CODESIGN_MS700_PATH"
@@ -248,7 +248,6 @@ class MSHuman700(Human):
 
     # -- poses -------------------------------------------------------------------------------
     def set_pose(self, model, data, pose: Pose) -> None:
-        jmap = self.joint_map
         ids = subtree_joints(model, self.root_joint)
         for j in ids:  # every human hinge/slide to neutral first (device DoFs untouched)
             if int(model.jnt_type[j]) in _HINGE_SLIDE:
@@ -258,18 +257,7 @@ class MSHuman700(Human):
             j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
             if j >= 0:
                 data.qpos[model.jnt_qposadr[j]] = value
-        clipped = set()
-        for canonical, value in pose.joints.items():
-            if canonical in jmap:
-                j = model.joint(jmap[canonical]).id
-                lo, hi = model.jnt_range[j] if model.jnt_limited[j] else (-np.inf, np.inf)
-                q = self.joint_sign(canonical) * value
-                if not lo <= q <= hi:
-                    clipped.add(canonical)
-                data.qpos[model.jnt_qposadr[j]] = np.clip(q, lo, hi)
-        for canonical, value in pose.joint_velocities.items():
-            if canonical in jmap and canonical not in clipped:   # held at a limit: not moving
-                data.qvel[model.joint(jmap[canonical]).dofadr[0]] = self.joint_sign(canonical) * value
+        write_joint_angles(self, model, data, pose)
         apply_couplings(model, data, set(ids))
         # Root: the six joints are OpenSim's pelvis coordinates (translations offset by the body
         # position, which is not at the origin: the pelvis body sits at z = 0.95 m).

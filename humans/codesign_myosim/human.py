@@ -16,7 +16,7 @@ from typing import Mapping
 import mujoco
 import numpy as np
 
-from codesign.humankit import apply_couplings, standing_height, subtree_joints
+from codesign.humankit import apply_couplings, standing_height, subtree_joints, write_joint_angles
 from codesign.interfaces import Human, Pose
 
 # OpenSim axes (x forward, y up, z right) expressed in the MuJoCo world (model faces -y).
@@ -141,7 +141,6 @@ class MyoSimHuman(Human):
         return rr.T @ (pp - pr), rr.T @ rp, C.T @ rp  # pos, rot in root, rot relative to OpenSim frame
 
     def set_pose(self, model, data, pose: Pose) -> None:
-        jmap = self.joint_map
         root = model.joint(self.root_joint)
         qa, da = root.qposadr[0], root.dofadr[0]
         # Every human hinge/slide back to its neutral value first (device DoFs untouched).
@@ -154,20 +153,7 @@ class MyoSimHuman(Human):
         for name, value in _HELD_UPPER.items():
             if name in names:
                 data.qpos[model.joint(name).qposadr[0]] = value
-        clipped = set()
-        for canonical, value in pose.joints.items():
-            if canonical in jmap:
-                j = model.joint(jmap[canonical])
-                lo, hi = model.jnt_range[j.id] if model.jnt_limited[j.id] else (-np.inf, np.inf)
-                q = self.joint_sign(canonical) * value
-                if not lo <= q <= hi:
-                    clipped.add(canonical)
-                data.qpos[j.qposadr[0]] = np.clip(q, lo, hi)
-        for canonical, value in pose.joint_velocities.items():
-            # a coordinate held at its range limit does not move (a velocity there would drive the
-            # tracking controller into the limit)
-            if canonical in jmap and canonical not in clipped:
-                data.qvel[model.joint(jmap[canonical]).dofadr[0]] = self.joint_sign(canonical) * value
+        write_joint_angles(self, model, data, pose)
         apply_couplings(model, data, set(human_joints))
         # Root: place the root body so that the pelvis frame has the requested OpenSim pose.
         p = pose.pelvis

@@ -45,6 +45,7 @@ def evaluate(job) -> dict:
     from codesign.interfaces import MAJOR_JOINTS
     from codesign.rollout import rollout
     from codesign.session import Setup, SetupSpec
+    from codesign.validate import start_time
     t_wall = time.perf_counter()
     setup = Setup(SetupSpec(human=human, device=None, task_options={"trials": 1, "adaptation": adaptation}))
     setup.use_reference(0)
@@ -52,7 +53,7 @@ def evaluate(job) -> dict:
     walked, aid, rms = [], [], []
     for k in range(starts):
         rec, meta = rollout(setup.comp, setup.human_ctrl, None, cycles * ref.period,
-                            t0=(k / starts) * ref.period, record_every=5)
+                            t0=start_time(ref, k / starts), record_every=5)
         joints = [j for j in meta["human_joints"] if j in MAJOR_JOINTS]
         walked.append(meta["duration_s"] / (cycles * ref.period))
         aid.append(metrics.aid_summary(rec, meta)["force_rms_bw"])

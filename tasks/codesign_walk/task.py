@@ -240,16 +240,14 @@ class WalkTask(Task):
                 raise CodesignError(f"walk task: adaptation must map {', '.join(IDENTITY)} to numbers, got {ad!r}")
             o["adaptation"] = dict(sorted(ad.items()))
         ref = o["reference"]
-        if ref == "textbook":
-            pass
-        elif ref not in (None, "", "normative"):
+        if ref not in (None, "", "normative", "textbook"):
             p = Path(ref).expanduser()
             if not p.is_file():
                 raise CodesignError(f"walk task: reference file not found: {ref}")
             if p.suffix.lower() not in (".mot", ".sto"):
                 raise CodesignError(f"walk task: reference must be an OpenSim .mot or .sto file, got {p.name}")
             o["reference"] = str(p)
-        else:
+        elif ref != "textbook":
             o["reference"] = None
         return o
 
