@@ -454,3 +454,68 @@ def test_ground_contact_fit_keeps_the_pelvis_smooth():
     assert len(ts) == len(vel) == len(low) == len(swing) == 40
     assert smooth.speed == pytest.approx(np.mean(no_slip_profile(normative_reference(0), human)[1]))
     assert np.all(swing >= 0) and swing.max() > 0.02          # the other foot swings clear
+
+
+def test_adapt_reference_is_exact_on_the_fourier_series():
+    """``adapt_reference`` (any reference, a loaded file included): offsets add, amplitude scales act
+    about the mean, a delay shifts the curve in time, period_scale stretches the cycle at the same
+    stride length; curves it does not name are untouched; unknown keys are refused."""
+    from codesign_walk.retarget import adapt_reference
+    ref = normative_reference(3, adaptation={})
+    ad = {"knee_off": 4.0, "hip_amp": 0.7, "ankle_shift": 0.1, "frontal_amp": 0.5, "lumbar_off": -3.0,
+          "period_scale": 1.1}
+    new = adapt_reference(ref, ad)
+    assert new.period == pytest.approx(1.1 * ref.period) and new.speed == pytest.approx(ref.speed / 1.1)
+    t = np.linspace(0, ref.period, 57, endpoint=False)
+    s = 1.1
+    old = {n: ref.evaluate(t)[:, i] for i, n in enumerate(ref.coordinates)}
+    got = {n: new.evaluate(s * t)[:, i] for i, n in enumerate(new.coordinates)}
+    mean = {n: ref.coeffs[n][0] for n in ref.coordinates}
+    assert np.allclose(got["knee_angle_l"] - old["knee_angle_l"], math.radians(4.0), atol=1e-9)
+    assert np.allclose(got["hip_flexion_r"] - mean["hip_flexion_r"], 0.7 * (old["hip_flexion_r"] - mean["hip_flexion_r"]))
+    delayed = ref.evaluate(t - 0.1 * ref.period)[:, ref.coordinates.index("ankle_angle_r")]
+    assert np.allclose(got["ankle_angle_r"], delayed, atol=1e-9)
+    assert np.allclose(got["pelvis_list"], 0.5 * old["pelvis_list"] + 0.5 * mean["pelvis_list"])
+    assert np.allclose(got["lumbar_extension"] - old["lumbar_extension"], math.radians(-3.0))
+    assert np.allclose(got["shoulder_elevation_r"], old["shoulder_elevation_r"])
+    assert adapt_reference(ref, {}).coeffs["knee_angle_r"] == pytest.approx(ref.coeffs["knee_angle_r"])
+    with pytest.raises(ValueError, match="kne"):
+        adapt_reference(ref, {"kne": 1})
+
+
+def test_file_references_get_the_posture_offsets_by_default(tmp_path):
+    """A loaded file gets ``normative.FILE_ADAPTATION`` (constant joint and pelvis-tilt offsets) unless
+    the task is told otherwise; ``adaptation={}`` takes it as recorded."""
+    from codesign_walk.normative import FILE_ADAPTATION
+    f = tmp_path / "walk.mot"
+    f.write_text(_mot_text())
+    as_is = WalkTask(reference=str(f), trials=2, adaptation={})
+    default = WalkTask(reference=str(f), trials=2)
+    r0, r1 = (task._base(task.options)[0] for task in (as_is, default))
+    for key, joint in (("knee_off", "knee_angle_r"), ("hip_off", "hip_flexion_l"), ("ankle_off", "ankle_angle_r")):
+        assert r1.coeffs[joint][0] - r0.coeffs[joint][0] == pytest.approx(math.radians(FILE_ADAPTATION[key]))
+        assert r1.coeffs[joint][1:] == pytest.approx(r0.coeffs[joint][1:])
+    assert r1.period == r0.period
+    other = WalkTask(reference=str(f), trials=2, adaptation={"knee_off": 1.0})._base(
+        WalkTask(reference=str(f), trials=2, adaptation={"knee_off": 1.0}).options)[0]
+    assert other.coeffs["hip_flexion_l"] == pytest.approx(r0.coeffs["hip_flexion_l"])
+
+
+def test_tab_padded_file_loads_like_the_plain_one(tmp_path):
+    """Spreadsheet exports (OpenSim's tutorial normal.mot) pad every line with tabs and end with rows
+    of tabs: the same numbers as the plain file.  An empty label between real ones is an error."""
+    plain = _mot_text()
+    lines = plain.splitlines()
+    padded = "\n".join(ln + "\t\t\t" for ln in lines) + "\n" + "\t\t\t\t\n" * 3
+    a, b = tmp_path / "plain.mot", tmp_path / "padded.mot"
+    a.write_text(plain)
+    b.write_text(padded)
+    (ta, qa), (tb, qb) = opensim.load_coordinates(a), opensim.load_coordinates(b)
+    assert np.array_equal(ta, tb) and qa.keys() == qb.keys()
+    assert all(np.array_equal(qa[k], qb[k]) for k in qa)
+    hdr = lines.index("endheader")
+    lines[hdr + 1] = lines[hdr + 1].replace("\t", "\t\t", 1)
+    c = tmp_path / "gap.mot"
+    c.write_text("\n".join(lines) + "\n")
+    with pytest.raises(CodesignError, match="empty column label"):
+        opensim.load_coordinates(c)

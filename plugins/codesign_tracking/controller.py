@@ -52,7 +52,9 @@ DEFAULTS: dict[str, Any] = dict(
     root_xy_kp=0.0, root_xy_kd=10.0,
     # root orientation and height (None: kp / kd); softer than the joints (see the README)
     root_kp=25.0, root_kd=10.0,
-    weights=dict(major=1.0, other=0.01, coupled=0.0, hand=0.0, root_rot=4.0, root_z=1.0, root_xy=0.5),
+    # spine: the canonical lumbar joints (also major); weighted above the legs so the QP does not trade
+    # the trunk's posture for leg tracking (see the README: the trunk then sagged ~7 deg forward)
+    weights=dict(major=1.0, spine=5.0, other=0.01, coupled=0.0, hand=0.0, root_rot=4.0, root_z=1.0, root_xy=0.5),
     wa=1.0, wr=1.0,
     force_cap=40.0, moment_cap=20.0,
     control_every=1,
@@ -111,7 +113,7 @@ def _quadratic_rows(p, J, qacc):
     return np.flatnonzero(active)
 
 
-GROUPS = ("major", "other", "coupled", "hand", "root_rot", "root_z", "root_xy")
+GROUPS = ("major", "spine", "other", "coupled", "hand", "root_rot", "root_z", "root_xy")
 # layout of the reference's balance quantities: COM, COM velocity, calcaneus positions (r, l) and the
 # lowest point of each foot (r, l)
 _XCOM, _XCOMV, _XFOOT, _XLOW, _XLEN = 0, 3, 6, 12, 14
@@ -274,8 +276,8 @@ class TrackingController(Controller):
       root_kp, root_kd    gains on root orientation and height (None: kp, kd)
       root_xy_kp/kd       gains on the root's horizontal translation (default: velocity only; the
                           absolute position drifts and is not a tracking goal)
-      weights             per-group tracking weights {major, other, coupled, hand, root_rot, root_z,
-                          root_xy}; any other key is a canonical or model joint name (its DoFs)
+      weights             per-group tracking weights {major, spine, other, coupled, hand, root_rot,
+                          root_z, root_xy}; any other key is a canonical or model joint name (its DoFs)
       wa                  activation regularisation weight (sum a^2)
       wr                  balance-aid regularisation weight (sum (r_i / cap_i)^2)
       force_cap           balance-aid force cap per world axis (N): one number, or three (x, y, z)
@@ -423,6 +425,7 @@ class TrackingController(Controller):
         w[self._hand_dofs(ctx)] = W["hand"]
         major = self._major_dofs(ctx)
         w[major] = W["major"]
+        w[self._spine_dofs(ctx)] = W["spine"]
         r = self.root_da
         w[r:r + 2], w[r + 2], w[r + 3:r + 6] = W["root_xy"], W["root_z"], W["root_rot"]
         if o["root_kp"] is not None:
@@ -469,6 +472,11 @@ class TrackingController(Controller):
             below = subtree_bodies(m, wb) - {wb}
             out += [v for v in range(m.nv) if m.dof_bodyid[v] in below]
         return np.intersect1d(np.asarray(out, int), np.asarray(ctx.human_dofs, int))
+
+    @staticmethod
+    def _spine_dofs(ctx):
+        m = ctx.model
+        return np.array(sorted(m.jnt_dofadr[j] for c, j in ctx.human_joints.items() if c.startswith("lumbar_")), int)
 
     def _major_dofs(self, ctx):
         m = ctx.model

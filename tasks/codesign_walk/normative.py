@@ -78,9 +78,9 @@ PELVIS_TRANSLATION_TABLES = {  # metres
 }
 
 
-_SAGITTAL = {"hip": "hip_flexion", "knee": "knee_angle", "ankle": "ankle_angle"}
+SAGITTAL = {"hip": "hip_flexion", "knee": "knee_angle", "ankle": "ankle_angle"}
 #: No change: the textbook tables.
-IDENTITY = {**{f"{k}_{p}": v for k in _SAGITTAL for p, v in (("off", 0.0), ("amp", 1.0), ("shift", 0.0))},
+IDENTITY = {**{f"{k}_{p}": v for k in SAGITTAL for p, v in (("off", 0.0), ("amp", 1.0), ("shift", 0.0))},
             "tilt_off": 0.0, "lumbar_off": 0.0, "arm_amp": 1.0, "frontal_amp": 1.0, "transverse_amp": 1.0,
             "period_scale": 1.0}
 #: The tables adapted to the myo_sim body (tasks/codesign_walk/README.md, "Adapted to the model"):
@@ -97,6 +97,16 @@ ADAPTATION: dict[str, float] = {
     "tilt_off": 5.8298, "lumbar_off": -6.868,
     "arm_amp": 0.9092, "frontal_amp": 0.6467, "transverse_amp": 0.5967, "period_scale": 1.0425,
 }
+
+
+#: What measured motion gets by default (``WalkTask`` with a file): the posture part of ADAPTATION --
+#: its constant offsets of hip (+2.2 deg), knee (+7.7 deg flexion), ankle (+6.9 deg dorsiflexion) and
+#: pelvis tilt (+5.8 deg posterior) -- and none of its amplitude, timing or lumbar changes, which
+#: describe the textbook tables rather than the body.  Measured (tasks/codesign_walk/README.md,
+#: "Measured motion on this body"): the shared OpenSim trial walked 5 cycles from 14/20 start phases
+#: as recorded and 20/20 with these offsets; the whole ADAPTATION gave 19/20 and
+#: its leg changes without the pelvis-tilt (and lumbar) offsets 0/20.
+FILE_ADAPTATION: dict[str, float] = {k: ADAPTATION[k] for k in ("hip_off", "knee_off", "ankle_off", "tilt_off")}
 
 
 def _expand(kind: str, pts):
@@ -149,14 +159,14 @@ def adapted_curves(adaptation: Mapping[str, float] | None = None, n: int = 200
     unknown = set(a) - set(IDENTITY)
     if unknown:
         raise ValueError(f"unknown gait adaptation key(s): {', '.join(sorted(unknown))}")
-    s, c = normative_curves(n, shifts={j: a[f"{k}_shift"] for k, j in _SAGITTAL.items()})
+    s, c = normative_curves(n, shifts={j: a[f"{k}_shift"] for k, j in SAGITTAL.items()})
 
     def scale(name, gain, offset_deg=0.0):
         m = c[name].mean()
         c[name] = m + np.radians(offset_deg) + gain * (c[name] - m)
 
     for side in "rl":
-        for k, j in _SAGITTAL.items():
+        for k, j in SAGITTAL.items():
             scale(f"{j}_{side}", a[f"{k}_amp"], a[f"{k}_off"])
         for j in ("shoulder_elevation", "elbow_flexion"):
             scale(f"{j}_{side}", a["arm_amp"])

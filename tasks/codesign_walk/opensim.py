@@ -70,6 +70,10 @@ def read_table(path) -> tuple[dict[str, str], list[str], np.ndarray]:
         raise CodesignError(f"{label}: no column labels after 'endheader'")
     lineno, first = body[0]
     cols = [c.strip() for c in (first.split("\t") if "\t" in first else first.split())]
+    while cols and not cols[-1]:   # spreadsheet exports pad every line with tabs (OpenSim's tutorial files)
+        cols.pop()
+    if "" in cols:
+        raise CodesignError(f"{label}: empty column label (column {cols.index('') + 1}) on line {lineno}")
     if "time" not in [c.lower() for c in cols]:
         raise CodesignError(f"{label}: no 'time' column in the labels on line {lineno}")
     rows = []

@@ -11,8 +11,9 @@ import numpy as np
 from codesign.humankit import lowest_point
 from codesign.interfaces import CodesignError, Human, Pose, Task
 
-from .normative import IDENTITY, normative_reference
+from .normative import FILE_ADAPTATION, IDENTITY, normative_reference
 from .opensim import file_references
+from .retarget import adapt_reference
 from .reference import PeriodicReference, design_matrix, fit_fourier
 
 #: mean over the cycle of the lowest foot point (m): ~1 cm into the floor, so the stance foot carries
@@ -202,8 +203,9 @@ class WalkTask(Task):
 
     * ``reference``: a .mot/.sto path; None or "normative" for the built-in gait adapted to the model;
       "textbook" for its unadapted tables.
-    * ``adaptation``: built-in gait only, a dict of ``normative.IDENTITY`` keys replacing
-      ``normative.ADAPTATION``.
+    * ``adaptation``: a dict of ``normative.IDENTITY`` keys replacing the default change: for the
+      built-in gait ``normative.ADAPTATION``, for a file ``normative.FILE_ADAPTATION`` (its posture
+      part: constant joint offsets); ``{}`` takes the tables / the file as they are.
     * ``trials``: how many reference variants (default 10).
     * ``belt_speed``: "auto" (default: fitted to the human so the stance foot does not slide, any
       reference), None (the built-in gait's own speed, 1.25 m/s nominal; 1.0 m/s for treadmill
@@ -263,7 +265,11 @@ class WalkTask(Task):
                     refs = [r.replace(speed=opts["belt_speed"]) for r in refs]
                 self._cache[key] = refs
             else:
-                self._cache[key] = file_references(opts["reference"], opts["trials"], opts["belt_speed"])
+                refs = file_references(opts["reference"], opts["trials"], opts["belt_speed"])
+                ad = FILE_ADAPTATION if ad is None else ad
+                if ad:
+                    refs = [adapt_reference(r, ad) for r in refs]
+                self._cache[key] = refs
         return self._cache[key]
 
     def references(self, human: Human, options: Mapping[str, Any] | None = None) -> list[PeriodicReference]:
