@@ -113,6 +113,8 @@ def _quadratic_rows(p, J, qacc):
     return np.flatnonzero(active)
 
 
+#: Reference caches a controller keeps for reuse across resets (each holds one scratch MjData).
+_CACHE_SLOTS = 4
 GROUPS = ("major", "spine", "other", "coupled", "hand", "root_rot", "root_z", "root_xy")
 # layout of the reference's balance quantities: COM, COM velocity, calcaneus positions (r, l) and the
 # lowest point of each foot (r, l)
@@ -149,7 +151,7 @@ class _ReferenceCache:
         self.qpos_dof = qpos_dof    # for scalar qpos entries: their dof (or -1 for quaternion entries)
         self.quats = quats          # list of (qpos address of w, dof address of omega)
         self.dofs = np.asarray(ctx.human_dofs, int)
-        ref = ctx.reference
+        ref = self.reference = ctx.reference      # held: the grid is this reference's, whatever ctx gets later
         self.static = ref is None
         self.samples: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.periodic = False
@@ -200,7 +202,7 @@ class _ReferenceCache:
     def _pose(self, t: float) -> Pose:
         if self.static:
             return self.ctx.human.default_pose()
-        return self.ctx.reference.pose(t)
+        return self.reference.pose(t)
 
     def _eval(self, t: float):
         """qpos (human entries), qvel (human dofs) and the balance quantities ``_X*``."""
@@ -376,7 +378,7 @@ class TrackingController(Controller):
         mujoco.mju_sparse2dense(self.Rfull, data.actuator_moment, data.moment_rownnz, data.moment_rowadr,
                                 data.moment_colind)
         self.idle = np.abs(self.Rfull[self.hum_act][:, self.track]).max(axis=1, initial=0.0) < 1e-9
-        self._ref = _ReferenceCache(ctx, t0, float(o["ref_dt"]), self.qidx, qdof, quats, o["foot_depth"])
+        self._ref = self._reference_cache(ctx, t0, qdof, quats)
         self._qref_full = np.zeros(m.nq)
         self._err = np.zeros(m.nv)
         self._heading = np.array([1.0, 0.0])
@@ -406,6 +408,23 @@ class TrackingController(Controller):
             self._u = u
             self._r_pending = u[n_a:].copy()
         self._a_target = self._u[:n_a].copy()
+
+    def _reference_cache(self, ctx, t0, qdof, quats) -> "_ReferenceCache":
+        """The reference cache for (ctx, reference, t0), reused across resets: an optimizer resets the
+        controller for every design on the same model, reference and start, and the cache's set_pose
+        grid (~0.3 s per gait cycle of myofullbody) is the same each time.  The cache holds the objects
+        its key names, so no id can be recycled while it lives; the last ``_CACHE_SLOTS`` are kept."""
+        o = self.options
+        key = (id(ctx), id(ctx.model), id(ctx.reference), float(t0), float(o["ref_dt"]), o["foot_depth"],
+               self.qidx.tobytes())
+        caches = self.__dict__.setdefault("_caches", {})
+        hit = caches.pop(key, None)
+        if hit is None:
+            hit = _ReferenceCache(ctx, t0, float(o["ref_dt"]), self.qidx, qdof, quats, o["foot_depth"])
+        caches[key] = hit                                   # most recent last
+        while len(caches) > _CACHE_SLOTS:
+            caches.pop(next(iter(caches)))
+        return hit
 
     def _threads(self):
         n = self.options["blas_threads"]

@@ -15,9 +15,21 @@ Two front ends:
 
 * :func:`solve_box_qp`  dense H (n x n).
 * :func:`solve_box_lsq` ``min 0.5 |A x - b|^2 + 0.5 sum d_i x_i^2`` with A short and wide (m tracked
-  DoFs x n muscles, m << n).  The free subproblem is solved through the m x m matrix
-  ``S = I + A_F D_F^-1 A_F'`` (Woodbury), which is *updated* by the columns that enter or leave F
-  rather than rebuilt, so an iteration costs O(m^2 k + m^3/3) instead of O(m^2 n).
+  DoFs x n muscles, m << n), solved in its m-dimensional *dual* (below), not by the active-set loop.
+
+The active-set loop changes its working set a few bounds at a time: on the 416-muscle body, where a
+hundred bounds change between control steps, at least 15 of the first 201 plans of a built-in-gait
+episode stopped at its 100-iteration cap short of the optimum (objective up to 2x the optimum's, aid
+forces off by up to 80 N; they needed 110-500 iterations) -- measured in session 4.  The least-squares
+problem has a better route.  With ``r = A x - b`` and multiplier ``y`` the dual function is
+
+    psi(y) = -0.5 |y|^2 - b'y + sum_i min_{lo_i <= x_i <= hi_i} (0.5 d_i x_i^2 + (A'y)_i x_i),
+
+solved in closed form by ``x_i(y) = clip(-(A'y)_i / d_i, lo_i, hi_i)``.  psi is concave, piecewise
+quadratic and differentiable in only m variables: ``grad = A x(y) - b - y`` and its generalized
+Hessian is ``-(I + A_F D_F^-1 A_F')`` (F = the unclipped x_i), so a semismooth Newton method with an
+Armijo line search on psi converges in a few steps, exactly once the right pieces are found
+(strong duality: x(y*) is the primal minimiser).  Warm-started with the previous plan's y.
 """
 from __future__ import annotations
 
@@ -31,14 +43,16 @@ from scipy.linalg.lapack import dpotrf, dpotrs
 @dataclasses.dataclass
 class QPResult:
     x: np.ndarray
-    iterations: int          # free-subproblem solves
+    iterations: int          # free-subproblem solves (active set) or Newton steps (dual)
     converged: bool
-    at_lower: np.ndarray     # boolean masks of the final working set (pass back as ``warm``)
+    at_lower: np.ndarray     # boolean masks of the final bounds
     at_upper: np.ndarray
+    dual: np.ndarray | None = None   # solve_box_lsq: the multiplier y (= the residual A x - b)
 
     @property
     def warm(self):
-        return self.at_lower, self.at_upper
+        """What to pass back as ``warm`` for a nearby problem: the dual vector, or the bound masks."""
+        return self.dual if self.dual is not None else (self.at_lower, self.at_upper)
 
 
 def _initial_sets(x0, warm, lo, hi):
@@ -190,13 +204,80 @@ def solve_box_qp(H, f, lo, hi, x0=None, warm=None, max_iter: int = 200, tol: flo
 
 
 def solve_box_lsq(A, b, d, lo, hi, x0=None, warm=None, max_iter: int = 200, tol: float = 1e-9) -> QPResult:
-    """min 0.5 |A x - b|^2 + 0.5 sum d_i x_i^2 on the box (d > 0, A is m x n).
-
-    Same as ``solve_box_qp(A'A + diag(d), -A'b, ...)``, without forming anything n x n."""
+    """min 0.5 |A x - b|^2 + 0.5 sum d_i x_i^2 on the box (d > 0, A is m x n), by semismooth Newton on
+    the dual (module docstring).  ``warm``: the ``dual`` of a previous result (or ``x0``: its residual
+    is the start).  Converged when the dual gradient ``A x(y) - b - y`` (the primal residual's
+    mismatch) is below ``tol * (1 + |b|)`` in max norm.  Same minimiser as
+    ``solve_box_qp(A'A + diag(d), -A'b, ...)``, with no n x n (or n-sized working-set) algebra."""
     A = np.ascontiguousarray(A, float)
     b = np.asarray(b, float)
     d = np.asarray(d, float)
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     if np.any(d <= 0):
         raise ValueError("solve_box_lsq: every d_i must be > 0")
-    return _active_set(_LeastSquares(A, b, d), np.asarray(lo, float), np.asarray(hi, float), x0, warm,
-                       max_iter, tol)
+    m = A.shape[0]
+    dinv = 1.0 / d
+    if warm is not None and not isinstance(warm, tuple) and np.shape(warm) == (m,):
+        y = np.asarray(warm, float).copy()
+    elif x0 is not None:
+        y = A @ np.clip(np.asarray(x0, float), lo, hi) - b
+    else:
+        y = np.zeros(m)
+    scale = tol * (1.0 + np.abs(b).max(initial=0.0))
+
+    def primal(y):
+        u = -(A.T @ y) * dinv
+        x = np.clip(u, lo, hi)
+        return x, u
+
+    x, u = primal(y)
+    converged = False
+    it = 0
+    for it in range(1, max_iter + 1):
+        g = A @ x - b - y
+        if np.abs(g).max() <= scale:
+            converged = True
+            break
+        free = (u > lo) & (u < hi)
+        Af = A[:, free]
+        S = np.eye(m) + (Af * dinv[free]) @ Af.T
+        c, info = dpotrf(S, lower=1, clean=0)
+        step, _ = dpotrs(c, g, lower=1)
+        t = _exact_step(A, b, d, lo, hi, y, u, step)
+        y = y + t * step
+        x, u = primal(y)
+    return QPResult(x=x, iterations=it, converged=converged, at_lower=x <= lo, at_upper=(x >= hi) & (x > lo), dual=y)
+
+
+def _exact_step(A, b, d, lo, hi, y, u, s) -> float:
+    """Maximiser t >= 0 of the concave, piecewise-quadratic dual along y + t s.
+
+    With w = -(A's) / d, x_i(t) = clip(u_i + t w_i, lo_i, hi_i) and the derivative
+    phi'(t) = s'(A x(t) - b - y - t s) = -sum d_i w_i x_i(t) - s'(b + y) - t |s|^2 is piecewise linear and
+    decreasing; its slope drops by d_i w_i^2 while x_i is unclipped.  Walk the sorted breakpoints to its
+    root."""
+    dw = -(A.T @ s)                      # = d * w
+    w = dw / d
+    dphi0 = -dw @ np.clip(u, lo, hi) - s @ (b + y)
+    if dphi0 <= 0.0:
+        return 0.0
+    ss = s @ s
+    nz = np.flatnonzero(w)
+    wz, uz = w[nz], u[nz]
+    pos = wz > 0
+    t_in = (np.where(pos, lo[nz], hi[nz]) - uz) / wz      # unclipped for t in (t_in, t_out)
+    t_out = (np.where(pos, hi[nz], lo[nz]) - uz) / wz
+    q = dw[nz] * wz                                        # d_i w_i^2
+    inside = (t_in < 0) & (t_out > 0)
+    enter, leave = t_in >= 0, t_out > 0
+    times = np.concatenate([t_in[enter], t_out[leave]])
+    delta = np.concatenate([-q[enter], q[leave]])
+    order = np.argsort(times)
+    times, delta = times[order], delta[order]
+    slopes = (-ss - q[inside].sum()) + np.concatenate([[0.0], np.cumsum(delta)])   # on [T_{k-1}, T_k]
+    dphi = dphi0 + np.concatenate([[0.0], np.cumsum(slopes[:-1] * np.diff(times, prepend=0.0))])
+    below = dphi <= 0.0
+    k = int(np.argmax(below)) if below.any() else len(dphi)
+    t0 = times[k - 2] if k >= 2 else 0.0
+    v0, sl = dphi[k - 1], slopes[k - 1]
+    return float(t0 - v0 / sl) if sl < 0 else float(t0)
