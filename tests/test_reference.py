@@ -472,7 +472,8 @@ def test_adapt_reference_is_exact_on_the_fourier_series():
     got = {n: new.evaluate(s * t)[:, i] for i, n in enumerate(new.coordinates)}
     mean = {n: ref.coeffs[n][0] for n in ref.coordinates}
     assert np.allclose(got["knee_angle_l"] - old["knee_angle_l"], math.radians(4.0), atol=1e-9)
-    assert np.allclose(got["hip_flexion_r"] - mean["hip_flexion_r"], 0.7 * (old["hip_flexion_r"] - mean["hip_flexion_r"]))
+    hip = "hip_flexion_r"
+    assert np.allclose(got[hip] - mean[hip], 0.7 * (old[hip] - mean[hip]))
     delayed = ref.evaluate(t - 0.1 * ref.period)[:, ref.coordinates.index("ankle_angle_r")]
     assert np.allclose(got["ankle_angle_r"], delayed, atol=1e-9)
     assert np.allclose(got["pelvis_list"], 0.5 * old["pelvis_list"] + 0.5 * mean["pelvis_list"])
