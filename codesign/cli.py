@@ -21,6 +21,9 @@ def _setup_args(p: argparse.ArgumentParser, human_controller="tracking") -> None
     p.add_argument("--task", default="walk", help="task plugin (default: walk)")
     p.add_argument("--reference", default=None, help="reference motion file (OpenSim .mot/.sto) for the task, "
                    "or 'textbook' for the built-in gait's unadapted tables")
+    p.add_argument("--task-options", default=None, metavar="JSON",
+                   help="options of the task as a JSON object, e.g. '{\"adaptation\": {}}' (walk: a file as "
+                        "recorded, without the body's posture offsets; see tasks/codesign_walk/README.md)")
     p.add_argument("--human-controller", default=human_controller,
                    help=f"human motor controller plugin (default: {human_controller})")
     p.add_argument("--policy", default=None, help="policy checkpoint for --human-controller policy")
@@ -40,13 +43,16 @@ def _spec_from(args):
     if getattr(args, "strap_damping", None) is not None:
         iface["damping"] = args.strap_damping
     hc = _json_object(getattr(args, "human_controller_options", None), "--human-controller-options")
+    task = _json_object(getattr(args, "task_options", None), "--task-options")
+    if args.reference:
+        task["reference"] = args.reference
     if getattr(args, "policy", None):
         hc["checkpoint"] = args.policy
     return SetupSpec(human=args.human, device=None if args.device in (None, "none") else args.device,
                      interface=args.interface, task=args.task, human_controller=args.human_controller,
                      device_controller=args.device_controller,
                      human_options={"path": args.human_path} if args.human_path else {},
-                     task_options={"reference": args.reference} if args.reference else {},
+                     task_options=task,
                      interface_options=iface, human_controller_options=hc)
 
 

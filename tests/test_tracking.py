@@ -10,7 +10,7 @@ from codesign.compose import Composition
 from codesign.interfaces import MAJOR_JOINTS, CodesignError
 from codesign.humankit import fallen as fell
 from codesign_tracking.controller import TrackingController
-from codesign_tracking.qp import solve_box_lsq, solve_box_qp
+from codesign_tracking.qp import solve_box_lsq, solve_box_lsq_dual, solve_box_qp
 
 # Measured (myolegs, built-in normative gait, defaults, 0.6 s from t0 = 0): mean major-joint RMS
 # 1.07 deg (0.8 s: 1.3 deg); the bound leaves margin for platform differences and reference edits.
@@ -42,7 +42,8 @@ def test_box_qp_matches_scipy_bounded_least_squares():
         def value(x):
             return 0.5 * x @ H @ x + f @ x
 
-        for res in (solve_box_lsq(A, b, d, lo, hi, max_iter=500), solve_box_qp(H, f, lo, hi, max_iter=500)):
+        for res in (solve_box_lsq(A, b, d, lo, hi, max_iter=500), solve_box_qp(H, f, lo, hi, max_iter=500),
+                    solve_box_lsq_dual(A, b, d, lo, hi, max_iter=500)):
             assert res.converged
             assert np.all(res.x >= lo) and np.all(res.x <= hi)
             # same optimum (the objective is strictly convex, so the minimiser is unique)
@@ -59,6 +60,12 @@ def test_box_qp_warm_start_reuses_the_active_set():
     again = solve_box_lsq(A, b2, d, lo, hi, max_iter=500)
     assert warm.converged and np.allclose(warm.x, again.x, atol=1e-8)
     assert warm.iterations < again.iterations
+    # the dual solver warm-starts from the previous multiplier
+    cold_d = solve_box_lsq_dual(A, b, d, lo, hi)
+    warm_d = solve_box_lsq_dual(A, b2, d, lo, hi, warm=cold_d.warm)
+    again_d = solve_box_lsq_dual(A, b2, d, lo, hi)
+    assert cold_d.dual.shape == (30,) and warm_d.converged and np.allclose(warm_d.x, again.x, atol=1e-7)
+    assert warm_d.iterations < again_d.iterations
 
 
 @pytest.fixture(scope="module")
@@ -73,6 +80,8 @@ def test_registered_as_human_controller():
     assert isinstance(c, TrackingController) and c.role == "human" and c.name == "tracking"
     with pytest.raises(CodesignError, match="unknown option"):
         TrackingController(kpp=1.0)
+    with pytest.raises(CodesignError, match="qp must be"):
+        TrackingController(qp="osqp")
 
 
 def test_fell_helper(legs):

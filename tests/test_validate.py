@@ -65,6 +65,17 @@ def test_bad_controller_options_one_line_error(tmp_path, text, needle):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize("text,needle", [('{"adaptation": {"kne": 1}}', "adaptation"), ('{"trials": 0}', "trials"),
+                                         ("[]", "expected a json object")])
+def test_bad_task_options_one_line_error(tmp_path, text, needle):
+    """--task-options reaches the task, which refuses what it does not know before any simulation."""
+    p = run_cli("validate", "tracking", "--human", "myolegs", "--device", "none", "--task-options", text,
+                "--trials", "1", "--cycles", "0.2", "--out", tmp_path / "o", check=False)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.count("\n") == 1 and needle in p.stderr.lower(), p.stderr
+    assert not (tmp_path / "o").exists()
+
+
 def test_controller_options_reach_the_controller(tmp_path):
     """--human-controller-options goes to the controller: per-axis caps bound the reported aid."""
     run_cli("validate", "tracking", "--human", "myolegs", "--device", "none", "--human-controller-options",

@@ -34,7 +34,7 @@ from scipy.linalg import cho_factor, cho_solve
 from codesign.humankit import lowest_point, subtree_bodies
 from codesign.interfaces import MAJOR_JOINTS, CodesignError, Controller, Pose, SimContext
 
-from .qp import solve_box_lsq
+from .qp import solve_box_lsq, solve_box_lsq_dual
 
 try:  # BLAS threads fight over the two cores of a laptop-class machine; one is much faster here
     from threadpoolctl import ThreadpoolController
@@ -59,6 +59,8 @@ DEFAULTS: dict[str, Any] = dict(
     force_cap=40.0, moment_cap=20.0,
     control_every=1,
     qp_iterations=100,
+    # "active_set" (capped at qp_iterations; the validated default) or "dual" (exact; see qp.py)
+    qp="active_set",
     ref_dt=0.01,
     # mean depth of the lower foot in the reference the controller tracks (m; None: as given)
     foot_depth=None,
@@ -286,7 +288,9 @@ class TrackingController(Controller):
       moment_cap          balance-aid moment cap per world axis (N m): one number, or three
       control_every       solve the QP every k physics steps, holding the target activations and the
                           aid in between (the excitation is recomputed each step to keep a*)
-      qp_iterations       active-set iteration cap (the plan needs the exact optimum: see README)
+      qp_iterations       iteration cap of the QP solver
+      qp                  "active_set" (default: what the validations passed with; stops at the cap,
+                          sometimes short of the optimum) or "dual" (exact every plan; qp.py)
       ref_dt              reference cache grid (s)
       foot_depth          refit the reference height so the lower foot sits this deep (m), or None
       init_activation     at reset, set the muscles' activations to a static plan (no start transient)
@@ -308,6 +312,8 @@ class TrackingController(Controller):
             raise CodesignError(f"tracking: unknown option(s) {', '.join(sorted(unknown))} "
                                 f"(known: {', '.join(sorted(DEFAULTS))})")
         opts = {**DEFAULTS, **options}
+        if opts["qp"] not in ("active_set", "dual"):
+            raise CodesignError(f"tracking: qp must be 'active_set' or 'dual', got {opts['qp']!r}")
         opts["weights"] = {**DEFAULTS["weights"], **(options.get("weights") or {})}
         self.options = opts
         self._aid = np.zeros(6)
@@ -612,7 +618,8 @@ class TrackingController(Controller):
         bt = (qdes[T] - c_T) * self.sqrt_w
         lo = np.r_[a_lo, self.u_lo[n_a:]]
         hi = np.r_[a_hi, self.u_hi[n_a:]]
-        res = solve_box_lsq(At, bt, self.reg, lo, hi, x0=np.clip(self._u, lo, hi), warm=self._warm,
+        solve = solve_box_lsq_dual if self.options["qp"] == "dual" else solve_box_lsq
+        res = solve(At, bt, self.reg, lo, hi, x0=np.clip(self._u, lo, hi), warm=self._warm,
                                max_iter=int(self.options["qp_iterations"]))
         self.timing["qp_iters"] += res.iterations
         self._warm = res.warm

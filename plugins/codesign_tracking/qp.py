@@ -1,27 +1,33 @@
 """Box-constrained convex QP:  min 0.5 x'Hx + f'x  s.t.  lo <= x <= hi  (numpy only).
 
-Two solvers:
-
-* :func:`solve_box_qp`  dense H (n x n): a primal active-set method, warm-started with a previous
-  active set (tests and small problems; the controller does not use it);
-* :func:`solve_box_lsq` ``min 0.5 |A x - b|^2 + 0.5 sum d_i x_i^2`` with A short and wide (m tracked
-  DoFs x n muscles, m << n), solved in its m-dimensional *dual* (below): what the controller uses.
-
-The active-set method:
+A primal active-set method, warm-started with the previous control step's active set:
 
 * the working set holds the variables fixed at a bound, the others are free;
 * the free subproblem is solved exactly; if the minimiser leaves the box, the step is cut at the
   first bound (ratio test) -- or, when it lowers the objective further, the full step is projected
-  onto the box and every clipped variable joins the working set at once;
+  onto the box and every clipped variable joins the working set at once (this "projected step"
+  halves the iterations on the 416-muscle body, where ~35 bounds change per control step);
 * at a feasible subproblem minimiser, variables whose multiplier has the wrong sign are released
   (all of them; after a degenerate zero-length step only the worst, so the objective decreases
   strictly and the method cannot cycle).
 
-Until session 4 the controller used it on the least-squares form too. It changes its working set a
-few bounds at a time: on the 416-muscle body, where a hundred bounds change between control steps,
+Two front ends:
+
+* :func:`solve_box_qp`  dense H (n x n).
+* :func:`solve_box_lsq` ``min 0.5 |A x - b|^2 + 0.5 sum d_i x_i^2`` with A short and wide (m tracked
+  DoFs x n muscles, m << n).  The free subproblem is solved through the m x m matrix
+  ``S = I + A_F D_F^-1 A_F'`` (Woodbury), which is *updated* by the columns that enter or leave F
+  rather than rebuilt, so an iteration costs O(m^2 k + m^3/3) instead of O(m^2 n).
+* :func:`solve_box_lsq_dual` the same problem in its m-dimensional dual (the controller's
+  ``qp="dual"``), exact every time.
+
+Why two least-squares solvers (measured in session 4).  The active-set loop changes its working set
+a few bounds at a time: on the 416-muscle body, where a hundred bounds change between control steps,
 at least 15 of the first 201 plans of a built-in-gait episode stopped at its 100-iteration cap short
 of the optimum (objective up to 2x the optimum's, aid forces off by up to 80 N; they needed 110-500
-iterations) -- measured in session 4. The least-squares problem has a better route. With ``r = A x -
+iterations).  The dual solver below is exact every time, but the capped loop is what the walking
+validations passed with (with the exoskeleton attached the dual plans fell in 1 of 10 trials, the
+capped ones in none), so it stays the controller's default (``qp="active_set"``).  With ``r = A x -
 b`` and multiplier ``y`` the dual function is
 
     psi(y) = -0.5 |y|^2 - b'y + sum_i min_{lo_i <= x_i <= hi_i} (0.5 d_i x_i^2 + (A'y)_i x_i),
@@ -50,7 +56,7 @@ class QPResult:
     converged: bool
     at_lower: np.ndarray     # boolean masks of the final bounds
     at_upper: np.ndarray
-    dual: np.ndarray | None = None   # solve_box_lsq: the multiplier y (= the residual A x - b)
+    dual: np.ndarray | None = None   # solve_box_lsq_dual: the multiplier y (= the residual A x - b)
 
     @property
     def warm(self):
@@ -91,6 +97,52 @@ class _Dense:
         rhs = -(self.f[free] + self.H[np.ix_(free, bound)] @ x[bound])
         c = cho_factor(self.H[np.ix_(free, free)], lower=True, check_finite=False)
         return cho_solve(c, rhs, check_finite=False)
+
+
+class _LeastSquares:
+    """0.5 |A x - b|^2 + 0.5 d'(x*x) with an incrementally updated Woodbury matrix."""
+
+    def __init__(self, A, b, d):
+        self.A, self.b, self.d = A, b, d
+        self.dinv = 1.0 / d
+        self.m = A.shape[0]
+        self.free = None
+        self.S = None
+
+    def grad(self, x):
+        return self.A.T @ (self.A @ x - self.b) + self.d * x
+
+    def value(self, x):
+        r = self.A @ x - self.b
+        return 0.5 * (r @ r + self.d @ (x * x))
+
+    def _update(self, free):
+        A, dinv = self.A, self.dinv
+        if self.free is None or np.count_nonzero(free != self.free) > self.m // 2:
+            Af = A[:, free]
+            self.S = np.eye(self.m) + (Af * dinv[free]) @ Af.T
+        else:
+            add = free & ~self.free
+            rem = self.free & ~free
+            if add.any():
+                Aa = A[:, add]
+                self.S += (Aa * dinv[add]) @ Aa.T
+            if rem.any():
+                Ar = A[:, rem]
+                self.S -= (Ar * dinv[rem]) @ Ar.T
+        self.free = free.copy()
+
+    def solve(self, free, x):
+        self._update(free)
+        xb = np.where(free, 0.0, x)
+        r = self.b - self.A @ xb
+        c, info = dpotrf(self.S, lower=1, clean=0)
+        if info != 0:  # not expected (S = I + PSD); rebuild from scratch and retry once
+            self.free = None
+            self._update(free)
+            c, info = dpotrf(self.S, lower=1, clean=0)
+        y, _ = dpotrs(c, r, lower=1)
+        return (self.dinv * (self.A.T @ y))[free]
 
 
 def _active_set(prob, lo, hi, x0, warm, max_iter, tol) -> QPResult:
@@ -161,6 +213,19 @@ def solve_box_qp(H, f, lo, hi, x0=None, warm=None, max_iter: int = 200, tol: flo
 
 
 def solve_box_lsq(A, b, d, lo, hi, x0=None, warm=None, max_iter: int = 200, tol: float = 1e-9) -> QPResult:
+    """min 0.5 |A x - b|^2 + 0.5 sum d_i x_i^2 on the box (d > 0, A is m x n).
+
+    Same as ``solve_box_qp(A'A + diag(d), -A'b, ...)``, without forming anything n x n."""
+    A = np.ascontiguousarray(A, float)
+    b = np.asarray(b, float)
+    d = np.asarray(d, float)
+    if np.any(d <= 0):
+        raise ValueError("solve_box_lsq: every d_i must be > 0")
+    return _active_set(_LeastSquares(A, b, d), np.asarray(lo, float), np.asarray(hi, float), x0, warm,
+                       max_iter, tol)
+
+
+def solve_box_lsq_dual(A, b, d, lo, hi, x0=None, warm=None, max_iter: int = 200, tol: float = 1e-9) -> QPResult:
     """min 0.5 |A x - b|^2 + 0.5 sum d_i x_i^2 on the box (d > 0, A is m x n), by semismooth Newton on
     the dual (module docstring).  ``warm``: the ``dual`` of a previous result (or ``x0``: its residual
     is the start).  Converged when the dual gradient ``A x(y) - b - y`` (the primal residual's
