@@ -236,7 +236,7 @@ def solve_box_lsq_dual(A, b, d, lo, hi, x0=None, warm=None, max_iter: int = 200,
     d = np.asarray(d, float)
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     if np.any(d <= 0):
-        raise ValueError("solve_box_lsq: every d_i must be > 0")
+        raise ValueError("solve_box_lsq_dual: every d_i must be > 0")
     m = A.shape[0]
     dinv = 1.0 / d
     if warm is not None and not isinstance(warm, tuple) and np.shape(warm) == (m,):
@@ -263,7 +263,7 @@ def solve_box_lsq_dual(A, b, d, lo, hi, x0=None, warm=None, max_iter: int = 200,
         free = (u > lo) & (u < hi)
         Af = A[:, free]
         S = np.eye(m) + (Af * dinv[free]) @ Af.T
-        c, info = dpotrf(S, lower=1, clean=0)
+        c, _ = dpotrf(S, lower=1, clean=0)                # S = I + PSD: always positive definite
         step, _ = dpotrs(c, g, lower=1)
         t = _exact_step(A, b, d, lo, hi, y, u, step)
         y = y + t * step
