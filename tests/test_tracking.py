@@ -139,6 +139,29 @@ def test_walks_myolegs_with_bounded_aid(legs):
     assert ctrl.extras()["qp_iterations"] >= 0
 
 
+def test_dual_qp_plans_converge_and_match_the_active_set(legs):
+    """qp="dual": every plan of a myolegs walk converges, and at the first plan (same state, same
+    problem) both solvers land on the same activations and aid."""
+    m, ctx = legs.model, legs.ctx
+    plans = {}
+    for solver in ("active_set", "dual"):
+        ctrl = TrackingController(qp=solver, init_activation=False, qp_iterations=2000)
+        d = mujoco.MjData(m)
+        legs.reset(d, ctx.reference.pose(0.0))
+        ctrl.reset(ctx, d, 0.0)
+        converged = []
+        for k in range(int(round(0.2 / m.opt.timestep))):
+            d.qfrc_applied[:] = 0.0
+            ctrl(ctx, d, k * m.opt.timestep)
+            if k == 0:
+                plans[solver] = ctrl._u.copy()
+            converged.append(bool(ctrl.extras()["qp_converged"]))
+            mujoco.mj_step(m, d)
+            assert not fell(ctx, d)
+        assert all(converged), solver
+    np.testing.assert_allclose(plans["dual"], plans["active_set"], atol=1e-6)
+
+
 def test_with_exoskeleton_writes_only_human_actuators():
     human = registry.create("humans", "myolegs")
     ref = registry.create("tasks", "walk").references(human)[0]
