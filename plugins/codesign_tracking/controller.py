@@ -166,6 +166,7 @@ class TrackingController(Controller):
         self._aid = np.zeros(6)
         self._extras: dict[str, np.ndarray] = {}
         self.timing = {"plan": 0.0, "calls": 0, "plans": 0, "qp_iters": 0}
+        self._caches: dict[tuple, ReferenceCache] = {}    # see _reference_cache
 
     # ------------------------------------------------------------------ setup
     def reset(self, ctx: SimContext, data, t0: float) -> None:
@@ -270,7 +271,7 @@ class TrackingController(Controller):
         o = self.options
         key = (id(ctx), id(ctx.model), id(ctx.reference), float(t0), float(o["ref_dt"]), o["foot_depth"],
                self.qidx.tobytes())
-        caches = self.__dict__.setdefault("_caches", {})
+        caches = self._caches
         hit = caches.pop(key, None)
         if hit is None:
             hit = ReferenceCache(ctx, t0, float(o["ref_dt"]), self.qidx, qdof, quats, o["foot_depth"])

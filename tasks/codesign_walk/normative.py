@@ -83,6 +83,27 @@ SAGITTAL = {"hip": "hip_flexion", "knee": "knee_angle", "ankle": "ankle_angle"}
 IDENTITY = {**{f"{k}_{p}": v for k in SAGITTAL for p, v in (("off", 0.0), ("amp", 1.0), ("shift", 0.0))},
             "tilt_off": 0.0, "lumbar_off": 0.0, "arm_amp": 1.0, "frontal_amp": 1.0, "transverse_amp": 1.0,
             "period_scale": 1.0}
+#: Coordinates each amplitude key scales about their means (both sides where a name has them); the
+#: hip/knee/ankle keys act on SAGITTAL, tilt_off on pelvis_tilt, lumbar_off on lumbar_extension.
+AMPLITUDE_GROUPS = {"arm_amp": ("shoulder_elevation", "elbow_flexion"),
+                    "frontal_amp": ("hip_adduction", "pelvis_list", "lumbar_bending", "pelvis_tz"),
+                    "transverse_amp": ("hip_rotation", "pelvis_rotation", "lumbar_rotation")}
+
+
+def full_adaptation(adaptation: Mapping[str, float]) -> dict[str, float]:
+    """``adaptation`` with every missing key at its IDENTITY value; unknown keys: ValueError."""
+    a = {**IDENTITY, **adaptation}
+    unknown = set(a) - set(IDENTITY)
+    if unknown:
+        raise ValueError(f"unknown gait adaptation key(s): {', '.join(sorted(unknown))}")
+    return a
+
+
+def coordinates_of(names, base: str) -> list[str]:
+    """The coordinates among ``names`` that ``base`` names: itself, or its right and left sides."""
+    return [n for n in names if n == base or n in (f"{base}_r", f"{base}_l")]
+
+
 #: The tables adapted to the myo_sim body (tasks/codesign_walk/README.md, "Adapted to the model"):
 #: candidate 38 of a 58-candidate search with ``python -m codesign_walk.adapt`` (CMA-ES, myofullbody
 #: and the tracking controller in the loop, 3 start phases x 2.5 cycles).  In words: a slightly
@@ -155,30 +176,23 @@ def adapted_curves(adaptation: Mapping[str, float] | None = None, n: int = 200
     keys: ``IDENTITY``, so ``{}`` gives the textbook tables).  Each of hip, knee and ankle gets an
     offset (deg), an amplitude scale about its mean and a delay (cycle fraction); pelvis tilt and
     lumbar extension an offset; arm swing, frontal-plane and transverse-plane curves an amplitude scale."""
-    a = {**IDENTITY, **(ADAPTATION if adaptation is None else adaptation)}
-    unknown = set(a) - set(IDENTITY)
-    if unknown:
-        raise ValueError(f"unknown gait adaptation key(s): {', '.join(sorted(unknown))}")
+    a = full_adaptation(ADAPTATION if adaptation is None else adaptation)
     s, c = normative_curves(n, shifts={j: a[f"{k}_shift"] for k, j in SAGITTAL.items()})
 
-    def scale(name, gain, offset_deg=0.0):
-        m = c[name].mean()
-        c[name] = m + np.radians(offset_deg) + gain * (c[name] - m)
+    def scale(base, gain, offset_deg=0.0):
+        for name in coordinates_of(c, base):
+            m = c[name].mean()
+            c[name] = m + np.radians(offset_deg) + gain * (c[name] - m)
 
+    for k, j in SAGITTAL.items():
+        scale(j, a[f"{k}_amp"], a[f"{k}_off"])
+    for key, bases in AMPLITUDE_GROUPS.items():
+        for base in bases:
+            scale(base, a[key])
     for side in "rl":
-        for k, j in SAGITTAL.items():
-            scale(f"{j}_{side}", a[f"{k}_amp"], a[f"{k}_off"])
-        for j in ("shoulder_elevation", "elbow_flexion"):
-            scale(f"{j}_{side}", a["arm_amp"])
-        scale(f"hip_adduction_{side}", a["frontal_amp"])
-        scale(f"hip_rotation_{side}", a["transverse_amp"])
         c[f"knee_angle_{side}"] = np.maximum(c[f"knee_angle_{side}"], KNEE_MIN)
     scale("pelvis_tilt", 1.0, a["tilt_off"])
     scale("lumbar_extension", 1.0, a["lumbar_off"])
-    for name in ("pelvis_list", "lumbar_bending", "pelvis_tz"):
-        scale(name, a["frontal_amp"])
-    for name in ("pelvis_rotation", "lumbar_rotation"):
-        scale(name, a["transverse_amp"])
     return PERIOD * a["period_scale"], c
 
 

@@ -14,17 +14,8 @@ from typing import Mapping
 
 import numpy as np
 
-from .normative import IDENTITY, SAGITTAL
+from .normative import AMPLITUDE_GROUPS, SAGITTAL, coordinates_of, full_adaptation
 from .reference import PeriodicReference
-
-#: Coordinates each amplitude key scales (both sides where the name has one).
-_ARM = ("shoulder_elevation", "elbow_flexion")
-_FRONTAL = ("hip_adduction", "pelvis_list", "lumbar_bending", "pelvis_tz")
-_TRANSVERSE = ("hip_rotation", "pelvis_rotation", "lumbar_rotation")
-
-
-def _targets(names, base):
-    return [n for n in names if n == base or n in (f"{base}_r", f"{base}_l")]
 
 
 def _delay(c: np.ndarray, phi: float) -> np.ndarray:
@@ -39,15 +30,12 @@ def _delay(c: np.ndarray, phi: float) -> np.ndarray:
 
 def adapt_reference(reference: PeriodicReference, adaptation: Mapping[str, float]) -> PeriodicReference:
     """``reference`` changed by ``adaptation`` (missing keys: no change; unknown keys: ValueError)."""
-    a = {**IDENTITY, **adaptation}
-    unknown = set(a) - set(IDENTITY)
-    if unknown:
-        raise ValueError(f"unknown gait adaptation key(s): {', '.join(sorted(unknown))}")
+    a = full_adaptation(adaptation)
     names = tuple(reference.coeffs)
     coeffs = {n: np.asarray(c, float).copy() for n, c in reference.coeffs.items()}
 
     def change(base, gain=1.0, offset_deg=0.0, delay=0.0):
-        for n in _targets(names, base):
+        for n in coordinates_of(names, base):
             c = _delay(coeffs[n], delay) if delay else coeffs[n]
             c[1:] *= gain
             c[0] += np.radians(offset_deg)
@@ -55,12 +43,9 @@ def adapt_reference(reference: PeriodicReference, adaptation: Mapping[str, float
 
     for key, joint in SAGITTAL.items():
         change(joint, a[f"{key}_amp"], a[f"{key}_off"], a[f"{key}_shift"])
-    for j in _ARM:
-        change(j, a["arm_amp"])
-    for j in _FRONTAL:
-        change(j, a["frontal_amp"])
-    for j in _TRANSVERSE:
-        change(j, a["transverse_amp"])
+    for key, bases in AMPLITUDE_GROUPS.items():
+        for base in bases:
+            change(base, a[key])
     change("pelvis_tilt", offset_deg=a["tilt_off"])
     change("lumbar_extension", offset_deg=a["lumbar_off"])
     s = float(a["period_scale"])
