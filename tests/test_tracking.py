@@ -162,6 +162,30 @@ def test_dual_qp_plans_converge_and_match_the_active_set(legs):
     np.testing.assert_allclose(plans["dual"], plans["active_set"], atol=1e-6)
 
 
+def test_staged_prediction_is_bit_identical_to_copy_and_step(legs):
+    """The one-step prediction reuses the last plan's position/velocity stages when the physics
+    reached the same qpos/qvel; the walk must be bit for bit the one a full mj_copyData + mj_step
+    prediction gives."""
+    m, ctx = legs.model, legs.ctx
+    runs = {}
+    for staged in (True, False):
+        ctrl = TrackingController()
+        d = mujoco.MjData(m)
+        legs.reset(d, ctx.reference.pose(0.0))
+        ctrl.reset(ctx, d, 0.0)
+        ctrl._euler = staged
+        qs = []
+        for k in range(int(round(0.1 / m.opt.timestep))):
+            d.qfrc_applied[:] = 0.0
+            ctrl(ctx, d, k * m.opt.timestep)
+            mujoco.mj_step(m, d)
+            qs.append(np.r_[d.qpos, d.qvel, d.act])
+        runs[staged] = np.array(qs), ctrl.timing["staged_predictions"], ctrl.timing["calls"]
+    (q_fast, n_fast, calls), (q_full, n_full, _) = runs[True], runs[False]
+    assert n_full == 0 and n_fast == calls        # every step after reset took the staged path
+    assert np.array_equal(q_fast, q_full)
+
+
 def test_with_exoskeleton_writes_only_human_actuators():
     human = registry.create("humans", "myolegs")
     ref = registry.create("tasks", "walk").references(human)[0]

@@ -2,9 +2,10 @@
 
 Every control step (see ../shared/notes/human-control.md for where the formulation comes from):
 
-1. Predict the next state exactly: copy MjData, ``mj_step`` once (whole model, device included).
-   With ``actearly = 0`` the excitation written now only changes the activation at t + dt, so the
-   plan is made for the predicted state s(t + dt).
+1. Predict the next state exactly: copy MjData, ``mj_step`` once (whole model, device included;
+   the position/velocity stages are reused from the last plan when the physics reached the same
+   state, see ``_predict``).  With ``actearly = 0`` the excitation written now only changes the
+   activation at t + dt, so the plan is made for the predicted state s(t + dt).
 2. Desired acceleration on the human DoFs: ``qacc_des = qacc_ref + kp e + kd de`` with ``e`` from
    ``mj_differentiatePos(q, q_ref)``; the reference qpos/qvel come from ``human.set_pose`` on a scratch
    MjData (cached on a grid over one period and Hermite-interpolated; qacc_ref by central differences).
@@ -116,6 +117,9 @@ def _quadratic_rows(p, J, qacc):
     return np.flatnonzero(active)
 
 
+#: everything mj_step reads from mjData besides the computed quantities
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
 #: Reference caches a controller keeps for reuse across resets (each holds one scratch MjData).
 _CACHE_SLOTS = 4
 GROUPS = ("major", "spine", "other", "coupled", "hand", "root_rot", "root_z", "root_xy")
@@ -165,7 +169,7 @@ class TrackingController(Controller):
         self.options = opts
         self._aid = np.zeros(6)
         self._extras: dict[str, np.ndarray] = {}
-        self.timing = {"plan": 0.0, "calls": 0, "plans": 0, "qp_iters": 0}
+        self.timing = {"plan": 0.0, "calls": 0, "plans": 0, "qp_iters": 0, "staged_predictions": 0}
         self._caches: dict[tuple, ReferenceCache] = {}    # see _reference_cache
 
     # ------------------------------------------------------------------ setup
@@ -224,6 +228,10 @@ class TrackingController(Controller):
         self.u_hi = np.r_[np.ones(n_a), caps]
 
         self.pred = mujoco.MjData(m)
+        self._pred_staged = False       # pred's position/velocity stages are those of its qpos/qvel
+        self._euler = (m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+                       and not m.opt.enableflags & mujoco.mjtEnableBit.mjENBL_FWDINV)
+        self._state = np.zeros(mujoco.mj_stateSize(m, _STATE))
         self.Mfull = np.zeros((m.nv, m.nv))
         self.Rfull = np.zeros((m.nu, m.nv))
         # muscles that cross no tracked DoF (finger intrinsics when the hand is untracked) stay out of
@@ -258,6 +266,7 @@ class TrackingController(Controller):
                 mujoco.mj_copyData(self.pred, m, data)
                 u = self._plan(self.pred, t0, data.act[self.actadr], np.zeros(n_a), np.where(self.idle, 0.0, 1.0),
                                forward=True)
+                self._pred_staged = True
             data.act[self.actadr] = u[:n_a]
             self._u = u
             self._r_pending = u[n_a:].copy()
@@ -359,7 +368,6 @@ class TrackingController(Controller):
     # ------------------------------------------------------------------ control
     def __call__(self, ctx: SimContext, data, t: float) -> None:
         tic = time.perf_counter()
-        m = self.m
         n_a = len(self.hum_act)
         # 1. the aid planned (last time) for this step, applied through qfrc_applied on the root
         self._apply_aid(data, self._r_pending)
@@ -368,9 +376,9 @@ class TrackingController(Controller):
             lo, hi = self._reachable(act)
             hi = np.where(self.idle, lo, hi)
             with self._threads():
-                mujoco.mj_copyData(self.pred, m, data)
-                mujoco.mj_step(m, self.pred)     # s(t + dt); ctrl cannot change it (actearly = 0)
+                self._predict(data)              # s(t + dt); ctrl cannot change it (actearly = 0)
                 u = self._plan(self.pred, t + self.dt, act, lo, hi, forward=True)
+                self._pred_staged = True
             self._u = u
             self._a_target = u[:n_a].copy()
             self._r_pending = u[n_a:].copy()
@@ -380,6 +388,32 @@ class TrackingController(Controller):
         self._step += 1
         self.timing["calls"] += 1
         self.timing["plan"] += time.perf_counter() - tic
+
+    def _predict(self, data) -> None:
+        """``self.pred`` <- ``data`` advanced one step (what ``mj_copyData`` + ``mj_step`` give).
+
+        The last plan ran ``mj_forward`` on pred at the state the physics has reached since (same
+        qpos, qvel and time, bit for bit, whenever nothing but the human's excitation changed in
+        between), so its position and velocity stages (kinematics, collisions, constraint rows, mass
+        matrix: half of a step) are already those of ``data``: copy the integration state (ctrl,
+        act, applied forces, warm start, ...) and run only the acceleration stage and the Euler
+        update, as ``mj_step`` would.  Anything else (a device torque that changed, a reset, another
+        integrator) takes the full copy and step; the results are identical either way."""
+        m, p = self.m, self.pred
+        if (self._euler and self._pred_staged and p.time == data.time
+                and np.array_equal(p.qpos, data.qpos) and np.array_equal(p.qvel, data.qvel)):
+            mujoco.mj_getState(m, data, self._state, _STATE)
+            mujoco.mj_setState(m, p, self._state, _STATE)
+            mujoco.mj_checkPos(m, p)
+            mujoco.mj_checkVel(m, p)
+            mujoco.mj_forwardSkip(m, p, mujoco.mjtStage.mjSTAGE_VEL, 0)
+            mujoco.mj_checkAcc(m, p)
+            mujoco.mj_Euler(m, p)
+            self.timing["staged_predictions"] += 1
+        else:
+            mujoco.mj_copyData(p, m, data)
+            mujoco.mj_step(m, p)
+        self._pred_staged = False
 
     def _apply_aid(self, data, r):
         """Apply world wrench r = [f, m] at the root body origin via the root's 6 DoFs."""

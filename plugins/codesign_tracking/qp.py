@@ -118,19 +118,20 @@ class _LeastSquares:
 
     def _update(self, free):
         A, dinv = self.A, self.dinv
-        if self.free is None or np.count_nonzero(free != self.free) > self.m // 2:
+        if self.free is not None:
+            add = np.flatnonzero(free & ~self.free)
+            rem = np.flatnonzero(self.free & ~free)
+        if self.free is None or len(add) + len(rem) > self.m // 2:
             Af = A[:, free]
             self.S = np.eye(self.m) + (Af * dinv[free]) @ Af.T
         else:
-            add = free & ~self.free
-            rem = self.free & ~free
-            if add.any():
+            if len(add):
                 Aa = A[:, add]
                 self.S += (Aa * dinv[add]) @ Aa.T
-            if rem.any():
+            if len(rem):
                 Ar = A[:, rem]
                 self.S -= (Ar * dinv[rem]) @ Ar.T
-        self.free = free.copy()
+        self.free = free
 
     def solve(self, free, x):
         self._update(free)
@@ -161,25 +162,27 @@ def _active_set(prob, lo, hi, x0, warm, max_iter, tol) -> QPResult:
             xf = x[free]
             p = target - xf
             lof, hif = lo[free], hi[free]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ratio = np.where(p < 0, (lof - xf) / p, np.where(p > 0, (hif - xf) / p, np.inf))
-            ratio = np.maximum(ratio, 0.0)
+            # step to each variable's bound along p (inf where p = 0), clamped at 0
+            moving = (p < 0) | (p > 0)
+            ratio = np.divide(np.where(p < 0, lof, hif) - xf, p, out=np.full(len(p), np.inf), where=moving)
+            np.maximum(ratio, 0.0, out=ratio)
             alpha = float(ratio.min(initial=np.inf))
             if alpha < 1.0:
                 idx = np.flatnonzero(free)
                 x_ratio = x.copy()
                 x_ratio[free] = np.clip(xf + alpha * p, lof, hif)
-                x_proj = x.copy()
-                x_proj[free] = np.clip(target, lof, hif)
+                if alpha > 0.0:
+                    x_proj = x.copy()
+                    x_proj[free] = np.clip(target, lof, hif)
                 if alpha > 0.0 and prob.value(x_proj) < prob.value(x_ratio):
                     x = x_proj                       # projected full step: many bounds at once
                     hit_lo = idx[target <= lof]
                     hit_hi = idx[target >= hif]
                 else:
                     x = x_ratio                      # ratio test: the first bound(s) hit
-                    hit = idx[ratio <= alpha * (1 + 1e-12) + 1e-15]
-                    neg = p[np.searchsorted(idx, hit)] < 0
-                    hit_lo, hit_hi = hit[neg], hit[~neg]
+                    pos = np.flatnonzero(ratio <= alpha * (1 + 1e-12) + 1e-15)
+                    neg = p[pos] < 0
+                    hit_lo, hit_hi = idx[pos[neg]], idx[pos[~neg]]
                     single = single or alpha == 0.0  # a released variable bounced straight back
                 at_lo[hit_lo] = True
                 at_hi[hit_hi] = True

@@ -46,6 +46,7 @@ class ReferenceCache:
         ref = self.reference = ctx.reference      # held: the grid is this reference's, whatever ctx gets later
         self.static = ref is None
         self.samples: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._qdots: dict[int, np.ndarray] = {}   # qpos time derivative per sample (see _qdot_at)
         self.periodic = False
         self.h = h
         root = self.m.joint(ctx.human.root_joint)
@@ -124,6 +125,15 @@ class ReferenceCache:
             self.samples[j] = self._eval(self.t0 + j * self.h)
         return self.samples[j]
 
+    def _qdot_at(self, j: int, q, v):
+        """``_qdot(q, v)`` of grid sample j, computed once per sample: a period shift moves only the
+        root translation, whose derivative is its velocity, so every cycle shares the same values."""
+        k = j % self.n if self.periodic else j
+        qd = self._qdots.get(k)
+        if qd is None:
+            qd = self._qdots[k] = self._qdot(q, v)
+        return qd
+
     def _qdot(self, q, v):
         """Time derivative of the human qpos entries (quaternions: 0.5 q (x) [0, omega])."""
         qd = np.zeros_like(q)
@@ -152,7 +162,8 @@ class ReferenceCache:
         a1 = (vs[3] - vs[1]) / (2 * self.h)
         h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
         hh = self.h
-        q = h00 * qs[1] + h10 * hh * self._qdot(qs[1], vs[1]) + h01 * qs[2] + h11 * hh * self._qdot(qs[2], vs[2])
+        q = (h00 * qs[1] + h10 * hh * self._qdot_at(j, qs[1], vs[1]) + h01 * qs[2]
+             + h11 * hh * self._qdot_at(j + 1, qs[2], vs[2]))
         for qa, _ in self.quats:
             q[qa:qa + 4] /= np.linalg.norm(q[qa:qa + 4])
         v = h00 * vs[1] + h10 * hh * a0 + h01 * vs[2] + h11 * hh * a1
