@@ -76,7 +76,9 @@ class Recorder:
     def capture(self, data, t: float, ref: Pose | None) -> None:
         m, comp = self.comp.model, self.comp
         r = self.rows
-        put = lambda k, v: r.setdefault(k, []).append(np.array(v, float, copy=True))
+
+        def put(k, v):
+            r.setdefault(k, []).append(np.array(v, float, copy=True))
         put("t", t)
         put("human_q", data.qpos[self.jq] / self.sign)      # model angle = sign * canonical angle
         put("human_qd", data.qvel[self.jd] / self.sign)
@@ -174,9 +176,11 @@ def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller |
         for p, b in push_bodies:
             if p.start <= t - t0 < p.start + p.duration:
                 data.xfrc_applied[b, :3] = p.force
-        human_ctrl(ctx, data, t)
+        # the device acts first: a human controller that predicts the next state (tracking) then
+        # sees this step's device torque, as the body feels it
         if device_ctrl is not None:
             device_ctrl(ctx, data, t)
+        human_ctrl(ctx, data, t)
         mujoco.mj_step(m, data)
         if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.isfinite(data.qacc).all():
             status.update(diverged=True, reason=f"simulation diverged at t={t - t0:.3f} s (bad qacc)")
@@ -194,7 +198,8 @@ def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller |
     sim = step * dt
     meta.update(status, duration_s=sim, requested_duration_s=duration, wall_s=wall,
                 realtime_factor=sim / wall if wall > 0 else None, t0=t0, record_dt=record_every * dt,
-                period=getattr(ref, "period", None), ref_phase=float(getattr(ref, "phase", 0.0)), pushes=[dataclasses.asdict(p) for p in pushes])
+                period=getattr(ref, "period", None), ref_phase=float(getattr(ref, "phase", 0.0)),
+                pushes=[dataclasses.asdict(p) for p in pushes])
     return rec.arrays(), meta
 
 

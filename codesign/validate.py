@@ -72,6 +72,7 @@ def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, wo
     summary = {
         "human": spec.human, "device": spec.device, "human_controller": spec.human_controller,
         "reference": spec.task_options.get("reference") or "built-in normative gait",
+        "reference_variants": sorted({getattr(r, "name", "") for r in refs}),
         "trials": trials, "cycles": cycles, "fell_trials": int(sum(p["fell"] for p in per)),
         "joint_rms_rad": float(np.mean([p["joint_rms_rad"] for p in per])),
         "per_joint_rms_rad": {j: float(np.mean([p["per_joint_rms_rad"][j] for p in per])) for j in joints},

@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from codesign import registry
 from codesign.interfaces import MAJOR_JOINTS, PELVIS_COORDS, CodesignError, Human, Pose
 from codesign_walk import opensim
 from codesign_walk.normative import normative_curves, normative_reference
@@ -520,3 +522,57 @@ def test_tab_padded_file_loads_like_the_plain_one(tmp_path):
     c.write_text("\n".join(lines) + "\n")
     with pytest.raises(CodesignError, match="empty column label"):
         opensim.load_coordinates(c)
+
+
+def test_knee_flexion_sign_is_read_from_the_data(tmp_path):
+    """gait2392-family files count knee flexion negative, Rajagopal-model files (Moco's 3-D walking
+    example) positive: both load to the same canonical (positive) flexion."""
+    neg, pos = tmp_path / "gait2392.mot", tmp_path / "rajagopal.mot"
+    neg.write_text(_mot_text())
+    lines = _mot_text().splitlines()
+    hdr = lines.index("endheader")
+    labels = lines[hdr + 1].split("\t")
+    knees = [labels.index("knee_angle_r"), labels.index("knee_angle_l")]
+    for i in range(hdr + 2, len(lines)):
+        row = lines[i].split("\t")
+        for k in knees:
+            row[k] = f"{-float(row[k]):.8f}"
+        lines[i] = "\t".join(row)
+    pos.write_text("\n".join(lines) + "\n")
+    (_, qn), (_, qp) = opensim.load_coordinates(neg), opensim.load_coordinates(pos)
+    for k in qn:
+        np.testing.assert_allclose(qp[k], qn[k], atol=1e-12)
+    assert qp["knee_angle_r"].max() > 50 * DEG
+
+
+def test_file_default_falls_back_where_the_stance_is_inconsistent(tmp_path, monkeypatch):
+    """backward_travel: 0 for the built-in gait (its stance foot always moves backwards under the
+    pelvis), large for joint angles this body cannot put in double support; a file whose posture
+    retarget travels more than MAX_BACKWARD_TRAVEL gets FILE_ADAPTATION_FULL, and says so."""
+    from codesign_walk import task as walk_task
+    from codesign_walk.normative import FILE_ADAPTATION, FILE_ADAPTATION_FULL
+    try:
+        human = registry.create("humans", "myolegs")
+    except Exception as exc:
+        pytest.skip(f"myolegs not available ({type(exc).__name__}: {exc})")
+    builtin = WalkTask(trials=1).references(human)[0]
+    assert walk_task.backward_travel(builtin, human) == 0.0
+    f = tmp_path / "walk.mot"
+    f.write_text(_mot_text())
+    leaning = WalkTask(reference=str(f), trials=1, adaptation={"tilt_off": -10.0})._base(
+        WalkTask(reference=str(f), trials=1, adaptation={"tilt_off": -10.0}).options)[0]
+    assert walk_task.backward_travel(leaning, human) > 0.05
+    task = WalkTask(reference=str(f), trials=2)
+    posture = task._base(task.options, FILE_ADAPTATION)
+    travel = walk_task.backward_travel(posture[0], human)
+    for limit, expect in ((travel + 1.0, FILE_ADAPTATION), (travel - 1e-6, FILE_ADAPTATION_FULL)):
+        monkeypatch.setattr(walk_task, "MAX_BACKWARD_TRAVEL", limit)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            refs = WalkTask(reference=str(f), trials=2)._file_default(task.options, human)
+        want = task._base(task.options, expect)
+        assert all(np.array_equal(r.coeffs[k], w.coeffs[k]) for r, w in zip(refs, want) for k in w.coeffs)
+        assert [r.period for r in refs] == [w.period for w in want]
+        full = expect is FILE_ADAPTATION_FULL
+        assert ("FILE_ADAPTATION_FULL" in refs[0].name) == full
+        assert any("FILE_ADAPTATION_FULL" in str(c.message) for c in caught) == full

@@ -129,6 +129,13 @@ ADAPTATION: dict[str, float] = {
 #: its leg changes without the pelvis-tilt (and lumbar) offsets 0/20.
 FILE_ADAPTATION: dict[str, float] = {k: ADAPTATION[k] for k in ("hip_off", "knee_off", "ankle_off", "tilt_off")}
 
+#: What a file gets instead when the posture retarget leaves its stance inconsistent on the human's
+#: legs (``task.backward_travel`` above ``task.MAX_BACKWARD_TRAVEL``): the whole ADAPTATION but its
+#: lumbar offset and arm amplitude, which correct the textbook tables' own trunk curve and arm swing.
+#: Its smaller hip and larger knee excursions give the feet the double support that, e.g., OpenSim's
+#: tutorial ``normal.mot`` lacks on these legs (README, "Measured motion on this body").
+FILE_ADAPTATION_FULL: dict[str, float] = {k: v for k, v in ADAPTATION.items() if k not in ("lumbar_off", "arm_amp")}
+
 
 def _expand(kind: str, pts):
     """Whole-cycle (%, value) points from a full, symmetric or antisymmetric half table."""

@@ -16,7 +16,8 @@ from codesign.interfaces import PELVIS_COORDS, CodesignError
 
 from .reference import DEFAULT_HARMONICS, PeriodicReference, design_matrix, fit_fourier
 
-#: OpenSim coordinate -> (canonical name, sign).  OpenSim's knee_angle is negative in flexion.
+#: OpenSim coordinate -> (canonical name, sign).  knee_angle's sign is read from the data (flexion is
+#: negative in gait2392-family models, positive in Rajagopal's; see _knee_flexion_sign).
 COORDINATE_MAP = {
     **{f"{j}_{s}": (f"{j}_{s}", 1.0) for j in ("hip_flexion", "hip_adduction", "hip_rotation",
                                              "ankle_angle") for s in "rl"},
@@ -128,9 +129,12 @@ def load_coordinates(path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         degrees = flag == "yes"
     else:  # no flag: walking angles in degrees always exceed 2 pi somewhere (the knee swings ~60)
         degrees = max(np.abs(found[n]).max() for n in angles) > 2 * math.pi
+    knee_sign = _knee_flexion_sign(found)
     out = {}
     for name, values in found.items():
         canon, sign = COORDINATE_MAP[name]
+        if canon.startswith("knee_angle"):
+            sign = knee_sign
         v = sign * values
         if name not in TRANSLATIONS and degrees:
             v = np.radians(v)
@@ -138,6 +142,15 @@ def load_coordinates(path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
             v = np.maximum(v, KNEE_MIN)
         out[canon] = v
     return t - t[0], out
+
+
+def _knee_flexion_sign(found) -> float:
+    """Canonical knee flexion is positive; OpenSim models disagree: gait2392 / gait2354 /
+    gait10dof18musc count flexion negative (range -120..10 deg), Rajagopal 2015's walker knee
+    positive (0..120).  A walking knee flexes ~60 deg in swing and never hyperextends more than ~10,
+    so the sign of the largest excursion of either knee says which convention a file uses."""
+    v = np.concatenate([found["knee_angle_r"], found["knee_angle_l"]])
+    return -1.0 if v[np.argmax(np.abs(v))] < 0 else 1.0
 
 
 def _symmetric_residual(t, q, period, harmonics=6) -> float:

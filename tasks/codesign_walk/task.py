@@ -11,7 +11,7 @@ import numpy as np
 from codesign.humankit import lowest_point
 from codesign.interfaces import CodesignError, Human, Pose, Task
 
-from .normative import FILE_ADAPTATION, IDENTITY, normative_reference
+from .normative import FILE_ADAPTATION, FILE_ADAPTATION_FULL, IDENTITY, normative_reference
 from .opensim import file_references
 from .retarget import adapt_reference
 from .reference import PeriodicReference, design_matrix, fit_fourier
@@ -175,6 +175,23 @@ def no_slip_profile(reference: PeriodicReference, human: Human, model=None, samp
     return ts, vel, low, swing
 
 
+#: Most a file's stance may ask the pelvis to move backwards per cycle (m) before the posture
+#: retarget is judged inconsistent (see backward_travel).  Measured on myofullbody with the posture
+#: offsets: the shared OpenSim trial 2.5 mm, Gait2354 subject01_walk1 7 mm (both walk every start
+#: phase), Moco's example3DWalking 62 mm and OpenSim's tutorial normal.mot 150 mm (both fall).
+MAX_BACKWARD_TRAVEL = 0.02
+
+
+def backward_travel(reference: PeriodicReference, human: Human, model=None, samples: int = 100) -> float:
+    """How far (m per cycle) the pelvis would have to move *backwards* for the stance foot not to
+    slip: the no-slip velocity's negative part, integrated.  In a kinematically consistent gait the
+    lower foot always moves backwards under the pelvis (the built-in gait: never below 0.49 m/s);
+    where the lower foot moves forwards it is lifting off before the other one has landed -- joint
+    angles whose double support this body's legs cannot reproduce."""
+    _, vel, _, _ = no_slip_profile(reference, human, model, samples)
+    return float(np.clip(-vel, 0.0, None).sum() * reference.period / samples)
+
+
 def fit_ground_contact(reference: PeriodicReference, human: Human, model=None, samples: int = 100,
                        depth: float = 0.01, harmonics: int = PELVIS_HARMONICS) -> PeriodicReference:
     """Make the reference kinematically consistent with this human's legs: per frame, the pelvis
@@ -204,8 +221,10 @@ class WalkTask(Task):
     * ``reference``: a .mot/.sto path; None or "normative" for the built-in gait adapted to the model;
       "textbook" for its unadapted tables.
     * ``adaptation``: a dict of ``normative.IDENTITY`` keys replacing the default change: for the
-      built-in gait ``normative.ADAPTATION``, for a file ``normative.FILE_ADAPTATION`` (its posture
-      part: constant joint offsets); ``{}`` takes the tables / the file as they are.
+      built-in gait ``normative.ADAPTATION``; for a file ``normative.FILE_ADAPTATION`` (its posture
+      part: constant joint offsets), or ``normative.FILE_ADAPTATION_FULL`` where the posture offsets
+      leave the file's stance inconsistent on the human (``backward_travel``); ``{}`` takes the
+      tables / the file as they are.
     * ``trials``: how many reference variants (default 10).
     * ``belt_speed``: "auto" (default: fitted to the human so the stance foot does not slide, any
       reference), None (the built-in gait's own speed, 1.25 m/s nominal; 1.0 m/s for treadmill
@@ -253,9 +272,10 @@ class WalkTask(Task):
             o["reference"] = None
         return o
 
-    def _base(self, opts: dict) -> list[PeriodicReference]:
-        """Reference variants before any human-specific height fit (cached per option set)."""
-        ad = opts.get("adaptation")
+    def _base(self, opts: dict, adaptation=None) -> list[PeriodicReference]:
+        """Reference variants before any human-specific height fit (cached per option set).
+        ``adaptation`` (files only) overrides ``opts["adaptation"]``; neither: FILE_ADAPTATION."""
+        ad = opts.get("adaptation") if adaptation is None else adaptation
         key = (opts["reference"], opts["trials"], opts["belt_speed"], None if ad is None else tuple(ad.items()))
         if key not in self._cache:
             if opts["reference"] in (None, "textbook"):
@@ -267,16 +287,33 @@ class WalkTask(Task):
             else:
                 refs = file_references(opts["reference"], opts["trials"], opts["belt_speed"])
                 ad = FILE_ADAPTATION if ad is None else ad
-                if ad:
-                    refs = [adapt_reference(r, ad) for r in refs]
+                if ad:   # a belt speed the user fixed stays fixed whatever period_scale does
+                    keep = isinstance(opts["belt_speed"], float)
+                    refs = [adapt_reference(r, ad).replace(**({"speed": r.speed} if keep else {})) for r in refs]
                 self._cache[key] = refs
         return self._cache[key]
+
+    def _file_default(self, opts: dict, human: Human) -> list[PeriodicReference]:
+        """A file without an explicit adaptation: the posture retarget, or the fuller one where the
+        posture offsets leave the stance inconsistent on this human's legs (``backward_travel``)."""
+        refs = self._base(opts, FILE_ADAPTATION)
+        travel = backward_travel(refs[0], human)
+        if travel <= MAX_BACKWARD_TRAVEL:
+            return refs
+        warnings.warn(f"walk task: {Path(opts['reference']).name}: with the posture offsets its stance asks the "
+                      f"pelvis to move {travel * 100:.0f} cm backwards per cycle on {human.name}; using "
+                      f"normative.FILE_ADAPTATION_FULL (its hip/knee/ankle amplitudes and timing as well)",
+                      stacklevel=2)
+        return [r.replace(name=f"{r.name} (FILE_ADAPTATION_FULL)") for r in self._base(opts, FILE_ADAPTATION_FULL)]
 
     def references(self, human: Human, options: Mapping[str, Any] | None = None) -> list[PeriodicReference]:
         opts = dict(self.options)
         opts.update({k: v for k, v in (options or {}).items() if k in OPTIONS})   # others: not ours
         opts = self._check(opts)
-        refs = self._base(opts)
+        if opts["reference"] not in (None, "textbook") and opts["adaptation"] is None:
+            refs = self._file_default(opts, human)
+        else:
+            refs = self._base(opts)
         if opts["belt_speed"] == "auto":     # per-frame no-slip pelvis motion on this human's legs
             return [fit_ground_contact(r, human) for r in refs]
         return [fit_pelvis_height(r, human) for r in refs]
