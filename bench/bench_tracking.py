@@ -3,12 +3,16 @@ rollout: controller QP + physics + recording), side by side: myolegs, myofullbod
 wearing the OpenExo (PD device controller).  One process, one gait cycle of the built-in gait each,
 twice: the first episode builds the controller's reference cache (set_pose on a 10 ms grid), the
 second is what every later evaluation of an optimization sees (same reference and start: the cache
-is reused).
+is reused).  The shared machine's speed drifts by 10-20 % between minutes, so later episodes are
+repeated (``--repeat``) and the best and the median are printed; configurations interleave so each
+sees the same drift.
 
-    python bench/bench_tracking.py [--cycles 1]
+    python bench/bench_tracking.py [--cycles 1] [--repeat 3]
 """
 import argparse
 import warnings
+
+import numpy as np
 
 warnings.filterwarnings("ignore")
 from codesign.rollout import rollout  # noqa: E402
@@ -18,22 +22,25 @@ from codesign.session import Setup, SetupSpec  # noqa: E402
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--cycles", type=float, default=1.0)
+    ap.add_argument("--repeat", type=int, default=3, help="later episodes per configuration")
     a = ap.parse_args()
-    rows = []
-    for human, device in (("myolegs", None), ("myofullbody", None), ("myofullbody", "openexo")):
-        s = Setup(SetupSpec(human=human, device=device, human_controller="tracking", task_options={"trials": 1}))
-        ref = s.references[0]
-        ratios, reason = [], ""
-        for _ in range(2):
-            _, meta = rollout(s.comp, s.human_ctrl, s.device_ctrl, a.cycles * ref.period)
-            ratios.append(meta["wall_s"] / max(meta["duration_s"], 1e-9))
-            reason = reason or meta["reason"]
-        rows.append((f"{human}{' + ' + device if device else ''}", meta["duration_s"], ratios, reason))
-    base = rows[0][2][1]
-    print(f"{'':<24} {'':>16}  wall s per sim s: first episode / later episodes")
-    for name, sim, (first, later), reason in rows:
-        print(f"{name:<24} simulated {sim:5.2f} s  {first:5.2f} / {later:5.2f}  ({later / base:.1f}x myolegs)"
-              f"{'  ' + reason if reason else ''}")
+    configs = [("myolegs", None), ("myofullbody", None), ("myofullbody", "openexo")]
+    setups = [Setup(SetupSpec(human=h, device=d, human_controller="tracking", task_options={"trials": 1}))
+              for h, d in configs]
+    ratios = [[] for _ in configs]
+    sims, reasons = [0.0] * len(configs), [""] * len(configs)
+    for rep in range(1 + max(1, a.repeat)):        # rep 0: the first episode (cache build)
+        for i, s in enumerate(setups):
+            _, meta = rollout(s.comp, s.human_ctrl, s.device_ctrl, a.cycles * s.references[0].period)
+            ratios[i].append(meta["wall_s"] / max(meta["duration_s"], 1e-9))
+            sims[i], reasons[i] = meta["duration_s"], reasons[i] or meta["reason"]
+    base = min(ratios[0][1:])
+    print(f"{'':<24} {'':>16}  wall s per sim s: first episode / later episodes best, median of {a.repeat}")
+    for (h, d), r, sim, reason in zip(configs, ratios, sims, reasons):
+        later = r[1:]
+        name = f"{h}{' + ' + d if d else ''}"
+        print(f"{name:<24} simulated {sim:5.2f} s  {r[0]:5.2f} / {min(later):5.2f}, {float(np.median(later)):5.2f}"
+              f"  ({min(later) / base:.1f}x myolegs){'  ' + reason if reason else ''}")
 
 
 if __name__ == "__main__":
