@@ -29,13 +29,14 @@ def main():
               for h, d in configs]
     ratios = [[] for _ in configs]
     sims, reasons = [0.0] * len(configs), [""] * len(configs)
-    for rep in range(1 + max(1, a.repeat)):        # rep 0: the first episode (cache build)
+    repeat = max(1, a.repeat)
+    for rep in range(1 + repeat):        # rep 0: the first episode (cache build)
         for i, s in enumerate(setups):
             _, meta = rollout(s.comp, s.human_ctrl, s.device_ctrl, a.cycles * s.references[0].period)
             ratios[i].append(meta["wall_s"] / max(meta["duration_s"], 1e-9))
             sims[i], reasons[i] = meta["duration_s"], reasons[i] or meta["reason"]
     base = min(ratios[0][1:])
-    print(f"{'':<24} {'':>16}  wall s per sim s: first episode / later episodes best, median of {a.repeat}")
+    print(f"{'':<24} {'':>16}  wall s per sim s: first episode / later episodes best, median of {repeat}")
     for (h, d), r, sim, reason in zip(configs, ratios, sims, reasons):
         later = r[1:]
         name = f"{h}{' + ' + d if d else ''}"

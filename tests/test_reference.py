@@ -569,7 +569,8 @@ def test_file_default_falls_back_where_the_stance_is_inconsistent(tmp_path, monk
         monkeypatch.setattr(walk_task, "MAX_BACKWARD_TRAVEL", limit)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            refs = WalkTask(reference=str(f), trials=2)._file_default(task.options, human)
+            refs = WalkTask(reference=str(f), trials=2)._file_default(
+                task.options, human, lambda r: walk_task.no_slip_profile(r, human))
         want = task._base(task.options, expect)
         assert all(np.array_equal(r.coeffs[k], w.coeffs[k]) for r, w in zip(refs, want) for k in w.coeffs)
         assert [r.period for r in refs] == [w.period for w in want]

@@ -123,6 +123,8 @@ _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 #: Reference caches a controller keeps for reuse across resets (each holds one scratch MjData).
 _CACHE_SLOTS = 4
 GROUPS = ("major", "spine", "other", "coupled", "hand", "root_rot", "root_z", "root_xy")
+
+
 class TrackingController(Controller):
     """Muscle-driven tracking of ``ctx.reference`` with a bounded root residual ("balance aid").
 
@@ -502,7 +504,7 @@ class TrackingController(Controller):
         hi = np.r_[a_hi, self.u_hi[n_a:]]
         solve = solve_box_lsq_dual if self.options["qp"] == "dual" else solve_box_lsq
         res = solve(At, bt, self.reg, lo, hi, x0=np.clip(self._u, lo, hi), warm=self._warm,
-                               max_iter=int(self.options["qp_iterations"]))
+                    max_iter=int(self.options["qp_iterations"]))
         self.timing["qp_iters"] += res.iterations
         self._warm = res.warm
         if getattr(self, "_keep_debug", False):   # development: the full affine model

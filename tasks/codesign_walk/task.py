@@ -182,26 +182,36 @@ def no_slip_profile(reference: PeriodicReference, human: Human, model=None, samp
 MAX_BACKWARD_TRAVEL = 0.02
 
 
-def backward_travel(reference: PeriodicReference, human: Human, model=None, samples: int = 100) -> float:
+def backward_travel(reference: PeriodicReference, human: Human, model=None, samples: int = 100,
+                    profile=None) -> float:
     """How far (m per cycle) the pelvis would have to move *backwards* for the stance foot not to
     slip: the no-slip velocity's negative part, integrated.  In a kinematically consistent gait the
     lower foot always moves backwards under the pelvis (the built-in gait: never below 0.49 m/s);
     where the lower foot moves forwards it is lifting off before the other one has landed -- joint
-    angles whose double support this body's legs cannot reproduce."""
-    _, vel, _, _ = no_slip_profile(reference, human, model, samples)
+    angles whose double support this body's legs cannot reproduce.  ``profile``: that
+    ``no_slip_profile(reference, human, model, samples)``, when the caller already has it."""
+    _, vel, _, _ = no_slip_profile(reference, human, model, samples) if profile is None else profile
     return float(np.clip(-vel, 0.0, None).sum() * reference.period / samples)
 
 
+def _cycle_key(reference: PeriodicReference) -> tuple:
+    """What no_slip_profile depends on: the cycle, not a variant's phase, speed or name (the task's
+    variants of one file are one cycle at different phases)."""
+    return (reference.period, tuple(sorted(reference.lower.items())),
+            tuple((k, np.asarray(v).tobytes()) for k, v in reference.coeffs.items()))
+
+
 def fit_ground_contact(reference: PeriodicReference, human: Human, model=None, samples: int = 100,
-                       depth: float = 0.01, harmonics: int = PELVIS_HARMONICS) -> PeriodicReference:
+                       depth: float = 0.01, harmonics: int = PELVIS_HARMONICS, profile=None) -> PeriodicReference:
     """Make the reference kinematically consistent with this human's legs: per frame, the pelvis
     moves forward exactly as fast as the stance foot's lowest material point moves backward relative
     to it (no slip), and rises or sinks so that point sits ``depth`` in the floor.  Replaces
     pelvis_tx's periodic part, the speed and pelvis_ty; joint angles are untouched.  A constant
     speed and offset (``fit_speed`` + ``fit_pelvis_height``) left the built-in gait's stance foot
     sliding 0.2 m/s and the tracking controller falling (measured).  The new pelvis_tx / pelvis_ty keep
-    ``harmonics`` harmonics (``PELVIS_HARMONICS``): smooth enough for muscles to follow."""
-    ts, vel, low, _ = no_slip_profile(reference, human, model, samples)
+    ``harmonics`` harmonics (``PELVIS_HARMONICS``): smooth enough for muscles to follow.  ``profile``:
+    ``no_slip_profile(reference, human, model, samples)``, when the caller already has it."""
+    ts, vel, low, _ = no_slip_profile(reference, human, model, samples) if profile is None else profile
     period = reference.period
     speed = float(np.mean(vel))
     # pelvis_tx periodic part: integral of (v - mean v), zero mean
@@ -293,11 +303,12 @@ class WalkTask(Task):
                 self._cache[key] = refs
         return self._cache[key]
 
-    def _file_default(self, opts: dict, human: Human) -> list[PeriodicReference]:
+    def _file_default(self, opts: dict, human: Human, profile) -> list[PeriodicReference]:
         """A file without an explicit adaptation: the posture retarget, or the fuller one where the
-        posture offsets leave the stance inconsistent on this human's legs (``backward_travel``)."""
+        posture offsets leave the stance inconsistent on this human's legs (``backward_travel``).
+        ``profile(ref)``: its no-slip profile on ``human``."""
         refs = self._base(opts, FILE_ADAPTATION)
-        travel = backward_travel(refs[0], human)
+        travel = backward_travel(refs[0], human, profile=profile(refs[0]))
         if travel <= MAX_BACKWARD_TRAVEL:
             return refs
         warnings.warn(f"walk task: {Path(opts['reference']).name}: with the posture offsets its stance asks the "
@@ -310,12 +321,20 @@ class WalkTask(Task):
         opts = dict(self.options)
         opts.update({k: v for k, v in (options or {}).items() if k in OPTIONS})   # others: not ours
         opts = self._check(opts)
+        profiles: dict[tuple, tuple] = {}
+
+        def profile(r):   # one no-slip profile per distinct cycle (~0.25 s each on myofullbody)
+            key = _cycle_key(r)
+            if key not in profiles:
+                profiles[key] = no_slip_profile(r, human)
+            return profiles[key]
+
         if opts["reference"] not in (None, "textbook") and opts["adaptation"] is None:
-            refs = self._file_default(opts, human)
+            refs = self._file_default(opts, human, profile)
         else:
             refs = self._base(opts)
         if opts["belt_speed"] == "auto":     # per-frame no-slip pelvis motion on this human's legs
-            return [fit_ground_contact(r, human) for r in refs]
+            return [fit_ground_contact(r, human, profile=profile(r)) for r in refs]
         return [fit_pelvis_height(r, human) for r in refs]
 
     def default_duration(self) -> float:
