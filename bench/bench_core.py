@@ -14,9 +14,9 @@ import numpy as np
 
 warnings.filterwarnings("ignore")
 from codesign import registry  # noqa: E402
-from codesign.compose import Composition  # noqa: E402
+from codesign.sim.compose import Composition  # noqa: E402
 from codesign.interfaces import Controller  # noqa: E402
-from codesign.rollout import rollout  # noqa: E402
+from codesign.sim.rollout import rollout  # noqa: E402
 
 
 class Idle(Controller):

@@ -1,5 +1,5 @@
 """mj_step steps/s of every human model side by side (one thread, standing pose, passive muscles),
-MS-Human-700 included when ../shared/models/ms_human_700 (or $CODESIGN_MS700_PATH) exists.
+MS-Human-700 included when $CODESIGN_MS700_PATH names its folder.
 
     python bench/bench_humans.py [--seconds 2]
 """

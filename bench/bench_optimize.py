@@ -13,7 +13,7 @@ import warnings
 from pathlib import Path
 
 warnings.filterwarnings("ignore")
-from codesign.optimize import run_optimization  # noqa: E402
+from codesign.optimize.engine import run_optimization  # noqa: E402
 
 
 def main():

@@ -21,8 +21,8 @@ def measure(human_name, envs, steps, hidden, iterations, device, synergies):
     from codesign.rl.train import TrainConfig, runner_cfg
     h = registry.create("humans", human_name)
     refs = registry.create("tasks", "walk").references(h, {"trials": 2})
-    from codesign.compose import _compiled_human
-    m = _compiled_human(h)
+    from codesign.sim.compose import compiled_human
+    m = compiled_human(h)
     muscles = [m.actuator(a).name for a in range(m.nu)]
     syn = compute_synergies(h, synergies, references=refs, samples=200) if synergies else SynergyMap.identity(muscles)
     env = MuscleWalkEnv(h, refs, envs, synergy=syn, cfg=EnvConfig(), device=device)

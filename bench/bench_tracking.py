@@ -15,8 +15,8 @@ import warnings
 import numpy as np
 
 warnings.filterwarnings("ignore")
-from codesign.rollout import rollout  # noqa: E402
-from codesign.session import Setup, SetupSpec  # noqa: E402
+from codesign.sim.rollout import rollout  # noqa: E402
+from codesign.sim.setup import Setup, SetupSpec  # noqa: E402
 
 
 def main():

@@ -7,7 +7,7 @@ if not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
 from .hookspecs import hookimpl  # noqa: E402
-from .interfaces import CodesignError  # noqa: E402
+from .errors import CodesignError  # noqa: E402
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 __all__ = ["hookimpl", "CodesignError", "__version__"]

@@ -7,7 +7,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .interfaces import CodesignError, Dimension
+from .errors import CodesignError
+from .interfaces import Dimension
 
 
 class DesignSpace:

@@ -1,9 +1,17 @@
 """All pluggy hook specifications of codesign, in one place: these docstrings are the contract.
 
-A plugin is any module or object registered under the entry-point group ``codesign`` that implements
-some of these hooks with ``@codesign.hookimpl``.  Each hook returns a mapping ``name -> factory``
-(usually the class); factories are called with keyword options and must return an instance of the
-matching interface in :mod:`codesign.interfaces`.
+A plugin is any module registered under the entry-point group ``codesign`` that implements some of
+these hooks with ``@codesign.hookimpl``.  The six ``codesign_<kind>s`` hooks return a mapping
+``name -> factory``; a factory is a callable (usually the class) or, better, a string
+``"package.module:attribute"`` that the registry imports only when the plugin is instantiated, so
+listing plugins or running a command that does not use one never imports its dependencies (torch,
+for the RL policy).  Factories are called with keyword options and return an instance of the
+matching contract in :mod:`codesign.interfaces`.
+
+Two more hooks let a plugin contribute command-line options to the setup commands (``simulate``,
+``validate``, ``run``, ``compare``), as pytest's ``pytest_addoption`` does.  A hook name that is
+not declared here is refused when plugins load (pluggy's ``check_pending``), so a misspelt hook
+fails loudly instead of being ignored.
 """
 import pluggy
 
@@ -40,3 +48,16 @@ def codesign_objectives():
 @hookspec
 def codesign_tasks():
     """Return {name: factory} of :class:`codesign.interfaces.Task` implementations."""
+
+
+@hookspec
+def codesign_addoption(parser):
+    """Add this plugin's options to a setup command's ``argparse`` parser (``parser.add_argument``).
+    Use a ``default`` of ``None`` so that :func:`codesign_configure_spec` can tell "not given"."""
+
+
+@hookspec
+def codesign_configure_spec(args, spec):
+    """Copy this plugin's parsed options from ``args`` (an ``argparse.Namespace``) into ``spec``
+    (a :class:`codesign.sim.setup.SetupSpec`: its ``human_options``, ``task_options``,
+    ``interface_options``, ``human_controller_options`` dicts).  Called after the core options."""

@@ -2,73 +2,13 @@
 the lowest point of a set of geoms, and joint-coupling polynomials.  No plugin is named here."""
 from __future__ import annotations
 
-from typing import Iterable, Mapping
-
 import mujoco
 import numpy as np
 
-from .interfaces import CodesignError
+from .interfaces import Pose
+from .modeltools import foot_geoms, lowest_point, subtree_bodies, subtree_joints  # noqa: F401  (re-exported)
 
 _JOINT_EQ = int(mujoco.mjtEq.mjEQ_JOINT)
-
-
-def subtree_bodies(model, root_body: int) -> set[int]:
-    """``root_body`` and every body below it (MuJoCo orders bodies parents first)."""
-    out = {int(root_body)}
-    for b in range(int(root_body) + 1, model.nbody):
-        if model.body_parentid[b] in out:
-            out.add(b)
-    return out
-
-
-def subtree_joints(model, root_joint: str) -> list[int]:
-    """Joints of the tree below the body that carries ``root_joint`` (the human's own joints)."""
-    bodies = subtree_bodies(model, model.jnt_bodyid[model.joint(root_joint).id])
-    return [j for j in range(model.njnt) if model.jnt_bodyid[j] in bodies]
-
-
-def foot_geoms(model, segment_map: Mapping[str, str], name: str = "human") -> list[int]:
-    """Collision geoms on the calcaneus bodies and their descendants (toes), both feet."""
-    feet: set[int] = set()
-    for seg in ("calcn_r", "calcn_l"):
-        body = segment_map.get(seg)
-        bid = -1 if body is None else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
-        if bid < 0:
-            raise CodesignError(f"human '{name}' has no '{seg}' segment in its model; cannot find its feet")
-        feet |= subtree_bodies(model, bid)
-    on_feet = np.isin(model.geom_bodyid, list(feet)) & (model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE)
-    colliding = on_feet & ((model.geom_contype != 0) | (model.geom_conaffinity != 0))
-    ids = np.flatnonzero(colliding if colliding.any() else on_feet)
-    if ids.size == 0:
-        raise CodesignError(f"human '{name}': no geoms on the feet")
-    return ids.tolist()
-
-
-def lowest_point(model, data, geoms: Iterable[int]) -> float:
-    """Lowest world z over ``geoms``: exact support functions for primitives, the bounding box for
-    meshes and anything else."""
-    G = mujoco.mjtGeom
-    low = np.inf
-    for g in geoms:
-        t, size = int(model.geom_type[g]), model.geom_size[g]
-        pos, az = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)[2]   # z parts of the local axes
-        if t == G.mjGEOM_SPHERE:
-            d = size[0]
-        elif t == G.mjGEOM_CAPSULE:
-            d = abs(az[2]) * size[1] + size[0]
-        elif t == G.mjGEOM_ELLIPSOID:
-            d = np.sqrt(np.sum((az * size) ** 2))
-        elif t == G.mjGEOM_CYLINDER:
-            d = abs(az[2]) * size[1] + size[0] * np.sqrt(max(0.0, 1 - az[2] ** 2))
-        elif t == G.mjGEOM_BOX:
-            d = np.abs(az) @ size
-        else:
-            aabb = model.geom_aabb[g]
-            d = np.abs(az) @ aabb[3:] - az @ aabb[:3]
-        low = min(low, pos[2] - d)
-    if not np.isfinite(low):
-        raise CodesignError("no foot geoms to place the human on the floor")
-    return float(low)
 
 
 def apply_couplings(model, data, joints: set[int] | None = None) -> None:
@@ -113,7 +53,6 @@ def write_joint_angles(human, model, data, pose) -> None:
 
 def standing_height(human, model, clearance: float = 0.002) -> float:
     """pelvis_ty that puts the lowest foot point ``clearance`` into the floor at zero angles."""
-    from .interfaces import Pose
     d = mujoco.MjData(model)
     human.set_pose(model, d, Pose(joints={}, pelvis={"pelvis_ty": 1.0}))
     mujoco.mj_kinematics(model, d)

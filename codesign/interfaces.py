@@ -24,6 +24,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from . import modeltools
+from .errors import CodesignError  # noqa: F401  (re-exported: plugins import it from here)
+
 MAJOR_JOINTS = (
     "hip_flexion_r", "hip_adduction_r", "hip_rotation_r", "knee_angle_r", "ankle_angle_r",
     "hip_flexion_l", "hip_adduction_l", "hip_rotation_l", "knee_angle_l", "ankle_angle_l",
@@ -35,10 +38,6 @@ SEGMENTS = (
     "femur_l", "tibia_l", "calcn_l", "humerus_l", "ulna_l", "radius_l",
 )
 PELVIS_COORDS = ("pelvis_tx", "pelvis_ty", "pelvis_tz", "pelvis_tilt", "pelvis_list", "pelvis_rotation")
-
-
-class CodesignError(Exception):
-    """An error the CLI reports as one line (bad input, unknown plugin, diverged simulation)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,8 +106,7 @@ class Human(abc.ABC):
 
     def foot_geoms(self, model) -> list[int]:
         """Collision geoms on both feet (the calcn segments and their descendants)."""
-        from .humankit import foot_geoms   # humankit imports this module
-        return foot_geoms(model, self.segment_map, self.name)
+        return modeltools.foot_geoms(model, self.segment_map, self.name)
 
     def body_weight(self, model) -> float:
         """Body weight in newtons of the human's bodies (subtree of its root body)."""
@@ -162,10 +160,8 @@ class Device(abc.ABC):
         """Structural design dimensions (applied symmetrically to both sides)."""
         return ()
 
-    def control_space(self) -> Sequence[Dimension]:
-        """Dimensions of the device's default controller (see ``default_controller``)."""
-        return ()
-
+    #: name of the controller plugin used when none is asked for (its ``parameter_space`` gives the
+    #: control dimensions of the design vector)
     default_controller: str | None = None
 
     def pairs(self) -> Sequence[JointPair]:
@@ -279,8 +275,9 @@ class Controller(abc.ABC):
         """Balance-aid wrench [fx, fy, fz, mx, my, mz] applied at the last call (world, N / N m)."""
         return np.zeros(6)
 
-    def extras(self) -> dict[str, np.ndarray]:
-        """Extra per-step values to record (name -> array)."""
+    def extras(self) -> dict[str, float]:
+        """Diagnostics of the last call, name -> number (e.g. solver iterations).  The recorder
+        stores each as a per-step array ``<role>_<name>`` (``human_qp_iterations``)."""
         return {}
 
 
@@ -313,7 +310,8 @@ class Task(abc.ABC):
 
 
 class Objective(abc.ABC):
-    """Maps an episode record (see codesign.record) to named cost terms and a total."""
+    """Maps an episode record (keys in :mod:`codesign.analysis.metrics`) to named cost terms and a
+    total.  ``baseline`` is the default design's terms (the optimizer's first evaluation)."""
     name: str = "objective"
 
     @abc.abstractmethod
@@ -321,3 +319,12 @@ class Objective(abc.ABC):
 
     @abc.abstractmethod
     def total(self, terms: Mapping[str, float], baseline: Mapping[str, float] | None) -> float: ...
+
+    def penalty(self, fraction_survived: float) -> float:
+        """Finite cost of a failed episode (fall, divergence, crash) that ended after
+        ``fraction_survived`` of its duration; must exceed any feasible total."""
+        return 1e3
+
+    def term_info(self) -> dict[str, tuple[str, str]]:
+        """term name -> (label, unit), for reports and plots (the terms ``terms`` returns)."""
+        return {}

@@ -1,13 +1,16 @@
-"""Plugin discovery through pluggy entry points (group ``codesign``).  The core names no plugin."""
+"""Plugin discovery through pluggy entry points (group ``codesign``).  The core names no plugin.
+
+Factories may be given as ``"module:attribute"`` strings; they are imported on first use only."""
 from __future__ import annotations
 
 import functools
+import importlib
 from typing import Any
 
 import pluggy
 
 from . import hookspecs
-from .interfaces import CodesignError
+from .errors import CodesignError
 
 KINDS = ("humans", "devices", "interfaces", "controllers", "objectives", "tasks")
 GROUP = "codesign"
@@ -18,6 +21,10 @@ def plugin_manager() -> pluggy.PluginManager:
     pm = pluggy.PluginManager(GROUP)
     pm.add_hookspecs(hookspecs)
     pm.load_setuptools_entrypoints(GROUP)
+    try:
+        pm.check_pending()       # a hook implementation with no matching spec: a misspelt name
+    except pluggy.PluginValidationError as exc:
+        raise CodesignError(f"plugin {exc.plugin_name!r}: {str(exc).splitlines()[0]}") from None
     return pm
 
 
@@ -29,7 +36,8 @@ def _distribution_of(pm: pluggy.PluginManager, plugin: Any) -> str:
 
 
 def catalogue() -> dict[str, dict[str, dict[str, Any]]]:
-    """kind -> name -> {"factory", "distribution", "plugin"} over every registered plugin."""
+    """kind -> name -> {"factory", "distribution", "plugin"} over every registered plugin.  Calling
+    it imports no plugin implementation (string factories stay strings)."""
     pm = plugin_manager()
     out: dict[str, dict[str, dict[str, Any]]] = {k: {} for k in KINDS}
     for kind in KINDS:
@@ -45,13 +53,27 @@ def catalogue() -> dict[str, dict[str, dict[str, Any]]]:
     return out
 
 
+def resolve(factory):
+    """A factory itself, or the attribute a ``"module:attribute"`` string names (imported now)."""
+    if not isinstance(factory, str):
+        return factory
+    module, _, attr = factory.partition(":")
+    try:
+        obj = importlib.import_module(module)
+        for part in attr.split(".") if attr else ():
+            obj = getattr(obj, part)
+    except (ImportError, AttributeError) as exc:
+        raise CodesignError(f"plugin factory {factory!r} cannot be loaded ({type(exc).__name__}: {exc})") from None
+    return obj
+
+
 def create(kind: str, name: str, **options):
     """Instantiate plugin ``name`` of ``kind``; unknown names raise a one-line CodesignError."""
     table = catalogue()[kind]
     if name not in table:
         known = ", ".join(sorted(table)) or "none"
         raise CodesignError(f"unknown {kind[:-1]} '{name}' (known {kind}: {known})")
-    return table[name]["factory"](**options)
+    return resolve(table[name]["factory"])(**options)
 
 
 def names(kind: str) -> list[str]:

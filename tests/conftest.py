@@ -25,7 +25,7 @@ def run_cli(*args, check=True, timeout=600, env=None):
 def legs_exo():
     """myolegs + openexo + straps, composed once for the session."""
     from codesign import registry
-    from codesign.compose import Composition
+    from codesign.sim.compose import Composition
     h = registry.create("humans", "myolegs")
     return Composition(h, registry.create("devices", "openexo"), registry.create("interfaces", "straps"))
 
@@ -33,6 +33,6 @@ def legs_exo():
 @pytest.fixture(scope="session")
 def full_exo():
     from codesign import registry
-    from codesign.compose import Composition
+    from codesign.sim.compose import Composition
     h = registry.create("humans", "myofullbody")
     return Composition(h, registry.create("devices", "openexo"), registry.create("interfaces", "straps"))

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from codesign import registry
-from codesign.compose import Composition
+from codesign.sim.compose import Composition
 from codesign.design import DesignSpace
 from codesign.interfaces import CodesignError
-from codesign.metrics import line_distance_angle
+from codesign.analysis.metrics import line_distance_angle
 from conftest import run_cli
 
 
@@ -128,6 +128,7 @@ def test_out_of_bounds_vector_refused_naming_dimension():
     assert "thigh_cuff_distance" in msg and "[0.1, 0.3]" in msg and "\n" not in msg
 
 
+@pytest.mark.slow
 def test_out_of_bounds_params_cli(tmp_path):
     (tmp_path / "p.json").write_text(json.dumps({"hip_Kpr": 1e6}))
     p = run_cli("simulate", "--human", "myolegs", "--human-controller", "support", "--params",

@@ -1,11 +1,14 @@
 """Full body + OpenExo + straps for 2 s (human on the torso-support controller, which is fast):
 no instability, every cuff carries tension, device axes stay near the human axes."""
 import numpy as np
+import pytest
 
-from codesign import metrics, registry
-from codesign.rollout import rollout
+from codesign import registry
+from codesign.analysis import metrics
+from codesign.sim.rollout import rollout
 
 
+@pytest.mark.slow
 def test_two_seconds_fullbody_with_exo(full_exo):
     human = registry.create("controllers", "support")
     pd = registry.create("controllers", "pd")

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from codesign import metrics as M
+from codesign.analysis import metrics as M
 
 
 def make_record(T=201, dt=0.01, J=3, P=2, Mu=4, S=3, K=2, seed=0):
@@ -284,7 +284,7 @@ def test_summarize_without_device():
 
 
 def test_reference_phase_aligns_trials_started_at_different_phases():
-    from codesign.metrics import reference_phase
+    from codesign.analysis.metrics import reference_phase
     t = np.arange(0, 2.2, 0.01)
     a = reference_phase({"t": t}, {"period": 1.1, "ref_phase": 0.0})
     b = reference_phase({"t": t}, {"period": 1.1, "ref_phase": 0.25})

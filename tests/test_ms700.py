@@ -179,6 +179,7 @@ def test_only_absent_meshes_dropped_and_warned_once(tmp_path):
 
 
 @needs_model
+@pytest.mark.slow
 def test_cli_simulate_with_exo_reports_strap_forces(tmp_path):
     """The acceptance command with the default (tracking) human controller: it runs and reports
     strap forces for every cuff.  (Measured: the human falls at ~0.9 s on the built-in gait; the

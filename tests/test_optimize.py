@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from codesign import cli
-from codesign.optimize import evaluate, run_optimization
-from codesign.session import SetupSpec
-from codesign.store import read_evaluations
+from codesign.optimize.engine import run_optimization
+from codesign.optimize.evaluate import evaluate
+from codesign.sim.spec import SetupSpec
+from codesign.optimize.store import read_evaluations
 from conftest import run_cli
 
 SPEC = dataclasses.asdict(SetupSpec(human="myolegs", device="openexo", interface="straps", task="walk",
@@ -35,12 +36,13 @@ def check_store(d, budget):
     keys = {tuple(np.round(list(r["normalized"].values()), 12)) for r in rows}
     assert len(keys) == budget, "a design vector was evaluated twice"
     for r in rows:
-        assert set(r) >= {"vector", "normalized", "terms", "total", "status", "reason", "wall_s", "worker",
+        assert set(r) >= {"design", "normalized", "terms", "total", "status", "reason", "wall_s", "worker",
                           "seed", "code_version"}
         assert math.isfinite(r["total"])
     return rows
 
 
+@pytest.mark.slow
 def test_evaluate_never_raises():
     ok = evaluate(SPEC, {}, {"duration": 0.3})
     assert ok["status"] == "ok" and set(ok["terms"]) == {"C_kinematic", "C_effort", "C_interaction"}
@@ -49,6 +51,7 @@ def test_evaluate_never_raises():
     assert bad["status"] == "error" and "no_such_dim" in bad["reason"] and "\n" not in bad["reason"]
 
 
+@pytest.mark.slow
 def test_run_store_and_determinism(tmp_path):
     a = run_optimization(tmp_path / "a", config(budget=5, seed=3), show_progress=False)
     b = run_optimization(tmp_path / "b", config(budget=5, seed=3), show_progress=False)
@@ -57,7 +60,7 @@ def test_run_store_and_determinism(tmp_path):
     assert ra[0]["total"] == pytest.approx(3.0)            # the default design normalizes to sum(w)
     assert a["n_evaluations"] == 5 and a["best_cost"] == b["best_cost"] <= a["default_cost"]
     best = json.loads((tmp_path / "a" / "best.json").read_text())
-    assert set(best["design"]) == set(ra[0]["vector"]) and {"value", "unit"} <= set(best["design"]["hip_Kpr"])
+    assert set(best["design"]) == set(ra[0]["design"]) and {"value", "unit"} <= set(best["design"]["hip_Kpr"])
     run_cfg = json.loads((tmp_path / "a" / "run.json").read_text())
     assert run_cfg["budget"] == 5 and run_cfg["strategy"] == "co"
 
@@ -65,10 +68,10 @@ def test_run_store_and_determinism(tmp_path):
 def test_strategies_freeze_other_dims(tmp_path):
     run_optimization(tmp_path / "s", config(strategy="structure", budget=3), show_progress=False)
     rows = rows_of(tmp_path / "s")
-    d = rows[0]["vector"]
+    d = rows[0]["design"]
     for r in rows[1:]:
-        assert all(r["vector"][k] == d[k] for k in d if k.startswith(("hip_K", "ankle_K", "elbow_K")))
-        assert any(r["vector"][k] != d[k] for k in d if not k.startswith(("hip_K", "ankle_K", "elbow_K")))
+        assert all(r["design"][k] == d[k] for k in d if k.startswith(("hip_K", "ankle_K", "elbow_K")))
+        assert any(r["design"][k] != d[k] for k in d if not k.startswith(("hip_K", "ankle_K", "elbow_K")))
 
 
 def test_resume_after_kill(tmp_path, capsys):
@@ -91,6 +94,7 @@ def test_resume_after_kill(tmp_path, capsys):
     assert len(rows_of(d)) == 6
 
 
+@pytest.mark.slow
 def test_dask_cluster(tmp_path):
     from distributed import LocalCluster
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
@@ -147,7 +151,7 @@ def test_cli_exit_code():
 
 def test_objective_normalization_and_penalty():
     from codesign import registry
-    from codesign.optimize import _total
+    from codesign.optimize.engine import _total
     obj = registry.create("objectives", "human_centric", weights=(1.0, 2.0, 0.5))
     base = {"C_kinematic": 0.2, "C_effort": 100.0, "C_interaction": 50.0}
     assert obj.total(base, base) == pytest.approx(3.5)
@@ -162,6 +166,7 @@ def test_objective_normalization_and_penalty():
         registry.create("objectives", "human_centric", weights=(1.0, 2.0))
 
 
+@pytest.mark.slow
 def test_kill_9_then_resume_budget_24(tmp_path):
     """The acceptance scenario for real: a 2-worker run of budget 24 is SIGKILLed once it has at
     least 8 finished evaluations; --resume ends with exactly 24 distinct evaluations."""
@@ -192,7 +197,7 @@ def test_kill_9_then_resume_budget_24(tmp_path):
 
 def test_cma_starts_at_the_default_design():
     """The search starts around the default design (gains at 0.2 of their ranges), not the box centre."""
-    from codesign.optimize import _make_optimizer
+    from codesign.optimize.engine import _make_optimizer
     init = np.array([0.2, 0.2, 0.5, 0.8])
     opt = _make_optimizer(len(init), seed=0, workers=1, init=init)
     asks = np.array([opt.ask().value for _ in range(30)])
@@ -203,7 +208,7 @@ def test_cma_starts_at_the_default_design():
 def test_cma_step_is_the_same_for_every_strategy_size():
     """co (21 dims), control (12) and structure (9) start with the same per-coordinate step, STEP0 of
     each range (nevergrad halves its own for >= 18 bounded dims; optimize._cma_scale undoes that)."""
-    from codesign.optimize import STEP0, _make_optimizer
+    from codesign.optimize.engine import STEP0, _make_optimizer
     for k in (9, 12, 21):
         opt = _make_optimizer(k, seed=1, workers=1, init=np.full(k, 0.5))
         asks = np.array([opt.ask().value for _ in range(80)])

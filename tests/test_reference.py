@@ -360,9 +360,17 @@ def test_walk_task_bad_options(opts, words):
         WalkTask(**opts)
 
 
-def test_plugin_registers_walk():
-    from codesign_walk import plugin
-    assert plugin.codesign_tasks() == {"walk": WalkTask}
+def test_walk_task_and_its_option_come_from_the_plugin():
+    """The registry resolves "walk" to WalkTask only when asked, and the plugin's --reference option
+    lands in the task's options of the SetupSpec."""
+    from codesign import registry
+    from codesign.cli.main import build_parser
+    from codesign.cli.options import spec_from
+    assert registry.resolve(registry.catalogue()["tasks"]["walk"]["factory"]) is WalkTask
+    args = build_parser().parse_args(["simulate", "--reference", "x.mot", "--out", "o"])
+    assert spec_from(args).task_options == {"reference": "x.mot"}
+    args = build_parser().parse_args(["simulate", "--out", "o"])
+    assert "reference" not in spec_from(args).task_options
 
 
 def test_myolegs_feet_touch_floor():
@@ -545,6 +553,7 @@ def test_knee_flexion_sign_is_read_from_the_data(tmp_path):
     assert qp["knee_angle_r"].max() > 50 * DEG
 
 
+@pytest.mark.slow
 def test_file_default_falls_back_where_the_stance_is_inconsistent(tmp_path, monkeypatch):
     """backward_travel: 0 for the built-in gait (its stance foot always moves backwards under the
     pelvis), large for joint angles this body cannot put in double support; a file whose posture

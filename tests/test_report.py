@@ -4,7 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from codesign.report import min_so_far, read_jsonl
+from codesign.analysis.report import min_so_far
+from codesign.optimize.store import read_jsonl
 from conftest import run_cli
 
 FAST = ["--human", "myolegs", "--human-controller", "support", "--duration", "0.3", "--trials", "2", "--quiet"]
@@ -24,6 +25,7 @@ def dirs(tmp_path_factory):
     return base
 
 
+@pytest.mark.slow
 def test_every_figure_written(dirs):
     rep = dirs / "rep"
     for png in ("progress.png", "strategies.png", "alignment.png", "tracking.png", "push_recovery.png"):
@@ -34,6 +36,7 @@ def test_every_figure_written(dirs):
         assert f"## {section}" in md
 
 
+@pytest.mark.slow
 def test_numbers_match_the_store(dirs):
     evals = sorted(read_jsonl(dirs / "run" / "evaluations.jsonl"), key=lambda e: e["id"])
     numbers = json.loads((dirs / "rep" / "report.json").read_text())
@@ -47,6 +50,7 @@ def test_numbers_match_the_store(dirs):
     assert numbers["strategies"]["co"]["median_final"] == pytest.approx(final)
 
 
+@pytest.mark.slow
 def test_alignment_reported_for_both_designs(dirs):
     numbers = json.loads((dirs / "rep" / "report.json").read_text())
     for jt in ("hip", "ankle"):

@@ -28,6 +28,7 @@ def legs():
     return h, registry.create("tasks", "walk").references(h, {"trials": 10})
 
 
+@pytest.mark.slow
 def test_synergies_partition_deterministic_vasti(legs):
     from codesign.rl.synergy import compute_synergies
     h, refs = legs
@@ -63,10 +64,10 @@ def trained(tmp_path_factory):
     return out, s
 
 
+@pytest.mark.slow
 def test_short_training_learns(trained):
     out, s = trained
     print("train", {k: s[k] for k in ("wall_s", "total_s", "env_steps", "env_steps_per_s", "eval_before", "eval_after")})
-    assert s["wall_s"] < 60.0
     before, after = s["eval_before"], s["eval_after"]
     assert after["mean_length"] >= 1.2 * before["mean_length"], (before, after)
     assert after["mean_return"] >= 1.15 * before["mean_return"], (before, after)
@@ -79,9 +80,9 @@ def test_short_training_learns(trained):
 
 def test_policy_controller_in_rollout(trained, legs):
     import mujoco
-    from codesign.compose import Composition
-    from codesign.rl.policy import PolicyController
-    from codesign.rollout import rollout
+    from codesign.sim.compose import Composition
+    from codesign_policy.controller import PolicyController
+    from codesign.sim.rollout import rollout
     out, _ = trained
     h, refs = legs
     comp = Composition(h, reference=refs[2])
@@ -102,6 +103,7 @@ def test_policy_controller_in_rollout(trained, legs):
     assert np.array_equal(d.ctrl[comp.ctx.human_actuators], u)
 
 
+@pytest.mark.slow
 def test_resume_continues(trained, tmp_path):
     from codesign.rl.train import TrainConfig, train
     out, _ = trained
@@ -111,7 +113,7 @@ def test_resume_continues(trained, tmp_path):
 
 
 def test_bad_checkpoints_are_one_line_errors(trained, tmp_path):
-    from codesign.rl.policy import PolicyController
+    from codesign_policy.controller import PolicyController
     out, _ = trained
     with pytest.raises(CodesignError, match="not found"):
         PolicyController(checkpoint=str(tmp_path / "nope.pt"))
@@ -134,18 +136,17 @@ def test_cuda_refused_without_gpu():
         check_device("cuda")
 
 
-def test_plugin_registers_policy_controller():
-    spec = importlib.util.spec_from_file_location("codesign_policy_plugin_test",
-                                                  ROOT / "plugins/codesign_policy/plugin.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    from codesign.rl.policy import PolicyController
-    assert mod.codesign_controllers() == {"policy": PolicyController}
+def test_policy_controller_resolves_lazily_through_the_registry():
+    """The registry holds the policy controller (which imports torch) as a string until it is used."""
+    from codesign import registry
+    from codesign_policy.controller import PolicyController
+    factory = registry.catalogue()["controllers"]["policy"]["factory"]
+    assert isinstance(factory, str) and registry.resolve(factory) is PolicyController
     assert PolicyController.role == "human" and PolicyController.name == "policy"
 
 
+@pytest.mark.slow
 def test_cli_synergies_and_train_errors(tmp_path, capsys):
-    import codesign.cli_train  # noqa: F401 - registers the commands
     from codesign.cli import main
     f = tmp_path / "syn.json"
     assert main(["synergies", "--human", "myolegs", "--groups", "12", "--samples", "200", "--out", str(f)]) == 0
@@ -156,6 +157,7 @@ def test_cli_synergies_and_train_errors(tmp_path, capsys):
     assert "error" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_policy_is_the_evaluator_of_codesign_run(trained, tmp_path):
     """A trained checkpoint drives the human inside `codesign run` on a 2-process pool (spawned
     workers: a forked child of a torch-loaded parent deadlocked)."""

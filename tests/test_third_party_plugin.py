@@ -1,5 +1,6 @@
 """A device from a separate distribution, written with dm_control.mjcf, is found through its entry
-point and simulated; the core is not touched."""
+point, contributes its own command-line option and is simulated; the core is not touched.  This is
+the README's plugin guide, followed step by step."""
 import json
 import subprocess
 import sys
@@ -21,8 +22,8 @@ class Brace(Device):
     dm_control.mjcf and handed to the core as MJCF text."""
     name = "brace"
 
-    def __init__(self, **_):
-        pass
+    def __init__(self, cuff_mass=0.3):
+        self.cuff_mass = float(cuff_mass)
 
     def build(self, geometry, structure):
         from dm_control import mjcf
@@ -30,7 +31,7 @@ class Brace(Device):
         root.compiler.angle = "radian"
         cuff = root.worldbody.add("body", name="cuff")
         cuff.add("freejoint", name="cuff_free")
-        cuff.add("geom", type="cylinder", size=[0.08, 0.04], mass=0.3, contype=0, conaffinity=0)
+        cuff.add("geom", type="cylinder", size=[0.08, 0.04], mass=self.cuff_mass, contype=0, conaffinity=0)
         for i, (x, y) in enumerate([(0.08, 0), (0, 0.08), (-0.08, 0), (0, -0.08)]):
             cuff.add("site", name=f"s{i}", pos=[x, y, structure.get("height", 0.0)], size=[0.005])
         return root.to_xml_string()
@@ -48,6 +49,17 @@ class Brace(Device):
 @hookimpl
 def codesign_devices():
     return {"brace": Brace}
+
+
+@hookimpl
+def codesign_addoption(parser):
+    parser.add_argument("--brace-mass", type=float, default=None, help="brace: cuff mass, kg")
+
+
+@hookimpl
+def codesign_configure_spec(args, spec):
+    if args.brace_mass is not None:
+        spec.device_options["cuff_mass"] = args.brace_mass
 '''
 
 
@@ -82,9 +94,23 @@ def test_listed_with_its_distribution(installed):
     assert out["devices"]["brace"]["distribution"] == f"{DIST} 0.0.1"
 
 
+@pytest.mark.slow
 def test_simulate_uses_it(installed, tmp_path):
     run_cli("simulate", "--human", "myolegs", "--device", "brace", "--human-controller", "support",
             "--duration", "0.3", "--out", tmp_path)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert not summary["diverged"]
     assert summary["peak_strap_force_n/brace"] > 0
+
+
+@pytest.mark.slow
+def test_its_own_option_reaches_the_device(installed, tmp_path):
+    """--brace-mass is the plugin's option (codesign_addoption), copied into the device's options by
+    codesign_configure_spec: a heavier cuff hangs harder on its straps."""
+    assert "--brace-mass" in run_cli("simulate", "--help").stdout
+    peaks = []
+    for mass, d in ((0.3, tmp_path / "light"), (3.0, tmp_path / "heavy")):
+        run_cli("simulate", "--human", "myolegs", "--device", "brace", "--human-controller", "support",
+                "--brace-mass", str(mass), "--duration", "0.3", "--out", d)
+        peaks.append(json.loads((d / "summary.json").read_text())["peak_strap_force_n/brace"])
+    assert peaks[1] > peaks[0] + 5.0, peaks

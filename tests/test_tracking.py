@@ -6,7 +6,7 @@ import pytest
 from scipy.optimize import lsq_linear
 
 from codesign import registry
-from codesign.compose import Composition
+from codesign.sim.compose import Composition
 from codesign.interfaces import MAJOR_JOINTS, CodesignError
 from codesign.humankit import fallen as fell
 from codesign_tracking.controller import TrackingController
@@ -186,6 +186,7 @@ def test_staged_prediction_is_bit_identical_to_copy_and_step(legs):
     assert np.array_equal(q_fast, q_full)
 
 
+@pytest.mark.slow
 def test_with_exoskeleton_writes_only_human_actuators():
     human = registry.create("humans", "myolegs")
     ref = registry.create("tasks", "walk").references(human)[0]
@@ -231,6 +232,7 @@ def test_per_axis_aid_caps(legs):
         TrackingController(moment_cap=-1.0).reset(ctx, d, 0.0)
 
 
+@pytest.mark.slow
 def test_gait_adaptation_search_runs_and_logs(tmp_path):
     """The adaptation search end to end on a tiny budget (myolegs, short episodes): the textbook gait
     is candidate 1, every candidate is logged with what its cost is made of, best.json is the minimum."""

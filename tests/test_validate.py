@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from codesign.validate import recovery_time
+from codesign.analysis.validate import recovery_time
 from conftest import run_cli
 
 
@@ -21,6 +21,7 @@ def test_recovery_time_on_synthetic_error():
     assert np.isnan(recovery_time(rec, meta, push_end=0.7))
 
 
+@pytest.mark.slow
 def test_validate_tracking_writes_summary_and_figure(tmp_path):
     run_cli("validate", "tracking", "--human", "myolegs", "--human-controller", "support", "--trials", "2",
             "--cycles", "0.5", "--workers", "1", "--out", tmp_path)
@@ -32,6 +33,7 @@ def test_validate_tracking_writes_summary_and_figure(tmp_path):
     assert (tmp_path / "tracking.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_validate_push_writes_per_force(tmp_path):
     run_cli("validate", "push", "--human", "myolegs", "--human-controller", "support", "--trials", "1",
             "--forces", "-50,50", "--duration", "0.1", "--workers", "2", "--out", tmp_path)
@@ -76,6 +78,7 @@ def test_bad_task_options_one_line_error(tmp_path, text, needle):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_controller_options_reach_the_controller(tmp_path):
     """--human-controller-options goes to the controller: per-axis caps bound the reported aid."""
     run_cli("validate", "tracking", "--human", "myolegs", "--device", "none", "--human-controller-options",
@@ -90,7 +93,7 @@ def test_start_phases_spread_evenly_whatever_the_reference_phase():
     """File trials carry phase i/trials already; validate's trial i must still start at phase i/trials
     (adding i/trials of a period on top made trials i and i + 5 of 10 start at the same phase)."""
     from types import SimpleNamespace
-    from codesign.validate import start_time
+    from codesign.analysis.validate import start_time
     T, n = 1.2, 10
     for shifted in (True, False):
         refs = [SimpleNamespace(period=T, phase=(i / n if shifted else 0.0)) for i in range(n)]

@@ -31,8 +31,14 @@ from typing import Any, Sequence
 
 import mujoco
 import numpy as np
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
 
-from ..interfaces import MAJOR_JOINTS, CodesignError, Pose, SimContext
+from ..errors import CodesignError
+from ..interfaces import MAJOR_JOINTS, Pose, SimContext
+from ..sim.compose import Composition, compiled_human
+from .synergy import SynergyMap
 
 _SCALAR = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 KEY_SEGMENTS = ("torso", "tibia_r", "tibia_l", "calcn_r", "calcn_l", "radius_r", "radius_l")
@@ -89,8 +95,7 @@ class RefTable:
     """One reference tabulated over a period for a particular set of joints and key bodies."""
 
     def __init__(self, human, reference, tracked: Sequence[str], key_segments: Sequence[str], n: int = 80):
-        from ..compose import _compiled_human
-        m = _compiled_human(human)
+        m = compiled_human(human)
         d = mujoco.MjData(m)
         self.period = float(reference.period)
         self.n = n
@@ -256,10 +261,7 @@ def _diverged(data) -> bool:
     return data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.isfinite(data.qacc).all()
 
 
-from rsl_rl.env import VecEnv as _VecEnv  # noqa: E402
-
-
-class MuscleWalkEnv(_VecEnv):
+class MuscleWalkEnv(VecEnv):
     """N MuJoCo copies of one human stepped in-process, as an rsl-rl ``VecEnv``.
 
     Observations are a TensorDict ``{"policy": (N, obs_dim)}`` on ``device``; ``step`` returns
@@ -269,9 +271,6 @@ class MuscleWalkEnv(_VecEnv):
 
     def __init__(self, human, references: Sequence, num_envs: int, synergy=None, cfg: EnvConfig | None = None,
                  device: str = "cpu", seed: int = 0):
-        import torch
-        from ..compose import Composition
-        from .synergy import SynergyMap
         if not references:
             raise CodesignError("the environment needs at least one reference motion")
         self.torch = torch
@@ -342,7 +341,6 @@ class MuscleWalkEnv(_VecEnv):
         return self.get_observations()
 
     def get_observations(self):
-        from tensordict import TensorDict
         obs = self.torch.from_numpy(self._obs.copy()).to(self.device)
         return TensorDict({"policy": obs}, batch_size=[self.num_envs], device=self.device)
 

@@ -23,8 +23,10 @@ from typing import Mapping, Sequence
 import mujoco
 import numpy as np
 
+from ..errors import CodesignError
 from ..humankit import apply_couplings, subtree_joints
-from ..interfaces import CodesignError, Pose
+from ..interfaces import Pose
+from ..sim.compose import compiled_human
 
 
 _SCALAR = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
@@ -86,8 +88,7 @@ def kmedoids(dist: np.ndarray, k: int, seed: int = 0, n_init: int = 8, max_iter:
 def passive_lengths(human, references: Sequence | None = None, samples: int = 600, seed: int = 0,
                     margin: float = 0.2, other_fraction: float = 0.3, model=None) -> tuple[list[str], np.ndarray]:
     """Muscle names and an array (samples, muscles) of actuator lengths under random passive poses."""
-    from ..compose import _compiled_human
-    m = model if model is not None else _compiled_human(human)
+    m = model if model is not None else compiled_human(human)
     d = mujoco.MjData(m)
     rng = np.random.default_rng(seed)
     jmap = human.joint_map

@@ -19,8 +19,13 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
+import torch
+from rsl_rl.runners import OnPolicyRunner
+from tensordict import TensorDict
 
-from ..interfaces import CodesignError
+from .. import registry
+from ..errors import CodesignError
+from ..sim.compose import compiled_human
 from .env import EnvConfig, MuscleWalkEnv
 from .synergy import SynergyMap, compute_synergies
 
@@ -73,7 +78,6 @@ def runner_cfg(tc: TrainConfig) -> dict:
 
 
 def check_device(device: str) -> str:
-    import torch
     dev = str(device or "cpu")
     if dev.startswith("cuda"):
         if not torch.cuda.is_available():
@@ -135,8 +139,6 @@ def _resolve_synergy(human, refs, synergies, seed: int, out: Path, muscles: Sequ
 def warm_up_normalizers(runner, env: MuscleWalkEnv, steps: int) -> None:
     """Fit the actor's/critic's observation normalizers on one rollout of the initial policy before
     anything is learned (so iteration 0 and the 'before' evaluation already see normalized inputs)."""
-    import torch
-    from tensordict import TensorDict
     alg = runner.alg
     obs = env.get_observations().to(runner.device)
     batch = [obs["policy"]]
@@ -156,7 +158,6 @@ def warm_up_normalizers(runner, env: MuscleWalkEnv, steps: int) -> None:
 def evaluate(env: MuscleWalkEnv, act, max_steps: int | None = None) -> dict:
     """First episode of every env of ``env`` (reset first) under ``act(obs_tensordict) -> actions``:
     mean return and length (control steps).  Deterministic for a given env seed and policy."""
-    import torch
     env.rng = np.random.default_rng(env.seed)
     obs = env.reset()
     n = env.num_envs
@@ -180,9 +181,6 @@ def train(human: str = "myolegs", task: str = "walk", out="runs/policy", envs: i
           quiet: bool = False, human_options: dict | None = None, eval_envs: int = 0,
           task_options: dict | None = None) -> dict:
     """Train (or resume) a policy; returns a summary with per-iteration episode statistics."""
-    import torch
-    from rsl_rl.runners import OnPolicyRunner
-    from .. import registry
 
     device = check_device(device)
     if envs < 1 or iterations < 1:
@@ -208,8 +206,7 @@ def train(human: str = "myolegs", task: str = "walk", out="runs/policy", envs: i
     refs = registry.create("tasks", task).references(h, {**(task_options or {}), "trials": trials})
     if not refs:
         raise CodesignError(f"task '{task}' produced no reference motion")
-    from ..compose import _compiled_human
-    hm = _compiled_human(h)
+    hm = compiled_human(h)
     muscles = [hm.actuator(a).name for a in range(hm.nu)]
     if resume_meta is not None:
         syn = SynergyMap.from_json(resume_meta["synergy"])

@@ -1,6 +1,6 @@
 """myo_sim humans: ``myofullbody`` (416 muscles) and ``myolegs`` (80 muscles, passive torso).
 
-Measured facts this relies on (see ../shared/notes/models-and-composition.md): the model faces -y;
+Measured facts this relies on (see docs/models-and-composition.md): the model faces -y;
 the pelvis body frame equals OpenSim's pelvis frame mapped by C below; myo_sim already negates the
 left-side axes, so canonical angles map with sign +1 (knee flexion and ankle dorsiflexion are
 positive in both conventions); coupled joints follow joint-equality polynomials, which ``set_pose``
@@ -79,7 +79,10 @@ class MyoSimHuman(Human):
         from myo_sim.build.compose import build_spec
         with warnings.catch_warnings(), _quiet_mujoco("empty prefix"):
             warnings.simplefilter("ignore")  # myo_sim warns about its own empty attach prefix
-            spec = build_spec(self.variant)
+            # myo_sim attaches its fragments with an empty prefix, and MuJoCo warns about that again
+            # at every compile; a copy holds the same, already merged tree without the attachment
+            # record (compiled models identical, array for array), so it compiles silently
+            spec = build_spec(self.variant).copy()
         spec.compiler.degree = False
         self._flat_floor(spec)
         self._free_upper_arms(spec)
@@ -227,3 +230,13 @@ class MyoSimHuman(Human):
         m = self._compiled
         return {"name": self.name, "variant": self.variant, "muscles": int(m.nu), "bodies": int(m.nbody),
                 "joints": int(m.njnt), "mass_kg": float(m.body_subtreemass[0])}
+
+
+def myofullbody(**options) -> MyoSimHuman:
+    """Factory of the registered ``myofullbody`` human (416 muscles)."""
+    return MyoSimHuman("myofullbody", **options)
+
+
+def myolegs(**options) -> MyoSimHuman:
+    """Factory of the registered ``myolegs`` human (80 muscles, passive torso)."""
+    return MyoSimHuman("myolegs", **options)

@@ -14,10 +14,14 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
-from codesign import metrics
-from codesign.interfaces import CodesignError, Objective
+from codesign.analysis import metrics
+from codesign.errors import CodesignError
+from codesign.interfaces import Objective
 
 TERMS = ("C_kinematic", "C_effort", "C_interaction")
+TERM_INFO = {"C_kinematic": ("mean joint tracking error", "rad"),
+             "C_effort": ("muscle effort ∫Σ F² dt", "N² s"),
+             "C_interaction": ("peak strap force", "N")}
 
 
 class HumanCentric(Objective):
@@ -50,6 +54,9 @@ class HumanCentric(Objective):
             b = _f((baseline or {}).get(k))
             out += w * (v / b if math.isfinite(b) and b > 0 else v)
         return float(out)
+
+    def term_info(self) -> dict[str, tuple[str, str]]:
+        return dict(TERM_INFO)
 
     def penalty(self, fraction_survived: float) -> float:
         """Finite cost of a failed episode: penalty_scale x number of weights, plus up to

@@ -1,8 +1,7 @@
-"""Registers the ``human_centric`` objective."""
+"""Registers the human-centric co-design objective."""
 from codesign import hookimpl
 
 
 @hookimpl
 def codesign_objectives():
-    from .objective import HumanCentric
-    return {"human_centric": HumanCentric}
+    return {"human_centric": "codesign_objectives.objective:HumanCentric"}

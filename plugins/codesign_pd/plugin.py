@@ -1,8 +1,7 @@
-"""Registers device controllers: the decoupled PD law and a zero-torque baseline."""
+"""Registers the device controllers: the decoupled joint PD and zero torque."""
 from codesign import hookimpl
 
 
 @hookimpl
 def codesign_controllers():
-    from .controller import DecoupledPD, ZeroTorque
-    return {"pd": DecoupledPD, "zero": ZeroTorque}
+    return {"pd": "codesign_pd.controller:DecoupledPD", "zero": "codesign_pd.controller:ZeroTorque"}

@@ -1,8 +1,7 @@
-"""Registers the torso-support human controller (a test harness, not a walker)."""
+"""Registers the torso-support human controller (a test harness)."""
 from codesign import hookimpl
 
 
 @hookimpl
 def codesign_controllers():
-    from .controller import TorsoSupport
-    return {"support": TorsoSupport}
+    return {"support": "codesign_support.controller:TorsoSupport"}

@@ -1,6 +1,6 @@
 """``tracking``: a computed-muscle-control style, muscle-driven tracking controller (no training).
 
-Every control step (see ../shared/notes/human-control.md for where the formulation comes from):
+Every control step (see docs/human-control.md for where the formulation comes from):
 
 1. Predict the next state exactly: copy MjData, ``mj_step`` once (whole model, device included;
    the position/velocity stages are reused from the last plan when the physics reached the same

@@ -1,8 +1,7 @@
-"""Registers the ``tracking`` human motor controller (computed-muscle-control style, no training)."""
+"""Registers the muscle-driven tracking human controller."""
 from codesign import hookimpl
 
 
 @hookimpl
 def codesign_controllers():
-    from .controller import TrackingController
-    return {"tracking": TrackingController}
+    return {"tracking": "codesign_tracking.controller:TrackingController"}

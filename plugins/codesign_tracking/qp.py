@@ -21,7 +21,7 @@ Two front ends:
 * :func:`solve_box_lsq_dual` the same problem in its m-dimensional dual (the controller's
   ``qp="dual"``), exact every time.
 
-Why two least-squares solvers (measured in session 4).  The active-set loop changes its working set
+Why two least-squares solvers (measured 2026-12-14, docs/tracking-controller-notes.md).  The active-set loop changes its working set
 a few bounds at a time: on the 416-muscle body, where a hundred bounds change between control steps,
 at least 15 of the first 201 plans of a built-in-gait episode stopped at its 100-iteration cap short
 of the optimum (objective up to 2x the optimum's, aid forces off by up to 80 N; they needed 110-500

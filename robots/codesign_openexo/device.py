@@ -19,7 +19,7 @@ Masses and torque limits (what each number rests on):
 * Belt with controller board and battery: 1.2 kg (assumption; OpenExo places electronics on the
   pelvis).
 * Ankle: shank strut 1.66 kg, cuff 0.12 kg, footplate 0.17 kg per side: MyoAssist's OpenExo ankle
-  model (assist_sim 1.0.0, measured in ../shared/notes/models-and-composition.md).  Ankle torque
+  model (assist_sim 1.0.0, measured in docs/models-and-composition.md).  Ankle torque
   limit 30 N m: AK80-9 18 N m peak through OpenExo's Bowden-cable pulley, ratio ~1.7 (assumption).
 * Elbow motor CubeMars AK60-6: 0.315 kg, peak 9 N m (CubeMars datasheet); arm cuffs 0.12 kg and
   0.10 kg, links 0.10 kg (assumption, same construction as the ankle cuff).

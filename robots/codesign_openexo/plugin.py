@@ -1,8 +1,7 @@
-"""Registers the OpenExo-style exoskeleton device."""
+"""Registers the OpenExo-style exoskeleton."""
 from codesign import hookimpl
 
 
 @hookimpl
 def codesign_devices():
-    from .device import OpenExo
-    return {"openexo": OpenExo}
+    return {"openexo": "codesign_openexo.device:OpenExo"}

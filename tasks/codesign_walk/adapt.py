@@ -9,22 +9,36 @@ spine need a somewhat different gait to walk with its muscles (the textbook tabl
 aid and little tracking error", the role a residual-reduction pass plays for measured motion.
 
     python -m codesign_walk.adapt --out DIR [--budget 160] [--starts 3] [--cycles 2.5] [--workers 2]
+                                  [--scheduler tcp://HOST:8786] [--resume]
 
 Cost per candidate: -(mean fraction of the episode walked) + 0.5 * aid force RMS (fraction of body
 weight) + 2 * joint RMS (rad), over ``starts`` episodes from evenly spread phases of variant 0.
 Writes DIR/log.jsonl (every candidate), DIR/best.json (paste it into ``normative.ADAPTATION``) and
-DIR/adapt.png.  nevergrad's CMA is used for the same reason as in ``codesign.optimize``.
+DIR/adapt.png.  nevergrad's CMA is used for the same reason as in ``codesign.optimize``; candidates
+run through codesign's executors (local spawned processes or Dask, as ``codesign run``), every row is
+fsync'ed as it is written, and ``--resume`` continues a killed search by replaying its log.
 """
 from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import time
-import warnings
 from pathlib import Path
 
+import matplotlib
+import nevergrad as ng
 import numpy as np
+
+from codesign.analysis import metrics
+from codesign.analysis.validate import start_time
+from codesign.interfaces import MAJOR_JOINTS
+from codesign.optimize.store import append_jsonl, read_jsonl
+from codesign.progress import Progress
+from codesign.sim.executors import make_executor
+from codesign.sim.jobs import Job, run_job, setup_for
+from codesign.sim.spec import SetupSpec
+
+from .normative import IDENTITY
 
 #: Search box per key: (low, high).  Offsets in degrees, delays in cycle fractions.
 BOUNDS = {
@@ -37,23 +51,15 @@ BOUNDS = {
 }
 
 
-def evaluate(job) -> dict:
+def evaluate(adaptation: dict, human: str, starts: int, cycles: float) -> dict:
     """Walk one candidate gait from ``starts`` phases; cost and what it is made of."""
-    adaptation, human, starts, cycles = job
-    warnings.filterwarnings("ignore")
-    from codesign import metrics
-    from codesign.interfaces import MAJOR_JOINTS
-    from codesign.rollout import rollout
-    from codesign.session import Setup, SetupSpec
-    from codesign.validate import start_time
     t_wall = time.perf_counter()
-    setup = Setup(SetupSpec(human=human, device=None, task_options={"trials": 1, "adaptation": adaptation}))
-    setup.use_reference(0)
-    ref = setup.references[0]
+    spec = SetupSpec(human=human, device=None, task_options={"trials": 1, "adaptation": adaptation})
+    ref = setup_for(spec).references[0]
     walked, aid, rms = [], [], []
     for k in range(starts):
-        rec, meta = rollout(setup.comp, setup.human_ctrl, None, cycles * ref.period,
-                            t0=start_time(ref, k / starts), record_every=5)
+        rec, meta = run_job(spec, Job(trial=0, t0=start_time(ref, k / starts), duration=cycles * ref.period,
+                                      record_every=5))
         joints = [j for j in meta["human_joints"] if j in MAJOR_JOINTS]
         walked.append(meta["duration_s"] / (cycles * ref.period))
         aid.append(metrics.aid_summary(rec, meta)["force_rms_bw"])
@@ -63,10 +69,8 @@ def evaluate(job) -> dict:
             "joint_rms_rad": float(np.mean(rms)), "speed": float(ref.speed), "wall_s": time.perf_counter() - t_wall}
 
 
-def search(out: Path, budget: int, starts: int, cycles: float, workers: int, human: str, seed: int) -> dict:
-    import nevergrad as ng
-    from codesign.progress import Progress
-    from .normative import IDENTITY
+def search(out: Path, budget: int, starts: int, cycles: float, workers: int, human: str, seed: int,
+           scheduler: str | None = None, resume: bool = False) -> dict:
     keys = list(BOUNDS)
     lo, hi = np.array([BOUNDS[k][0] for k in keys], float), np.array([BOUNDS[k][1] for k in keys], float)
     u0 = (np.array([IDENTITY[k] for k in keys]) - lo) / (hi - lo)
@@ -74,24 +78,36 @@ def search(out: Path, budget: int, starts: int, cycles: float, workers: int, hum
     param.random_state = np.random.RandomState(seed)
     opt = ng.optimizers.ParametrizedCMA(popsize=8)(parametrization=param, budget=budget, num_workers=workers)
     out.mkdir(parents=True, exist_ok=True)
-    log = (out / "log.jsonl").open("w")
+    log = out / "log.jsonl"
+    done = read_jsonl(log) if resume else []
+    if not resume:
+        log.write_text("")
     bar = Progress(budget, "adapt gait", unit="candidate")
     best, n = None, 0
-    with mp.get_context("spawn").Pool(workers) as pool:
+    executor = make_executor(workers, scheduler)
+    try:
         while n < budget:
             cands = [opt.ask() for _ in range(min(workers, budget - n))]
             if n == 0:          # the textbook gait is the first candidate: the baseline
                 cands[0] = opt.parametrization.spawn_child(new_value=u0)
             ads = [{k: float(v) for k, v in zip(keys, lo + np.clip(c.value, 0, 1) * (hi - lo))} for c in cands]
-            for c, ad, r in zip(cands, ads, pool.map(evaluate, [(ad, human, starts, cycles) for ad in ads])):
+            replayed = done[n:n + len(cands)]
+            if len(replayed) == len(cands):   # logged before a kill: tell what was measured, in order
+                results = [{k: v for k, v in r.items() if k not in ("n", "adaptation")} for r in replayed]
+            else:
+                futures = [executor.submit(evaluate, ad, human, starts, cycles) for ad in ads]
+                results = [f.result() for f in futures]
+            for c, ad, r in zip(cands, ads, results):
                 opt.tell(c, r["cost"])
                 n += 1
                 row = {"n": n, "adaptation": ad, **r}
-                log.write(json.dumps(row) + "\n")
-                log.flush()
+                if n > len(done):
+                    append_jsonl(log, row)
                 if best is None or r["cost"] < best["cost"]:
                     best = row
             bar.set(n, f"best {best['cost']:+.3f} (walked {np.round(best['walked'], 2).tolist()})")
+    finally:
+        executor.close()
     bar.close()
     (out / "best.json").write_text(json.dumps(best, indent=2))
     _plot(out)
@@ -99,8 +115,7 @@ def search(out: Path, budget: int, starts: int, cycles: float, workers: int, hum
 
 
 def _plot(out: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
+    matplotlib.use("Agg")     # before pyplot: no display needed
     import matplotlib.pyplot as plt
     rows = [json.loads(ln) for ln in (out / "log.jsonl").read_text().splitlines()]
     n = [r["n"] for r in rows]
@@ -125,8 +140,10 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--human", default="myofullbody")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
+    ap.add_argument("--resume", action="store_true", help="continue the search logged in --out")
     a = ap.parse_args(argv)
-    best = search(a.out, a.budget, a.starts, a.cycles, a.workers, a.human, a.seed)
+    best = search(a.out, a.budget, a.starts, a.cycles, a.workers, a.human, a.seed, a.scheduler, a.resume)
     print(json.dumps(best["adaptation"], indent=1))
     walked = np.round(best["walked"], 2).tolist()
     print(f"best cost {best['cost']:+.3f}: walked {walked}, aid {100 * best['aid_force_rms_bw']:.1f} % BW, "

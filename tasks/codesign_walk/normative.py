@@ -124,7 +124,7 @@ ADAPTATION: dict[str, float] = {
 #: its constant offsets of hip (+2.2 deg), knee (+7.7 deg flexion), ankle (+6.9 deg dorsiflexion) and
 #: pelvis tilt (+5.8 deg posterior) -- and none of its amplitude, timing or lumbar changes, which
 #: describe the textbook tables rather than the body.  Measured (tasks/codesign_walk/README.md,
-#: "Measured motion on this body"): the shared OpenSim trial walked 5 cycles from 14/20 start phases
+#: "Measured motion on this body"): the gait10dof18musc OpenSim trial walked 5 cycles from 14/20 start phases
 #: as recorded and 20/20 with these offsets; the whole ADAPTATION gave 19/20 and
 #: its leg changes without the pelvis-tilt (and lumbar) offsets 0/20.
 FILE_ADAPTATION: dict[str, float] = {k: ADAPTATION[k] for k in ("hip_off", "knee_off", "ankle_off", "tilt_off")}

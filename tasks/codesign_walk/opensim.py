@@ -182,7 +182,7 @@ def estimate_belt_speed(t, q, period) -> float:
     """Belt speed (m/s) from planar leg kinematics: in mid-stance the foot rides the belt, so the belt
     speed is how fast the hip moves forward over the ankle.  Thigh and shank are each taken as half
     of (mean pelvis height - 0.15 m): OpenSim's pelvis origin sits ~7 cm above the hip centres and
-    the ankle ~8 cm above the floor (a rough guess; it gives ~1.0 m/s on the shared trial)."""
+    the ankle ~8 cm above the floor (a rough guess; it gives ~1.0 m/s on the gait10dof18musc trial)."""
     seg = 0.5 * (float(np.mean(q["pelvis_ty"])) - 0.15)
     tilt = q.get("pelvis_tilt", np.zeros_like(t))
     speeds = []

@@ -16,7 +16,7 @@ import numpy as np
 
 from codesign.interfaces import PELVIS_COORDS, Pose, Reference
 
-#: Harmonics unless a caller says otherwise.  On the shared OpenSim trial, per-stride fits reach a
+#: Harmonics unless a caller says otherwise.  On the gait10dof18musc OpenSim trial, per-stride fits reach a
 #: pooled 0.25 deg with 8 (0.40 with 6, 0.17 with 10); past 8 the series starts fitting one stride's
 #: noise (74 samples per cycle at 60 Hz) rather than the gait.
 DEFAULT_HARMONICS = 8

@@ -17,12 +17,12 @@ from .retarget import adapt_reference
 from .reference import PeriodicReference, design_matrix, fit_fourier
 
 #: mean over the cycle of the lowest foot point (m): ~1 cm into the floor, so the stance foot carries
-#: weight through MuJoCo's soft contact instead of hovering (see notes/human-control.md)
+#: weight through MuJoCo's soft contact instead of hovering (see docs/human-control.md)
 FOOT_TARGET = -0.01
 OPTIONS = ("reference", "trials", "belt_speed", "adaptation")
 #: Harmonics of the pelvis translation that the no-slip fit keeps.  The per-frame no-slip pelvis has
 #: kinks where the stance foot changes; with the joints' 8 harmonics the fit turned them into ringing:
-#: on the shared OpenSim trial its 6th and 8th harmonics of pelvis_tx were 5.7 and 3.4 mm (peak forward
+#: on the gait10dof18musc OpenSim trial its 6th and 8th harmonics of pelvis_tx were 5.7 and 3.4 mm (peak forward
 #: accelerations ~5 m/s^2 each) where the measured pelvis has 0.8 and 0.3 mm.  Muscles cannot make
 #: such accelerations, so the tracking controller's balance aid saturated; with 4 harmonics
 #: myofullbody walked 4 of 4 start phases x 4 cycles instead of 1 of 4 (measured, README).
@@ -177,7 +177,7 @@ def no_slip_profile(reference: PeriodicReference, human: Human, model=None, samp
 
 #: Most a file's stance may ask the pelvis to move backwards per cycle (m) before the posture
 #: retarget is judged inconsistent (see backward_travel).  Measured on myofullbody with the posture
-#: offsets: the shared OpenSim trial 2.5 mm, Gait2354 subject01_walk1 7 mm (both walk every start
+#: offsets: the gait10dof18musc OpenSim trial 2.5 mm, Gait2354 subject01_walk1 7 mm (both walk every start
 #: phase), Moco's example3DWalking 62 mm and OpenSim's tutorial normal.mot 150 mm (both fall).
 MAX_BACKWARD_TRAVEL = 0.02
 

@@ -1,6 +1,6 @@
 """Metrics on an episode record: pure numpy, no simulation, no plugin imports.
 
-A *record* is a mapping of arrays (see codesign.record; T = recorded steps): ``t`` (T,) s,
+A *record* is a mapping of arrays (written by :mod:`codesign.sim.rollout`; T = recorded steps): ``t`` (T,) s,
 ``human_q/human_qd/ref_q/ref_qd`` (T, J), ``device_q/device_qd/device_torque`` (T, P),
 ``axis_*/anchor_*`` (T, P, 3), ``act``/``muscle_force`` (T, M), ``strap_tension`` (T, S),
 ``grf`` (T, 2, 3) [right, left], ``aid`` (T, 6), ``joint_load`` (T, K, 6), ``root_pos`` (T, 3).
@@ -18,6 +18,7 @@ import warnings
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
+import tree
 
 _trapz = getattr(np, "trapezoid", None) or np.trapz  # numpy 2 renamed trapz
 
@@ -408,15 +409,10 @@ def aid_summary(record, meta, warmup: float = 0.0) -> dict[str, float]:
 # ---------------------------------------------------------------- 9. across trials
 
 def flatten(d: Mapping[str, Any], prefix: str = "", sep: str = "/") -> dict[str, Any]:
-    """{"a": {"b": 1}} -> {"a/b": 1}."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        key = f"{prefix}{sep}{k}" if prefix else str(k)
-        if isinstance(v, Mapping):
-            out.update(flatten(v, key, sep))
-        else:
-            out[key] = v
-    return out
+    """{"a": {"b": 1}, "c": [2, 3]} -> {"a/b": 1, "c/0": 2, "c/1": 3} (dm-tree's paths; numpy
+    arrays are leaves)."""
+    return {sep.join([prefix] * bool(prefix) + [str(k) for k in path]): leaf
+            for path, leaf in tree.flatten_with_path(d)}
 
 
 def over_trials(values: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Any]]:

@@ -17,34 +17,27 @@ import shutil
 import warnings
 from pathlib import Path
 
+import matplotlib
+import mujoco
 import numpy as np
 
+from .. import registry
+from ..errors import CodesignError
+from ..interfaces import Controller
+from ..optimize.store import design_of, read_evaluations
+from ..sim.jobs import Job, run_jobs, setup_for
+from ..sim.rollout import rollout
+from ..sim.setup import SetupSpec
 from . import metrics
-from .episodes import Job, run_jobs
-from .interfaces import CodesignError
-from .session import SetupSpec
+from .validate import start_time
 
-TERM_LABELS = {"C_kinematic": ("mean joint tracking error", "rad"),
-               "C_effort": ("muscle effort ∫Σ F² dt", "N² s"),
-               "C_interaction": ("peak strap force", "N")}
 PAIR_TYPES = ("hip", "ankle", "elbow")
 
 
 def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
+    matplotlib.use("Agg")     # before pyplot: no display needed
     import matplotlib.pyplot as plt
     return plt
-
-
-def read_jsonl(path: Path) -> list[dict]:
-    rows = []
-    for line in Path(path).read_text().splitlines():
-        try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue    # a line cut by a kill -9: the store says the rest is intact
-    return rows
 
 
 def load_run(run_dir: Path) -> dict:
@@ -53,7 +46,7 @@ def load_run(run_dir: Path) -> dict:
         raise CodesignError(f"{run_dir} is not a run directory (no run.json / evaluations.jsonl); "
                             "make one with `codesign run`")
     run = json.loads((run_dir / "run.json").read_text())
-    evals = sorted(read_jsonl(run_dir / "evaluations.jsonl"), key=lambda r: r["id"])
+    evals = sorted(read_evaluations(run_dir), key=lambda r: r["id"])
     if not evals:
         raise CodesignError(f"{run_dir} holds no finished evaluation yet")
     best = json.loads((run_dir / "best.json").read_text()) if (run_dir / "best.json").is_file() else None
@@ -65,13 +58,25 @@ def min_so_far(totals) -> np.ndarray:
 
 
 # -- Fig. 6 top -------------------------------------------------------------------------------
-def plot_progress(evals, path: Path) -> dict:
+def term_labels(run_config: dict, evals) -> dict[str, tuple[str, str]]:
+    """term -> (label, unit) from the run's objective (``Objective.term_info``); terms it does not
+    describe are labelled by their names."""
+    try:
+        info = registry.create("objectives", run_config.get("objective", "human_centric"),
+                               **(run_config.get("objective_options") or {})).term_info()
+    except CodesignError:
+        info = {}                 # the objective's plugin is not installed here: names only
+    terms = [t for t in evals[0].get("terms", {})] if evals else []
+    return {t: info.get(t, (t, "-")) for t in (list(info) or terms)}
+
+
+def plot_progress(evals, path: Path, labels: dict[str, tuple[str, str]]) -> dict:
     plt = _plt()
     idx = np.array([e["id"] for e in evals])
     ok = np.array([e.get("status") == "ok" for e in evals])
-    fig, axes = plt.subplots(4, 1, figsize=(7, 8), sharex=True)
+    fig, axes = plt.subplots(len(labels) + 1, 1, figsize=(7, 2 * (len(labels) + 1)), sharex=True)
     numbers = {}
-    for ax, (term, (label, unit)) in zip(axes, TERM_LABELS.items()):
+    for ax, (term, (label, unit)) in zip(axes, labels.items()):
         y = np.array([e.get("terms", {}).get(term, np.nan) for e in evals], float)
         ax.plot(idx[ok], y[ok], "o", ms=3, color="C0", label="evaluated design")
         if (~ok).any():
@@ -187,22 +192,21 @@ def plot_alignment(default, optimized, path: Path) -> dict:
     return numbers
 
 
-def run_alignment_trials(spec: SetupSpec, design: dict, trials: int, cycles: float, workers=None):
-    from .episodes import setup_for
-    refs = setup_for(spec).references
-    jobs = [Job(trial=i, t0=(i / trials) * refs[i % len(refs)].period,
+def alignment_jobs(refs, design: dict, trials: int, cycles: float) -> list[Job]:
+    """Trial i starts at cycle phase i / trials of reference variant i, as validate's trials do
+    (:func:`codesign.analysis.validate.start_time`: file references already carry a phase offset)."""
+    return [Job(trial=i, t0=start_time(refs[i % len(refs)], i / trials),
                 duration=cycles * refs[i % len(refs)].period, design=design) for i in range(trials)]
-    return run_jobs(spec, jobs, workers)
+
+
+def run_alignment_trials(spec: SetupSpec, design: dict, trials: int, cycles: float, workers=None, scheduler=None):
+    return run_jobs(spec, alignment_jobs(setup_for(spec).references, design, trials, cycles), workers, scheduler)
 
 
 # -- image strip ----------------------------------------------------------------------------
 def render_strip(spec: SetupSpec, designs: dict[str, dict], path: Path, frames=5, width=320, height=400) -> str:
     """Rows of off-screen renders (one row per design) at evenly spaced instants of one gait cycle.
     Returns "" on success or the reason it was skipped (no OpenGL backend)."""
-    import mujoco
-
-    from .episodes import setup_for
-    from .rollout import rollout
     setup = setup_for(spec)
     try:
         renderer = mujoco.Renderer(setup.comp.model, height, width)
@@ -217,10 +221,15 @@ def render_strip(spec: SetupSpec, designs: dict[str, dict], path: Path, frames=5
         shots = []
         times = np.linspace(0, ref.period, frames, endpoint=False)
 
-        class Camera:
+        class Camera(Controller):
             """Device-controller wrapper that grabs a frame at the requested instants."""
+            role = "device"
+
             def __init__(self, inner):
                 self.inner, self.k = inner, 0
+
+            def extras(self):
+                return self.inner.extras() if self.inner else {}
 
             def reset(self, ctx, data, t0):
                 if self.inner:
@@ -258,7 +267,7 @@ def render_strip(spec: SetupSpec, designs: dict[str, dict], path: Path, frames=5
 # -- the report -------------------------------------------------------------------------------
 def _design_table(run, best) -> list[str]:
     rows = ["| dimension | unit | default | optimized |", "| --- | --- | --- | --- |"]
-    defaults = run["evals"][0]["vector"]
+    defaults = design_of(run["evals"][0])
     for name, v in best["design"].items():
         value, unit = (v["value"], v.get("unit", "")) if isinstance(v, dict) else (v, "")
         rows.append(f"| {name} | {unit} | {defaults.get(name, float('nan')):.4g} | {value:.4g} |")
@@ -266,7 +275,7 @@ def _design_table(run, best) -> list[str]:
 
 
 def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir=None, trials=10,
-                cycles=1.0, workers=None, render=True) -> dict:
+                cycles=1.0, workers=None, render=True, scheduler=None) -> dict:
     run = load_run(run_dir)
     out = Path(out or Path(run_dir) / "report")
     out.mkdir(parents=True, exist_ok=True)
@@ -276,7 +285,8 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
     md += [f"Setup: human `{cfg.get('spec', {}).get('human')}`, device `{cfg.get('spec', {}).get('device')}`, "
            f"strategy `{cfg.get('strategy')}`, budget {cfg.get('budget')}, {len(run['evals'])} evaluations.", ""]
 
-    numbers["progress"] = plot_progress(run["evals"], out / "progress.png")
+    labels = term_labels(cfg, run["evals"])
+    numbers["progress"] = plot_progress(run["evals"], out / "progress.png", labels)
     totals = [e["total"] for e in run["evals"]]
     numbers["default_cost"], numbers["best_cost"] = float(totals[0]), float(min(totals))
     md += ["## Optimization progress", "", "![progress](progress.png)", "",
@@ -284,7 +294,7 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
            f"(evaluation {int(np.argmin(totals))}).", ""]
     md += ["| term | default | best seen |", "| --- | --- | --- |"]
     for term, v in numbers["progress"].items():
-        md.append(f"| {TERM_LABELS[term][0]} ({TERM_LABELS[term][1]}) | {v['default']:.4g} | "
+        md.append(f"| {labels[term][0]} ({labels[term][1]}) | {v['default']:.4g} | "
                   f"{'n/a' if v['min'] is None else format(v['min'], '.4g')} |")
     md.append("")
 
@@ -300,8 +310,9 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
     if best is not None and cfg.get("spec"):
         spec = SetupSpec(**cfg["spec"])
         best_design = {k: (v["value"] if isinstance(v, dict) else v) for k, v in best["design"].items()}
-        default = alignment_over_cycle(run_alignment_trials(spec, {}, trials, cycles, workers))
-        optimized = alignment_over_cycle(run_alignment_trials(spec, best_design, trials, cycles, workers))
+        default = alignment_over_cycle(run_alignment_trials(spec, {}, trials, cycles, workers, scheduler))
+        optimized = alignment_over_cycle(run_alignment_trials(spec, best_design, trials, cycles, workers,
+                                                              scheduler))
         if default:
             numbers["alignment"] = plot_alignment(default, optimized, out / "alignment.png")
             md += ["## Joint-axis alignment", "", "![alignment](alignment.png)", "",

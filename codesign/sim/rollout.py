@@ -17,8 +17,9 @@ import mujoco
 import numpy as np
 
 from .compose import Composition
-from .humankit import fallen, subtree_bodies
-from .interfaces import CodesignError, Controller, Pose
+from ..errors import CodesignError
+from ..humankit import fallen, subtree_bodies
+from ..interfaces import Controller, Pose
 
 LOAD_JOINTS = {"hip": "hip_flexion", "knee": "knee_angle", "ankle": "ankle_angle"}
 
@@ -32,14 +33,13 @@ class Push:
     duration: float
 
 
-class Diverged(CodesignError):
-    """The simulation became unstable (NaN or MuJoCo's bad-acceleration warning)."""
-
-
 class Recorder:
-    def __init__(self, comp: Composition, human_ctrl: Controller):
+    def __init__(self, comp: Composition, human_ctrl: Controller, device_ctrl: Controller | None = None):
         m, ctx, h = comp.model, comp.ctx, comp.human
         self.comp, self.human_ctrl = comp, human_ctrl
+        self.controllers = [("human", human_ctrl)] + ([("device", device_ctrl)] if device_ctrl is not None else [])
+        self.extras: dict[str, dict[int, np.ndarray]] = {}   # key -> {capture index: value}
+        self.n = 0
         self.joints = [j for j in ctx.human_joints]
         self.jq = np.array([m.jnt_qposadr[ctx.human_joints[j]] for j in self.joints], int)
         self.jd = np.array([m.jnt_dofadr[ctx.human_joints[j]] for j in self.joints], int)
@@ -101,6 +101,10 @@ class Recorder:
             put("strap_tension", comp.interface.tensions(m, data))
         put("grf", self._grf(m, data))
         put("joint_load", self._joint_loads(m, data))
+        for role, ctrl in self.controllers:
+            for name, value in ctrl.extras().items():
+                self.extras.setdefault(f"{role}_{name}", {})[self.n] = np.array(value, float, copy=True)
+        self.n += 1
 
     def _grf(self, m, data) -> np.ndarray:
         out = np.zeros((2, 3))
@@ -132,7 +136,16 @@ class Recorder:
         return out
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: np.stack(v) for k, v in self.rows.items()}
+        out = {k: np.stack(v) for k, v in self.rows.items()}
+        for key, by_step in self.extras.items():   # NaN where a controller had no value yet
+            shape = next(iter(by_step.values())).shape
+            if any(v.shape != shape for v in by_step.values()):
+                continue                            # a diagnostic of varying size: not an array
+            a = np.full((self.n, *shape), np.nan)
+            for i, v in by_step.items():
+                a[i] = v
+            out[key] = a
+        return out
 
     def meta(self) -> dict:
         comp, m = self.comp, self.comp.model
@@ -161,7 +174,7 @@ def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller |
     human_ctrl.reset(ctx, data, t0)
     if device_ctrl is not None:
         device_ctrl.reset(ctx, data, t0)
-    rec = Recorder(comp, human_ctrl)
+    rec = Recorder(comp, human_ctrl, device_ctrl)
     push_bodies = [(p, m.body(comp.human.segment_map[p.segment]).id) for p in pushes]
     dt = m.opt.timestep
     n = int(round(duration / dt))

@@ -1,7 +1,7 @@
 """Assemble human + device + interface into one MuJoCo model with MjSpec, and reset it to a pose.
 
 Why MjSpec and not dm_control.mjcf: dm_control cannot read myo_sim's ``<frame>`` elements and
-compiled the composed model ~4x slower (../shared/notes/models-and-composition.md).  A device may
+compiled the composed model ~4x slower (docs/models-and-composition.md).  A device may
 still be authored with dm_control.mjcf and handed over as XML text (see Device.build).
 """
 from __future__ import annotations
@@ -12,14 +12,14 @@ from typing import Mapping
 import mujoco
 import numpy as np
 
-from .humankit import subtree_bodies
-from .interfaces import (CodesignError, Device, Human, HumanGeometry, Interface, Pose, Reference,
+from ..humankit import subtree_bodies
+from ..interfaces import (CodesignError, Device, Human, HumanGeometry, Interface, Pose, Reference,
                          SimContext)
 
 _FREE = mujoco.mjtJoint.mjJNT_FREE
 
 
-def _compiled_human(human: Human):
+def compiled_human(human: Human):
     cached = getattr(human, "_codesign_compiled_alone", None)
     if cached is None:
         cached = human.build_spec().compile()
@@ -29,7 +29,7 @@ def _compiled_human(human: Human):
 
 def measure_geometry(human: Human) -> HumanGeometry:
     """World poses of the human's segments and joint axes at its neutral standing pose."""
-    m = _compiled_human(human)
+    m = compiled_human(human)
     d = mujoco.MjData(m)
     human.set_pose(m, d, human.default_pose())
     mujoco.mj_kinematics(m, d)

@@ -2,28 +2,13 @@
 plugin names, and evaluate a design on it.  Used by the CLI, the optimizer workers and the tests."""
 from __future__ import annotations
 
-import dataclasses
 from typing import Any, Mapping
 
-from . import registry
+from .. import registry
+from ..design import DesignSpace
+from ..errors import CodesignError
 from .compose import Composition
-from .design import DesignSpace
-from .interfaces import CodesignError
-
-
-@dataclasses.dataclass
-class SetupSpec:
-    """Plain, picklable description of a setup (ships to worker processes / Dask workers)."""
-    human: str = "myofullbody"
-    device: str | None = "openexo"
-    interface: str = "straps"
-    task: str = "walk"
-    human_controller: str = "tracking"
-    device_controller: str | None = None      # None: the device's default controller
-    human_options: dict = dataclasses.field(default_factory=dict)
-    task_options: dict = dataclasses.field(default_factory=dict)
-    interface_options: dict = dataclasses.field(default_factory=dict)
-    human_controller_options: dict = dataclasses.field(default_factory=dict)
+from .spec import SetupSpec
 
 
 class Setup:
@@ -43,7 +28,7 @@ class Setup:
         self.references = self.task.references(self.human, spec.task_options)
         if not self.references:
             raise CodesignError(f"task '{spec.task}' produced no reference motion")
-        self.device = registry.create("devices", spec.device) if spec.device else None
+        self.device = registry.create("devices", spec.device, **spec.device_options) if spec.device else None
         self.interface = registry.create("interfaces", spec.interface, **spec.interface_options) if self.device else None
         self.human_ctrl = registry.create("controllers", spec.human_controller, **spec.human_controller_options)
         if getattr(self.human_ctrl, "role", "human") != "human":

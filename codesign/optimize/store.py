@@ -12,8 +12,8 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
-from . import __version__
-from .interfaces import CodesignError
+from .. import __version__
+from ..errors import CodesignError
 
 RUN_FILE = "run.json"
 EVAL_FILE = "evaluations.jsonl"
@@ -59,8 +59,14 @@ def write_json_atomic(path: Path, data: Any) -> None:
     os.replace(tmp, path)
 
 
-def is_run_dir(path: Path) -> bool:
-    return (Path(path) / RUN_FILE).exists()
+def design_of(row: dict) -> dict[str, float]:
+    """The named design values of a stored evaluation (rows written before 0.2.0 call it "vector")."""
+    return row["design"] if "design" in row else row["vector"]
+
+
+def coords_of(row: dict) -> list[float]:
+    """The optimizer's own coordinates of a stored evaluation (before 0.2.0: "x")."""
+    return row["coords"] if "coords" in row else row["x"]
 
 
 def read_config(run_dir: Path) -> dict:
@@ -73,9 +79,19 @@ def read_config(run_dir: Path) -> dict:
         raise CodesignError(f"{p} is not valid JSON: {exc.msg} at line {exc.lineno}") from None
 
 
-def read_evaluations(run_dir: Path) -> list[dict]:
-    """Every complete evaluation line; a truncated or garbled last line is ignored."""
-    p = Path(run_dir) / EVAL_FILE
+def append_jsonl(path: Path, row: dict) -> None:
+    """Append one JSON line and fsync it: once this returns, the row survives a kill -9."""
+    line = json.dumps(_clean(row), separators=(",", ":")) + "\n"
+    with open(path, "a") as fh:
+        fh.write(line)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def read_jsonl(path: Path) -> list[dict]:
+    """Every complete line of an append-only JSON-lines file; a truncated last line (a kill
+    mid-write) is ignored, a garbled line before it is an error."""
+    p = Path(path)
     if not p.exists():
         return []
     rows = []
@@ -90,6 +106,11 @@ def read_evaluations(run_dir: Path) -> list[dict]:
                 break
             raise CodesignError(f"{p} line {i + 1} is not valid JSON (the store is damaged)") from None
     return rows
+
+
+def read_evaluations(run_dir: Path) -> list[dict]:
+    """Every complete evaluation of a run directory (see :func:`read_jsonl`)."""
+    return read_jsonl(Path(run_dir) / EVAL_FILE)
 
 
 class Store:
@@ -116,11 +137,7 @@ class Store:
             os.fsync(fh.fileno())
 
     def append(self, row: dict) -> None:
-        line = json.dumps(_clean(row), separators=(",", ":")) + "\n"
-        with open(self.path, "a") as fh:
-            fh.write(line)
-            fh.flush()
-            os.fsync(fh.fileno())
+        append_jsonl(self.path, row)
 
     def read(self) -> list[dict]:
         return read_evaluations(self.dir)

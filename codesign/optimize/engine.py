@@ -1,167 +1,29 @@
-"""The optimization engine: one picklable evaluation function, a CMA-ES loop over the normalized
-design space (ask/tell in batches of ``workers``), and local / Dask executors.
+"""The optimization engine: a CMA-ES loop over the normalized design space (ask/tell in batches of
+the executor's workers), evaluating designs with :func:`codesign.optimize.evaluate.evaluate`.
 
-Run directory layout (codesign.store): run.json (config), evaluations.jsonl (one line per finished
+Run directory layout (:mod:`codesign.optimize.store`): run.json (config), evaluations.jsonl (one line per finished
 evaluation), best.json, summary.json.  The first evaluation is always the default design; its terms
 are the objective's normalization baseline.  Resuming re-tells the stored evaluations to a fresh
 optimizer (replaying its asks batch by batch, so a deterministic run continues exactly where it
 stopped) and continues until ``budget`` evaluations exist."""
 from __future__ import annotations
 
-import concurrent.futures as cf
-import json
 import math
-import multiprocessing
-import os
-import socket
 import time
-import traceback
-import warnings
 from pathlib import Path
-from typing import Any
 
+import nevergrad as ng
 import numpy as np
 
-from .interfaces import CodesignError
-from .store import Store, code_version, read_config, write_json_atomic
+from ..errors import CodesignError
+from ..progress import Progress
+from ..sim.executors import make_executor, one_line
+from .evaluate import evaluate, get_objective, get_setup
+from .store import Store, code_version, coords_of, design_of, read_config, write_json_atomic
 
 STRATEGIES = ("co", "control", "structure")
 
-_OBJECTIVES: dict[str, Any] = {}
 
-
-def _key(d) -> str:
-    return json.dumps(d, sort_keys=True, default=str)
-
-
-def get_setup(spec: dict):
-    """The Setup for ``spec`` (a SetupSpec as dict), built once per process (episodes.setup_for)."""
-    from .episodes import setup_for
-    from .session import SetupSpec
-    warnings.filterwarnings("ignore", message=".*empty prefix.*")
-    return setup_for(SetupSpec(**spec))
-
-
-def get_objective(name: str, options: dict | None = None):
-    k = _key([name, options or {}])
-    if k not in _OBJECTIVES:
-        from . import registry
-        _OBJECTIVES[k] = registry.create("objectives", name, **(options or {}))
-    return _OBJECTIVES[k]
-
-
-def _one_line(exc: BaseException) -> str:
-    msg = str(exc).strip().splitlines()
-    return f"{type(exc).__name__}: {msg[0] if msg else ''}".strip()
-
-
-def evaluate(spec: dict, design: dict, episode: dict) -> dict:
-    """Simulate ``design`` on the setup ``spec`` and return its objective terms.  Never raises.
-
-    ``episode``: duration (s), t0 (s, default 0), trials (how many of the task's references to
-    average over; default all), objective, objective_options.  Returns terms, status ("ok", "fell",
-    "diverged", "error"), reason, survived (fraction of the simulated time survived), wall_s, worker."""
-    from .rollout import rollout
-    wall0 = time.perf_counter()
-    out = {"terms": {}, "status": "ok", "reason": "", "survived": 1.0,
-           "worker": f"{socket.gethostname()}:{os.getpid()}"}
-    try:
-        setup = get_setup(spec)
-        objective = get_objective(episode.get("objective", "human_centric"), episode.get("objective_options"))
-        setup.design(design)
-        duration = float(episode["duration"])
-        n = len(setup.references)
-        if episode.get("trials"):
-            n = max(1, min(n, int(episode["trials"])))
-        per, sim = [], 0.0
-        for i in range(n):
-            setup.use_reference(i)
-            record, meta = rollout(setup.comp, setup.human_ctrl, setup.device_ctrl, duration,
-                                   t0=float(episode.get("t0", 0.0)))
-            sim += float(meta["duration_s"])
-            per.append(objective.terms(record, meta))
-            if meta["fell"] or meta["diverged"]:
-                out["status"] = "diverged" if meta["diverged"] else "fell"
-                out["reason"] = f"trial {i}: {meta['reason']}"
-                break
-        out["survived"] = sim / (n * duration) if duration > 0 else 0.0
-        out["terms"] = {k: float(np.nanmean([p.get(k, np.nan) for p in per])) if any(
-            np.isfinite(p.get(k, np.nan)) for p in per) else float("nan") for k in per[0]} if per else {}
-    except Exception as exc:  # noqa: BLE001 - an evaluation must never take the optimizer down
-        out.update(status="error", reason=_one_line(exc), survived=0.0)
-        if os.environ.get("CODESIGN_DEBUG"):
-            out["traceback"] = traceback.format_exc()
-    out["wall_s"] = time.perf_counter() - wall0
-    return out
-
-
-# ----------------------------------------------------------------------------------- executors
-class InlineExecutor:
-    """workers=1: evaluate in this process, in order (deterministic)."""
-    n_workers = 1
-
-    def submit(self, fn, *args):
-        f = cf.Future()
-        f.set_result(fn(*args))
-        return f
-
-    @staticmethod
-    def as_completed(futures):
-        return list(futures)
-
-    def close(self):
-        pass
-
-
-class PoolExecutor:
-    def __init__(self, workers: int):
-        self.n_workers = workers
-        self.pool = cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
-
-    def submit(self, fn, *args):
-        return self.pool.submit(fn, *args)
-
-    @staticmethod
-    def as_completed(futures):
-        return cf.as_completed(futures)
-
-    def close(self):
-        self.pool.shutdown(wait=True, cancel_futures=True)
-
-
-class DaskExecutor:
-    def __init__(self, address: str, workers: int | None):
-        try:
-            from distributed import Client
-        except ImportError:  # pragma: no cover - a declared dependency
-            raise CodesignError("--scheduler needs dask.distributed (pip install 'dask[distributed]')") from None
-        try:
-            self.client = Client(address, timeout="5s")
-        except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, ValueError for a bad address
-            raise CodesignError(f"cannot reach Dask scheduler at {address}: {_one_line(exc)}") from None
-        n = sum(self.client.nthreads().values())
-        self.n_workers = int(workers) if workers else max(1, n)
-
-    def submit(self, fn, *args):
-        return self.client.submit(fn, *args, pure=False)
-
-    @staticmethod
-    def as_completed(futures):
-        from distributed import as_completed
-        return as_completed(futures)
-
-    def close(self):
-        self.client.close()
-
-
-def make_executor(workers: int | None, scheduler: str | None):
-    if scheduler:
-        return DaskExecutor(scheduler, workers)
-    workers = int(workers or os.cpu_count() or 1)
-    return InlineExecutor() if workers <= 1 else PoolExecutor(workers)
-
-
-# ----------------------------------------------------------------------------------- engine
 def check_config(cfg: dict) -> None:
     if cfg.get("strategy") not in STRATEGIES:
         raise CodesignError(f"unknown strategy '{cfg.get('strategy')}' (known: {', '.join(STRATEGIES)})")
@@ -191,7 +53,6 @@ def _make_optimizer(k: int, seed: int, workers: int, init=None):
     nevergrad's default, the mean started at the box centre: the gains (defaults at 0.2 of their
     ranges) were searched around 2.5x their defaults, so control-only and co started off the design
     they were compared with."""
-    import nevergrad as ng
     x0 = np.full(k, 0.5) if init is None else np.clip(np.asarray(init, float), 0.0, 1.0)
     param = ng.p.Array(init=x0, lower=0.0, upper=1.0)
     param.random_state = np.random.RandomState(seed)
@@ -233,7 +94,7 @@ def _replay(opt, rows: list[dict]) -> int:
                 next_ask += 1
         for r in sorted(group, key=lambda r: r["id"]):
             c = asked.get(r.get("ask_index"))
-            x = np.asarray(r["x"], float)
+            x = np.asarray(coords_of(r), float)
             if c is not None and np.allclose(c.value, x, rtol=0, atol=1e-12):
                 opt.tell(c, float(r["total"]))
             else:
@@ -243,10 +104,9 @@ def _replay(opt, rows: list[dict]) -> int:
 
 def _total(objective, res: dict, baseline: dict | None) -> float:
     if res["status"] != "ok":
-        pen = getattr(objective, "penalty", None)
-        return float(pen(res.get("survived", 0.0))) if pen else 1e3
+        return float(objective.penalty(res.get("survived", 0.0)))
     t = float(objective.total(res["terms"], baseline))
-    return t if math.isfinite(t) else (float(objective.penalty(0.0)) if hasattr(objective, "penalty") else 1e3)
+    return t if math.isfinite(t) else float(objective.penalty(0.0))
 
 
 def run_optimization(out_dir, config: dict | None = None, *, resume: bool = False,
@@ -282,7 +142,6 @@ def run_optimization(out_dir, config: dict | None = None, *, resume: bool = Fals
 
 
 def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, stream) -> dict:
-    from .progress import Progress
     wall0 = time.perf_counter()
     spec = cfg["spec"]
     setup = get_setup(spec)                    # names and bounds; unknown plugins fail here
@@ -319,7 +178,7 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
     opt = _make_optimizer(len(opt_names), seed, workers, init=u_default[idx])
     baseline = rows[0]["terms"] if rows else None
     if rows:
-        _tell_value(opt, rows[0]["x"], rows[0]["total"])
+        _tell_value(opt, coords_of(rows[0]), rows[0]["total"])
     next_ask = _replay(opt, rows[1:]) if len(rows) > 1 else 0
     seen = {_vec_key(list(r["normalized"].values())) for r in rows}
     next_id = max((r["id"] for r in rows), default=-1) + 1
@@ -328,13 +187,15 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
     done_here = 0
     bar = Progress(budget, f"run {cfg['strategy']}", unit="eval", stream=stream) if show_progress else None
 
-    def record(res, x, u, values, ask_index, b):
+    def record(res, coords, unit, design, ask_index, b):
+        """Store one finished evaluation: ``coords`` the optimizer's point (its dimensions only),
+        ``unit`` the whole design in the normalized box, ``design`` the named values."""
         nonlocal next_id, best, baseline, done_here
         if baseline is None:
             baseline = res["terms"]
         total = _total(objective, res, baseline)
-        row = {"id": next_id, "vector": values, "normalized": dict(zip(space.names, u.tolist())),
-               "x": list(map(float, x)), "terms": res["terms"], "total": total, "status": res["status"],
+        row = {"id": next_id, "design": design, "normalized": dict(zip(space.names, unit.tolist())),
+               "coords": list(map(float, coords)), "terms": res["terms"], "total": total, "status": res["status"],
                "reason": res["reason"], "survived": res.get("survived"), "wall_s": res["wall_s"],
                "worker": res["worker"], "seed": seed, "strategy": cfg["strategy"], "batch": b,
                "ask_index": ask_index, "code_version": version}
@@ -349,18 +210,19 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
             bar.set(len(rows), f"best={best['total']:.4g} evals/s={done_here / el if el > 0 else 0:.3g}")
         return total
 
-    def design_of(x):
-        u = u_default.copy()
-        u[idx] = np.clip(np.asarray(x, float), 0.0, 1.0)
-        v = np.clip(space.denormalize(u), space.lower, space.upper)
-        return u, dict(zip(space.names, v.tolist()))
+    def decode(coords):
+        """Optimizer coordinates -> (whole design normalized, named design); frozen dims at default."""
+        unit = u_default.copy()
+        unit[idx] = np.clip(np.asarray(coords, float), 0.0, 1.0)
+        v = np.clip(space.denormalize(unit), space.lower, space.upper)
+        return unit, dict(zip(space.names, v.tolist()))
 
     if not rows:                                   # the baseline: the default design
         x0 = u_default[idx]
-        u, values = design_of(x0)
-        fut = executor.submit(evaluate, spec, values, episode)
-        total = record(fut.result(), x0, u, values, None, 0)
-        seen.add(_vec_key(u))
+        unit, design = decode(x0)
+        fut = executor.submit(evaluate, spec, design, episode)
+        total = record(fut.result(), x0, unit, design, None, 0)
+        seen.add(_vec_key(unit))
         _tell_value(opt, x0, total)
         batch = 1
 
@@ -372,22 +234,22 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
                 c = opt.ask()
                 ai = next_ask
                 next_ask += 1
-                u, values = design_of(c.value)
-                if _vec_key(u) not in seen:
+                unit, design = decode(c.value)
+                if _vec_key(unit) not in seen:
                     break
             else:
                 raise CodesignError("the optimizer keeps proposing evaluated designs; stopping")
-            seen.add(_vec_key(u))
-            fut = executor.submit(evaluate, spec, values, episode)
-            pending[fut] = (c, u, values, ai)
+            seen.add(_vec_key(unit))
+            fut = executor.submit(evaluate, spec, design, episode)
+            pending[fut] = (c, unit, design, ai)
         for fut in executor.as_completed(list(pending)):
-            c, u, values, ai = pending[fut]
+            c, unit, design, ai = pending[fut]
             try:
                 res = fut.result()
             except Exception as exc:  # noqa: BLE001 - a lost worker: record it, keep going
-                res = {"terms": {}, "status": "error", "reason": _one_line(exc), "survived": 0.0,
+                res = {"terms": {}, "status": "error", "reason": one_line(exc), "survived": 0.0,
                        "wall_s": float("nan"), "worker": "?"}
-            total = record(res, c.value, u, values, ai, batch)
+            total = record(res, c.value, unit, design, ai, batch)
             opt.tell(c, total)
         batch += 1
     if bar is not None:
@@ -396,7 +258,7 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
     wall = time.perf_counter() - wall0
     units = {d.name: d.unit for d in space.dims}
     write_json_atomic(out_dir / "best.json", {
-        "design": {k: {"value": v, "unit": units[k]} for k, v in best["vector"].items()},
+        "design": {k: {"value": v, "unit": units[k]} for k, v in design_of(best).items()},
         "total": best["total"], "terms": best["terms"], "id": best["id"], "status": best["status"]})
     summary = {"n_evaluations": len(rows), "best_cost": best["total"], "default_cost": rows[0]["total"],
                "best_id": best["id"], "wall_s": wall, "strategy": cfg["strategy"], "budget": budget,

@@ -12,10 +12,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..interfaces import CodesignError, Controller, SimContext
-from .env import EnvConfig, Observer, excitation
-from .synergy import SynergyMap
-from .train import latest_checkpoint, read_meta
+import torch
+from rsl_rl.utils import resolve_class
+from tensordict import TensorDict
+
+from codesign.errors import CodesignError
+from codesign.interfaces import Controller, SimContext
+from codesign.rl.env import EnvConfig, Observer, excitation
+from codesign.rl.synergy import SynergyMap
+from codesign.rl.train import check_device, latest_checkpoint, read_meta
 
 
 class FrozenPolicy:
@@ -23,10 +28,6 @@ class FrozenPolicy:
     (N, obs_dim) numpy -> (N, muscles) excitations in [0, 1] (muscle order of ``meta['muscles']``)."""
 
     def __init__(self, checkpoint, device: str = "cpu"):
-        import torch
-        from rsl_rl.utils import resolve_class
-        from tensordict import TensorDict
-        from .train import check_device
         self.torch = torch
         self.device = check_device(device)
         self.path = latest_checkpoint(checkpoint)
@@ -57,7 +58,6 @@ class FrozenPolicy:
 
     def actions(self, obs: np.ndarray) -> np.ndarray:
         torch = self.torch
-        from tensordict import TensorDict
         x = torch.as_tensor(np.atleast_2d(obs), dtype=torch.float32, device=self.device)
         with torch.no_grad():
             a = self.actor(TensorDict({"policy": x}, batch_size=[x.shape[0]], device=self.device))
@@ -107,7 +107,7 @@ class PolicyController(Controller):
         data.ctrl[self.observer.muscles] = self._u
 
     def extras(self) -> dict[str, np.ndarray]:
-        return {"policy_excitation": np.array(self._u if self._u is not None else [], float)}
+        return {} if self._u is None else {"excitation": np.array(self._u, float)}
 
 
 def batched_excitations(policy: FrozenPolicy, observers, datas, tables, times) -> np.ndarray:

@@ -8,12 +8,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import CodesignError
+from ..interfaces import MAJOR_JOINTS
+from ..progress import Progress
+from ..sim.jobs import Job, run_jobs, setup_for
+from ..sim.rollout import Push
+from ..sim.setup import SetupSpec
 from . import metrics
-from .episodes import Job, run_jobs, setup_for
-from .interfaces import MAJOR_JOINTS, CodesignError
-from .progress import Progress
-from .rollout import Push
-from .session import SetupSpec
 
 FIGURE_JOINTS = ("hip_flexion", "knee_angle", "ankle_angle", "shoulder_elevation", "elbow_flexion")
 RECOVERY_THRESHOLD = 0.05   # rad, RMS over the major joints
@@ -53,7 +54,8 @@ def _trial_summary(record, meta, joints):
             "per_joint_rms_rad": te["per_joint_rms_rad"], **{f"aid_{k}": v for k, v in aid.items()}}
 
 
-def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, workers=None) -> dict:
+def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, workers=None,
+                      scheduler=None) -> dict:
     setup = setup_for(spec)
     refs = setup.references
     jobs = []
@@ -63,7 +65,7 @@ def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, wo
     bar = Progress(trials, "validate tracking", unit="trial")
     done = []
     t_wall = time.perf_counter()
-    results = run_jobs(spec, jobs, workers, on_done=lambda i, m: (done.append(i), bar.set(len(done))))
+    results = run_jobs(spec, jobs, workers, scheduler, on_done=lambda i, m: (done.append(i), bar.set(len(done))))
     bar.close()
     wall = time.perf_counter() - t_wall
     joints = _major(results[0][1])
@@ -83,6 +85,7 @@ def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, wo
         "balance_aid_moment_peak_nm": float(np.max([p["aid_moment_peak_nm"] for p in per])),
         "wall_s_per_sim_s": float(sum(p["wall_s"] for p in per) / max(sim_s, 1e-9)),
         "elapsed_wall_s": wall, "per_trial": per,
+        "mean_sd_over_trials": metrics.over_trials(per),
     }
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
@@ -142,7 +145,7 @@ def recovery_time(record, meta, push_end: float, threshold=RECOVERY_THRESHOLD) -
 
 
 def validate_push(spec: SetupSpec, forces, duration: float, trials: int, out: Path, settle=0.5,
-                  after=1.5, workers=None) -> dict:
+                  after=1.5, workers=None, scheduler=None) -> dict:
     if duration <= 0:
         raise CodesignError("--duration must be > 0")
     setup = setup_for(spec)
@@ -158,7 +161,7 @@ def validate_push(spec: SetupSpec, forces, duration: float, trials: int, out: Pa
             keys.append(f)
     bar = Progress(len(jobs), "validate push", unit="episode")
     done = []
-    results = run_jobs(spec, jobs, workers, on_done=lambda i, m: (done.append(i), bar.set(len(done))))
+    results = run_jobs(spec, jobs, workers, scheduler, on_done=lambda i, m: (done.append(i), bar.set(len(done))))
     bar.close()
     per_force = {}
     for f in forces:

@@ -1,0 +1,1 @@
+"""Pure analysis of episode records (metrics), the human validations, and the report."""

@@ -1,0 +1,52 @@
+"""``codesign simulate``: one episode, recorded (episode.npz, episode_meta.json, summary.json)."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..errors import CodesignError
+from .options import add_setup_args, spec_from
+
+
+def add_parser(sub) -> None:
+    sp = sub.add_parser("simulate", help="run one episode and record it")
+    add_setup_args(sp)
+    sp.add_argument("--params", default=None, help="design JSON {name: value} (or a best.json)")
+    sp.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the task's)")
+    sp.add_argument("--t0", type=float, default=0.0, help="start phase: reference time, s")
+    sp.add_argument("--trial", type=int, default=0, help="reference variant index")
+    sp.add_argument("--record-every", type=int, default=5, help="record every k physics steps")
+    sp.add_argument("--out", required=True, help="output directory")
+    sp.set_defaults(func=run)
+
+
+def run(args) -> int:
+    # imported when the command runs: building the parser must not load MuJoCo
+    from ..analysis import metrics
+    from ..design import load_params
+    from ..progress import Progress
+    from ..sim.rollout import rollout, save_episode
+    from ..sim.setup import Setup, describe
+
+    setup = Setup(spec_from(args))
+    params = load_params(args.params) if args.params else {}
+    design = setup.design(params)
+    duration = args.duration if args.duration is not None else setup.task.default_duration()
+    if duration <= 0:
+        raise CodesignError("--duration must be > 0")
+    setup.use_reference(args.trial)
+    bar = Progress(1.0, "simulate", unit="episode")
+    record, meta = rollout(setup.comp, setup.human_ctrl, setup.device_ctrl, duration, t0=args.t0,
+                           record_every=args.record_every, progress=bar.set)
+    bar.close()
+    meta["design"] = design
+    summary = {**metrics.summarize(record, meta), "fell": meta["fell"], "diverged": meta["diverged"],
+               "reason": meta["reason"], "wall_s": meta["wall_s"], "realtime_factor": meta["realtime_factor"],
+               "duration_s": meta["duration_s"], "setup": describe(setup), "design": design}
+    out = Path(args.out)
+    save_episode(out, record, meta, summary)
+    keys = ("duration_s", "fell", "wall_s", "realtime_factor", "joint_rms_rad", "muscle_effort",
+            "peak_strap_force_n", "aid_force_rms_bw")
+    print(json.dumps({k: summary.get(k) for k in keys}, default=float))
+    print(f"wrote {out / 'episode.npz'} and {out / 'summary.json'}")
+    return 3 if meta["diverged"] else 0

@@ -1,0 +1,63 @@
+"""``codesign validate tracking|push``: how realistic the digital human is."""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from ..errors import CodesignError
+from .options import add_execution_args, add_setup_args, spec_from
+
+
+def _forces(text: str) -> list[float]:
+    try:
+        vals = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--forces must be comma-separated newtons, got {text!r}") from None
+    if not vals:
+        raise argparse.ArgumentTypeError("--forces is empty")
+    return vals
+
+
+def add_parser(sub) -> None:
+    sp = sub.add_parser("validate", help="measure how realistic the human is: tracking or push recovery")
+    vsub = sp.add_subparsers(dest="kind", required=True)
+    for kind, helptext in (("tracking", "joint tracking over trials with different initial phases"),
+                           ("push", "recovery from impulsive forward/backward pelvis pushes")):
+        vp = vsub.add_parser(kind, help=helptext)
+        add_setup_args(vp)
+        vp.set_defaults(device="none")
+        vp.add_argument("--trials", type=int, default=10, help="trials (different start phases/references)")
+        add_execution_args(vp)
+        vp.add_argument("--out", required=True, help="output directory")
+        if kind == "tracking":
+            vp.add_argument("--cycles", type=float, default=5, help="gait cycles per trial")
+        else:
+            vp.add_argument("--forces", type=_forces, default=_forces("-200,-150,-100,-50,50,100,150,200"),
+                            help="comma-separated push forces, N (+ forward)")
+            vp.add_argument("--duration", type=float, default=0.2, help="push duration, s")
+        vp.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..analysis.validate import validate_push, validate_tracking   # loads MuJoCo: only when run
+    if args.trials < 1:
+        raise CodesignError("--trials must be >= 1")
+    spec = spec_from(args)
+    out = Path(args.out)
+    if args.kind == "tracking":
+        if args.cycles <= 0:
+            raise CodesignError("--cycles must be > 0")
+        s = validate_tracking(spec, args.trials, args.cycles, out, workers=args.workers, scheduler=args.scheduler)
+        keys = ("trials", "fell_trials", "joint_rms_rad", "balance_aid_force_rms_bw", "balance_aid_force_peak_bw",
+                "wall_s_per_sim_s")
+        print(json.dumps({k: s[k] for k in keys}, default=float))
+        print(f"wrote {out / 'summary.json'} and {out / 'tracking.png'}")
+    else:
+        s = validate_push(spec, args.forces, args.duration, args.trials, out, workers=args.workers,
+                          scheduler=args.scheduler)
+        for f, r in s["per_force"].items():
+            print(f"{float(f):+7.0f} N: recovery {r['recovery_mean_s']} s (sd {r['recovery_sd_s']}), "
+                  f"falls {r['falls']}/{r['trials']}, aid peak {r['aid_force_peak_during_push_n']:.0f} N")
+        print(f"wrote {out / 'summary.json'} and {out / 'push_recovery.png'}")
+    return 0

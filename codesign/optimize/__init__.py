@@ -1,0 +1,1 @@
+"""Design optimization: the CMA-ES engine, the evaluation of one design, and the run store."""

@@ -1,0 +1,84 @@
+"""One design -> objective terms: the picklable function the optimizer submits to its executor.
+
+``evaluate`` runs the design through the same episode path as every other command
+(:func:`codesign.sim.jobs.run_job`), on the Setup its worker process built once."""
+from __future__ import annotations
+
+import json
+import os
+import socket
+import time
+import traceback
+from typing import Any
+
+import numpy as np
+
+from .. import registry
+from ..sim.executors import one_line
+from ..sim.jobs import Job, run_job, setup_for
+from ..sim.setup import SetupSpec
+
+_OBJECTIVES: dict[str, Any] = {}
+
+
+def _key(d) -> str:
+    return json.dumps(d, sort_keys=True, default=str)
+
+
+def get_setup(spec: dict):
+    """The Setup for ``spec`` (a SetupSpec as dict), built once per process."""
+    return setup_for(SetupSpec(**spec))
+
+
+def get_objective(name: str, options: dict | None = None):
+    k = _key([name, options or {}])
+    if k not in _OBJECTIVES:
+        _OBJECTIVES[k] = registry.create("objectives", name, **(options or {}))
+    return _OBJECTIVES[k]
+
+
+def evaluate(spec: dict, design: dict, episode: dict) -> dict:
+    """Simulate ``design`` on the setup ``spec`` and return its objective terms.  Never raises.
+
+    ``episode``: duration (s), t0 (s, default 0), trials (how many of the task's references to
+    average over; default all), objective, objective_options.  Returns terms, status ("ok", "fell",
+    "diverged", "error"), reason, survived (fraction of the simulated time survived), wall_s, worker."""
+    wall0 = time.perf_counter()
+    out = {"terms": {}, "status": "ok", "reason": "", "survived": 1.0,
+           "worker": f"{socket.gethostname()}:{os.getpid()}"}
+    try:
+        setup = get_setup(spec)
+        objective = get_objective(episode.get("objective", "human_centric"), episode.get("objective_options"))
+        duration = float(episode["duration"])
+        n = len(setup.references)
+        if episode.get("trials"):
+            n = max(1, min(n, int(episode["trials"])))
+        per, sim = [], 0.0
+        for i in range(n):
+            record, meta = run_job(SetupSpec(**spec), Job(trial=i, t0=float(episode.get("t0", 0.0)),
+                                                         duration=duration, design=design))
+            sim += float(meta["duration_s"])
+            per.append(objective.terms(record, meta))
+            if meta["fell"] or meta["diverged"]:
+                out["status"] = "diverged" if meta["diverged"] else "fell"
+                out["reason"] = f"trial {i}: {meta['reason']}"
+                break
+        out["survived"] = sim / (n * duration) if duration > 0 else 0.0
+        out["terms"] = _mean_terms(per)
+    except Exception as exc:  # noqa: BLE001 - an evaluation must never take the optimizer down
+        out.update(status="error", reason=one_line(exc), survived=0.0)
+        if os.environ.get("CODESIGN_DEBUG"):
+            out["traceback"] = traceback.format_exc()
+    out["wall_s"] = time.perf_counter() - wall0
+    return out
+
+
+def _mean_terms(per: list[dict]) -> dict:
+    """Mean of each term over the trials that have a finite value (NaN where none has)."""
+    if not per:
+        return {}
+    out = {}
+    for k in per[0]:
+        vals = [p.get(k, np.nan) for p in per]
+        out[k] = float(np.nanmean(vals)) if any(np.isfinite(v) for v in vals) else float("nan")
+    return out

@@ -1,0 +1,1 @@
+"""Simulation: composition, the rollout loop, setups, episode jobs and where they run."""

@@ -1,0 +1,51 @@
+"""An episode job: one rollout of a setup (trial, start phase, duration, pushes, design), and the
+per-process cache of built setups that makes a worker compile its model once for many jobs."""
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable, Iterable
+
+from .executors import map_ordered
+from .rollout import Push, rollout
+from .setup import Setup, SetupSpec
+
+_SETUPS: dict[str, Setup] = {}
+
+
+@dataclasses.dataclass
+class Job:
+    trial: int = 0
+    t0: float = 0.0
+    duration: float = 2.0
+    pushes: tuple[Push, ...] = ()
+    design: dict = dataclasses.field(default_factory=dict)
+    record_every: int = 5
+    stop_on_fall: bool = True
+
+
+def setup_for(spec: SetupSpec) -> Setup:
+    """The Setup of ``spec``, built once per process (one at a time: they are large)."""
+    key = repr(dataclasses.asdict(spec))
+    if key not in _SETUPS:
+        _SETUPS.clear()
+        _SETUPS[key] = Setup(spec)
+    return _SETUPS[key]
+
+
+def run_job(spec: SetupSpec, job: Job):
+    """(record, meta) of one episode; never raises for a fall or a divergence (see rollout)."""
+    setup = setup_for(spec)
+    design = setup.design(job.design)
+    setup.use_reference(job.trial)
+    record, meta = rollout(setup.comp, setup.human_ctrl, setup.device_ctrl, job.duration, t0=job.t0,
+                           record_every=job.record_every, pushes=job.pushes, stop_on_fall=job.stop_on_fall)
+    meta.update(trial=job.trial, design=design)
+    return record, meta
+
+
+def run_jobs(spec: SetupSpec, jobs: Iterable[Job], workers: int | None = None, scheduler: str | None = None,
+             on_done: Callable[[int, dict], None] | None = None):
+    """[(record, meta)] in job order on local processes or Dask; ``on_done(index, meta)`` as each
+    finishes."""
+    cb = (lambda i, res: on_done(i, res[1])) if on_done else None
+    return map_ordered(run_job, [(spec, job) for job in jobs], workers=workers, scheduler=scheduler, on_done=cb)

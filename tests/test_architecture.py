@@ -1,0 +1,143 @@
+"""The layout's rules, checked on the source: imports between the core's subpackages go one way,
+the core imports no plugin, listing plugins loads no heavy dependency, and the repository describes
+the project rather than its development history."""
+import ast
+import json
+import re
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CORE = ROOT / "codesign"
+#: layers of the core, lowest first; a module may import its own layer or lower ones only
+LAYERS = {"contracts": 0, "sim": 1, "analysis": 2, "optimize": 2, "rl": 2, "cli": 3}
+
+
+def _layer(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 2 and parts[1] in LAYERS else "contracts"
+
+
+def _imports(path: Path) -> set[str]:
+    """Every codesign module imported anywhere in ``path`` (function bodies included)."""
+    mod = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+    package = mod if path.name == "__init__.py" else mod.rsplit(".", 1)[0]
+    if path.name == "__init__.py":
+        mod = package
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                base = ".".join(anchor + ([base] if base else []))
+            out.add(base)
+            out |= {f"{base}.{a.name}" for a in node.names}
+    return out
+
+
+def _core_graph():
+    graph = {}
+    for path in CORE.rglob("*.py"):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        mod = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        graph[mod] = _imports(path)
+    return graph
+
+
+def _plugin_packages() -> set[str]:
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    return {v.split(".")[0] for v in cfg["project"]["entry-points"]["codesign"].values()}
+
+
+def test_core_imports_no_plugin():
+    plugins = _plugin_packages()
+    assert plugins >= {"codesign_walk", "codesign_tracking", "codesign_openexo"}
+    bad = {(m, i) for m, imps in _core_graph().items() for i in imps if i.split(".")[0] in plugins}
+    assert not bad, bad
+
+
+def test_core_layers_import_downwards_only():
+    graph = _core_graph()
+    known = set(graph)
+    upward = []
+    for mod, imps in graph.items():
+        for imp in imps:
+            if imp in known and LAYERS[_layer(imp)] > LAYERS[_layer(mod)]:
+                upward.append((mod, imp))
+    assert not upward, upward
+
+
+def test_no_import_cycles_between_core_modules():
+    full = _core_graph()
+    graph = {m: {i for i in imps if i in full} - {m} for m, imps in full.items()}
+    # a package's __init__ importing its own submodules is not a cycle of the graph we care about
+    for m in list(graph):
+        graph[m] = {i for i in graph[m] if not (i.startswith(m + ".") or m.startswith(i + "."))}
+    state, stack, cycles = {}, [], []
+
+    def visit(n):
+        state[n] = 1
+        stack.append(n)
+        for k in graph[n]:
+            if state.get(k) == 1:
+                cycles.append(stack[stack.index(k):] + [k])
+            elif k not in state:
+                visit(k)
+        stack.pop()
+        state[n] = 2
+
+    for n in graph:
+        if n not in state:
+            visit(n)
+    assert not cycles, cycles
+
+
+def test_listing_plugins_loads_no_heavy_dependency():
+    code = ("import sys; from codesign.cli import main; main(['plugins', '--json']); "
+            "print('HEAVY', sorted(m for m in ('torch', 'mujoco', 'nevergrad', 'matplotlib', 'distributed') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    listed = json.loads(out[:out.rindex("HEAVY")])
+    assert "policy" in listed["controllers"] and "walk" in listed["tasks"]
+    assert out.strip().endswith("HEAVY []"), out[-200:]
+
+
+def _repo_text_files():
+    """The repository's own text files: git's tracked and untracked-but-not-ignored ones."""
+    try:
+        names = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard"], cwd=ROOT,
+                               capture_output=True, text=True, check=True).stdout.splitlines()
+    except (OSError, subprocess.CalledProcessError):       # not a git checkout: everything but builds
+        names = [str(p.relative_to(ROOT)) for p in ROOT.rglob("*")
+                 if not {".git", ".venv", "runs", "__pycache__"} & set(p.relative_to(ROOT).parts)
+                 and ".egg-info" not in str(p)]
+    for name in names:
+        path = ROOT / name
+        if path.is_file() and path.suffix in {".md", ".py", ".toml", ".json", ".txt", ""} \
+                and path.stat().st_size < 2_000_000:
+            yield path
+
+
+def test_no_development_history_in_the_repository():
+    """"session" only as the Setup's old module name or pytest's fixture scope, never as a period of work."""
+    history = re.compile(r"\bsessions?\s*\d|\bsession-\d|\b(this|last|next|previous|earlier) session\b", re.I)
+    hits = [f"{p.relative_to(ROOT)}:{i + 1}" for p in _repo_text_files()
+            for i, line in enumerate(p.read_text(errors="ignore").splitlines()) if history.search(line)]
+    assert not hits, hits
+
+
+def test_nothing_points_outside_the_repository():
+    """Docs and non-test code do not send the reader to ../shared (tests may look there for data)."""
+    hits = []
+    for p in _repo_text_files():
+        rel = p.relative_to(ROOT)
+        if rel.parts[0] in ("tests", "bench") and p.suffix == ".py":
+            continue
+        hits += [f"{rel}:{i + 1}" for i, line in enumerate(p.read_text(errors="ignore").splitlines())
+                 if "../shared" in line or "shared/notes" in line]
+    assert not hits, hits
