@@ -326,5 +326,9 @@ class Objective(abc.ABC):
         return 1e3
 
     def term_info(self) -> dict[str, tuple[str, str]]:
-        """term name -> (label, unit), for reports and plots (the terms ``terms`` returns)."""
+        """cost term -> (label, unit), for reports and plots: the terms ``total`` weighs."""
+        return {}
+
+    def diagnostic_info(self) -> dict[str, tuple[str, str]]:
+        """Other entries of ``terms`` (recorded with each evaluation, in no total) -> (label, unit)."""
         return {}

@@ -1,12 +1,10 @@
 import os
 import subprocess
 import sys
-import warnings
 from pathlib import Path
 
 import pytest
 
-warnings.filterwarnings("ignore", message=".*empty prefix.*")
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 

@@ -45,8 +45,11 @@ def check_store(d, budget):
 @pytest.mark.slow
 def test_evaluate_never_raises():
     ok = evaluate(SPEC, {}, {"duration": 0.3})
-    assert ok["status"] == "ok" and set(ok["terms"]) == {"C_kinematic", "C_effort", "C_interaction"}
-    assert all(v > 0 for v in ok["terms"].values()) and ":" in ok["worker"]
+    costs = {"C_kinematic", "C_effort", "C_interaction", "C_support"}
+    assert ok["status"] == "ok" and costs <= set(ok["terms"])
+    assert {k for k in ok["terms"] if k not in costs} == {"aid_force_rms_bw", "aid_forward_mean_bw", "aid_power_mean_w",
+                                                          "aid_power_positive_mean_w", "aid_positive_work_per_cycle_j"}
+    assert all(ok["terms"][k] > 0 for k in costs) and ":" in ok["worker"]
     bad = evaluate(SPEC, {"no_such_dim": 1.0}, {"duration": 0.3})
     assert bad["status"] == "error" and "no_such_dim" in bad["reason"] and "\n" not in bad["reason"]
 

@@ -62,3 +62,19 @@ def test_alignment_reported_for_both_designs(dirs):
 def test_report_on_non_run_dir_is_one_line_error(tmp_path):
     p = run_cli("report", tmp_path, check=False)
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "not a run directory" in p.stderr
+
+
+def test_alignment_trials_start_at_validates_phases():
+    """File references carry a phase offset (variant i of n starts at i / n of the cycle); the report's
+    alignment trials must start where validate's do, so every trial starts at a different phase."""
+    from types import SimpleNamespace
+
+    from codesign.analysis.report import alignment_jobs
+    from codesign.analysis.validate import start_time
+    n = 4
+    refs = [SimpleNamespace(period=1.2, phase=i / n) for i in range(n)]
+    jobs = alignment_jobs(refs, {}, trials=n, cycles=1.0)
+    assert [j.t0 for j in jobs] == [start_time(refs[i], i / n) for i in range(n)]
+    phases = sorted(round((j.t0 / 1.2 + refs[i].phase) % 1.0, 9) for i, j in enumerate(jobs))
+    assert phases == [i / n for i in range(n)]          # the old t0 = i/n * period gave 0, 0.5, 0, 0.5
+    assert all(j.duration == pytest.approx(1.2) for j in jobs)

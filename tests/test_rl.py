@@ -6,7 +6,6 @@ training (first episode of each).  With learning rate 0 the same run stays flat 
 thresholds below are met only by learning.  (rsl-rl's own per-iteration mean episode stats are not
 used for this: early iterations only see the episodes that end soonest, so they rise even at lr 0.)
 """
-import importlib.util
 import json
 import time
 from pathlib import Path

@@ -3,7 +3,8 @@
 A *record* is a mapping of arrays (written by :mod:`codesign.sim.rollout`; T = recorded steps): ``t`` (T,) s,
 ``human_q/human_qd/ref_q/ref_qd`` (T, J), ``device_q/device_qd/device_torque`` (T, P),
 ``axis_*/anchor_*`` (T, P, 3), ``act``/``muscle_force`` (T, M), ``strap_tension`` (T, S),
-``grf`` (T, 2, 3) [right, left], ``aid`` (T, 6), ``joint_load`` (T, K, 6), ``root_pos`` (T, 3).
+``grf`` (T, 2, 3) [right, left], ``aid`` (T, 6), ``joint_load`` (T, K, 6), ``root_pos`` (T, 3),
+``root_vel`` (T, 6: the root body origin's linear velocity and the angular velocity, world).
 *meta* names the columns: ``human_joints``, ``pairs``, ``muscles``, ``muscle_groups`` (optional),
 ``strap_groups``, ``load_joints``, plus ``body_weight_n`` and ``dt``.
 
@@ -406,6 +407,62 @@ def aid_summary(record, meta, warmup: float = 0.0) -> dict[str, float]:
             "moment_rms_nm": float(_rms(mo)), "moment_peak_nm": _fmax(mo)}
 
 
+def aid_work(record, meta, warmup: float = 0.0) -> dict[str, Any]:
+    """What the balance aid does to the body: mean force per world axis (N and / body weight), its
+    mean forward component (``meta["forward"]``), and its mechanical power on the body
+    P = f . v_root + m . omega (the aid is a wrench at the root body origin, so P is the generalized
+    power qfrc_applied . qvel of the root DoFs): mean, mean of the positive part, work and positive
+    work over the episode (J, trapezoid rule) and per gait cycle (J per ``meta["period"]``).
+    Keys: force_mean_n [x, y, z], force_mean_bw [x, y, z], forward_mean_n, forward_mean_bw,
+    power_mean_w, power_positive_mean_w, work_j, positive_work_j, work_per_cycle_j,
+    positive_work_per_cycle_j.  Power and work are NaN for records without ``root_vel``."""
+    m = _mask(record, meta, warmup)
+    t = _time(record, meta)[m]
+    a = np.asarray(record.get("aid", np.zeros((len(m), 6))), float)[m]
+    bw = float(meta.get("body_weight_n", float("nan")))
+    fmean = a[:, :3].mean(0) if len(a) else np.full(3, np.nan)
+    fwd = np.asarray(meta.get("forward", [np.nan] * 3), float)
+    out: dict[str, Any] = {"force_mean_n": fmean.tolist(), "force_mean_bw": (fmean / bw).tolist(),
+                           "forward_mean_n": float(fmean @ fwd), "forward_mean_bw": float(fmean @ fwd) / bw}
+    nan = float("nan")
+    if "root_vel" not in record or len(t) < 2:
+        return {**out, **dict.fromkeys(("power_mean_w", "power_positive_mean_w", "work_j", "positive_work_j",
+                                        "work_per_cycle_j", "positive_work_per_cycle_j"), nan)}
+    p = np.einsum("ij,ij->i", a, np.asarray(record["root_vel"], float)[m])
+    pos = np.maximum(p, 0.0)
+    work, pwork = float(_trapz(p, t)), float(_trapz(pos, t))
+    span = float(t[-1] - t[0])
+    period = float(meta.get("period") or nan)
+    per_cycle = period / span if span > 0 else nan
+    return {**out, "power_mean_w": work / span if span > 0 else nan,
+            "power_positive_mean_w": pwork / span if span > 0 else nan,
+            "work_j": work, "positive_work_j": pwork,
+            "work_per_cycle_j": work * per_cycle, "positive_work_per_cycle_j": pwork * per_cycle}
+
+
+def grf_peaks(record, meta, warmup: float | None = None) -> dict[str, list[float]]:
+    """Per foot [right, left]: peak vertical ground reaction force (body weights) and the largest
+    loading rate (BW/s, steepest rise of the vertical force over one recorded interval), after
+    ``warmup`` (default: a tenth of the reference period, or 0.1 s: the landing after reset)."""
+    if "grf" not in record:
+        return {}
+    if warmup is None:
+        warmup = 0.1 * float(meta.get("period") or 1.0)
+    m = _mask(record, meta, warmup)
+    fz = np.asarray(record["grf"], float)[m][:, :, 2] / float(meta.get("body_weight_n", float("nan")))
+    t = _time(record, meta)[m]
+    rate = np.diff(fz, axis=0) / np.diff(t)[:, None] if len(t) > 1 else np.full((1, 2), np.nan)
+    return {"peak_vertical_bw": [_fmax(fz[:, k]) for k in range(2)],
+            "loading_rate_bw_per_s": [_fmax(rate[:, k]) for k in range(2)]}
+
+
+def support_cost(record, meta, warmup: float = 0.0, lever_m: float = 1.0) -> float:
+    """How much external support the human needed: RMS of the aid force magnitude (N) plus RMS of
+    its moment magnitude over a ``lever_m`` lever (N m / m): 0 exactly when no aid acts."""
+    s = aid_summary(record, meta, warmup)
+    return s["force_rms_n"] + s["moment_rms_nm"] / lever_m
+
+
 # ---------------------------------------------------------------- 9. across trials
 
 def flatten(d: Mapping[str, Any], prefix: str = "", sep: str = "/") -> dict[str, Any]:
@@ -484,6 +541,11 @@ def summarize(record, meta, warmup: float = 0.0) -> dict[str, Any]:
         a = aid_summary(record, meta, warmup)
         out["aid_force_rms_bw"], out["aid_force_peak_bw"] = a["force_rms_bw"], a["force_peak_bw"]
         out["aid_moment_rms_nm"] = a["moment_rms_nm"]
+        for k, v in aid_work(record, meta, warmup).items():
+            if isinstance(v, list):
+                out.update({f"aid_{k}/{axis}": x for axis, x in zip("xyz", v)})
+            else:
+                out[f"aid_{k}"] = v
     al = axis_alignment(record, meta)
     if al:
         s = alignment_summary(al, _mask(record, meta, warmup))

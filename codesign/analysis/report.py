@@ -58,16 +58,26 @@ def min_so_far(totals) -> np.ndarray:
 
 
 # -- Fig. 6 top -------------------------------------------------------------------------------
-def term_labels(run_config: dict, evals) -> dict[str, tuple[str, str]]:
-    """term -> (label, unit) from the run's objective (``Objective.term_info``); terms it does not
-    describe are labelled by their names."""
+def _objective(run_config: dict):
     try:
-        info = registry.create("objectives", run_config.get("objective", "human_centric"),
-                               **(run_config.get("objective_options") or {})).term_info()
+        return registry.create("objectives", run_config.get("objective", "human_centric"),
+                               **(run_config.get("objective_options") or {}))
     except CodesignError:
-        info = {}                 # the objective's plugin is not installed here: names only
+        return None               # the objective's plugin is not installed here: names only
+
+
+def term_labels(run_config: dict, evals) -> dict[str, tuple[str, str]]:
+    """cost term -> (label, unit) from the run's objective (``Objective.term_info``); without it,
+    every stored term labelled by its name."""
+    obj = _objective(run_config)
+    info = obj.term_info() if obj is not None else {}
     terms = [t for t in evals[0].get("terms", {})] if evals else []
     return {t: info.get(t, (t, "-")) for t in (list(info) or terms)}
+
+
+def diagnostic_labels(run_config: dict) -> dict[str, tuple[str, str]]:
+    obj = _objective(run_config)
+    return obj.diagnostic_info() if obj is not None else {}
 
 
 def plot_progress(evals, path: Path, labels: dict[str, tuple[str, str]]) -> dict:
@@ -265,6 +275,10 @@ def render_strip(spec: SetupSpec, designs: dict[str, dict], path: Path, frames=5
 
 
 # -- the report -------------------------------------------------------------------------------
+def _fmt(x) -> str:
+    return "n/a" if x is None or not np.isfinite(x) else f"{x:.4g}"
+
+
 def _design_table(run, best) -> list[str]:
     rows = ["| dimension | unit | default | optimized |", "| --- | --- | --- | --- |"]
     defaults = design_of(run["evals"][0])
@@ -297,6 +311,20 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
         md.append(f"| {labels[term][0]} ({labels[term][1]}) | {v['default']:.4g} | "
                   f"{'n/a' if v['min'] is None else format(v['min'], '.4g')} |")
     md.append("")
+    diag = diagnostic_labels(cfg)
+    best_row = min(run["evals"], key=lambda e: e["total"])
+    shown = {k: v for k, v in diag.items() if k in run["evals"][0].get("terms", {})}
+    if shown:
+        numbers["support"] = {k: {"default": run["evals"][0]["terms"].get(k), "best": best_row["terms"].get(k)}
+                              for k in shown}
+        md += ["## External support (the human controller's balance aid)", "",
+               "What the aid did to the body in the default design's and the best design's evaluations "
+               "(recorded with every evaluation; `C_support` above is its cost).", "",
+               "| quantity | default | best |", "| --- | --- | --- |"]
+        for k, (label, unit) in shown.items():
+            d, b = numbers["support"][k]["default"], numbers["support"][k]["best"]
+            md.append(f"| {label} ({unit}) | {_fmt(d)} | {_fmt(b)} |")
+        md.append("")
 
     if compare_dir:
         numbers["strategies"] = plot_strategies(strategy_curves(compare_dir), out / "strategies.png")
@@ -332,7 +360,9 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
 
     for title, d, png, keys in (("Tracking validation", tracking_dir, "tracking.png",
                                  ("trials", "fell_trials", "joint_rms_rad", "balance_aid_force_rms_bw",
-                                  "balance_aid_force_peak_bw", "wall_s_per_sim_s")),
+                                  "balance_aid_force_peak_bw", "balance_aid_forward_mean_bw",
+                                  "balance_aid_power_mean_w", "balance_aid_positive_work_per_cycle_j",
+                                  "wall_s_per_sim_s")),
                                 ("Push recovery", push_dir, "push_recovery.png", ())):
         if not d:
             continue
@@ -340,13 +370,17 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
         shutil.copy(Path(d) / png, out / png)
         md += [f"## {title}", "", f"![{title}]({png})", ""]
         if keys:
-            md += ["| quantity | value |", "| --- | --- |"] + [f"| {k} | {s[k]:.4g} |" for k in keys] + [""]
-            numbers["tracking"] = {k: s[k] for k in keys}
+            present = [k for k in keys if k in s]      # summaries of older versions lack the newer keys
+            md += ["| quantity | value |", "| --- | --- |"] + [f"| {k} | {_fmt(s[k])} |" for k in present] + [""]
+            numbers["tracking"] = {k: s[k] for k in present}
         else:
-            md += ["| force (N) | recovery mean (s) | sd (s) | falls |", "| --- | --- | --- | --- |"]
+            md += ["| force (N) | joints: recovery mean (s) | sd (s) | pelvis speed: recovery mean (s) | "
+                   "peak speed deviation (m/s) | aid during push, RMS (N) | falls |",
+                   "| --- | --- | --- | --- | --- | --- | --- |"]
             for r in sorted(s["per_force"].values(), key=lambda r: r["force_n"]):
-                md.append(f"| {r['force_n']:+.0f} | {r['recovery_mean_s']} | {r['recovery_sd_s']} | "
-                          f"{r['falls']}/{r['trials']} |")
+                md.append(f"| {r['force_n']:+.0f} | {_fmt(r['recovery_mean_s'])} | {_fmt(r['recovery_sd_s'])} | "
+                          f"{_fmt(r.get('speed_recovery_mean_s'))} | {_fmt(r.get('peak_speed_dev_mps'))} | "
+                          f"{_fmt(r.get('aid_force_rms_during_push_n'))} | {r['falls']}/{r['trials']} |")
             md.append("")
             numbers["push"] = s["per_force"]
     (out / "report.md").write_text("\n".join(md))

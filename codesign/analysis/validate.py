@@ -6,6 +6,7 @@ import json
 import time
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 
 from ..errors import CodesignError
@@ -48,10 +49,12 @@ def start_time(ref, fraction: float) -> float:
 
 def _trial_summary(record, meta, joints):
     te = metrics.tracking_error(record, meta, joints=joints)
-    aid = metrics.aid_summary(record, meta)
+    aid = {**metrics.aid_summary(record, meta), **metrics.aid_work(record, meta)}
+    grf = metrics.grf_peaks(record, meta)
     return {"fell": bool(meta["fell"] or meta["diverged"]), "reason": meta["reason"],
             "duration_s": meta["duration_s"], "wall_s": meta["wall_s"], "joint_rms_rad": te["rms_rad"],
-            "per_joint_rms_rad": te["per_joint_rms_rad"], **{f"aid_{k}": v for k, v in aid.items()}}
+            "per_joint_rms_rad": te["per_joint_rms_rad"], **{f"aid_{k}": v for k, v in aid.items()},
+            **{f"grf_{k}": v for k, v in grf.items()}}
 
 
 def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, workers=None,
@@ -83,6 +86,15 @@ def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, wo
         "balance_aid_force_rms_n": float(np.mean([p["aid_force_rms_n"] for p in per])),
         "balance_aid_moment_rms_nm": float(np.mean([p["aid_moment_rms_nm"] for p in per])),
         "balance_aid_moment_peak_nm": float(np.max([p["aid_moment_peak_nm"] for p in per])),
+        "balance_aid_force_mean_n": np.mean([p["aid_force_mean_n"] for p in per], axis=0).tolist(),
+        "balance_aid_force_mean_bw": np.mean([p["aid_force_mean_bw"] for p in per], axis=0).tolist(),
+        "balance_aid_forward_mean_bw": float(np.mean([p["aid_forward_mean_bw"] for p in per])),
+        "balance_aid_power_mean_w": float(np.mean([p["aid_power_mean_w"] for p in per])),
+        "balance_aid_power_positive_mean_w": float(np.mean([p["aid_power_positive_mean_w"] for p in per])),
+        "balance_aid_work_per_cycle_j": float(np.mean([p["aid_work_per_cycle_j"] for p in per])),
+        "balance_aid_positive_work_per_cycle_j": float(np.mean([p["aid_positive_work_per_cycle_j"] for p in per])),
+        "grf_peak_vertical_bw": np.mean([p["grf_peak_vertical_bw"] for p in per], axis=0).tolist(),
+        "grf_loading_rate_bw_per_s": np.mean([p["grf_loading_rate_bw_per_s"] for p in per], axis=0).tolist(),
         "wall_s_per_sim_s": float(sum(p["wall_s"] for p in per) / max(sim_s, 1e-9)),
         "elapsed_wall_s": wall, "per_trial": per,
         "mean_sd_over_trials": metrics.over_trials(per),
@@ -97,8 +109,7 @@ def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, wo
 
 
 def _plot_tracking(profiles, joints, path, summary):
-    import matplotlib
-    matplotlib.use("Agg")
+    matplotlib.use("Agg")     # before pyplot: no display needed
     import matplotlib.pyplot as plt
     sim = np.rad2deg(np.stack([p[0] for p in profiles]))
     ref = np.rad2deg(np.stack([p[1] for p in profiles]))
@@ -144,13 +155,65 @@ def recovery_time(record, meta, push_end: float, threshold=RECOVERY_THRESHOLD) -
     return float(t[last + 1] - push_end)
 
 
-def validate_push(spec: SetupSpec, forces, duration: float, trials: int, out: Path, settle=0.5,
-                  after=1.5, workers=None, scheduler=None) -> dict:
+#: the pelvis forward speed has recovered when its deviation from the pre-push cycle (same phase,
+#: smoothed over SPEED_SMOOTH_S) stays within this fraction of that cycle's mean speed
+SPEED_TOLERANCE = 0.10
+SPEED_SMOOTH_S = 0.1
+
+
+def push_response(record, meta, push_start: float, push_end: float) -> dict:
+    """What a push did, beyond the joint criterion: the peak joint deviation after the push starts
+    (RMS over the major joints, and the largest single joint, rad), the pelvis forward speed against
+    the same phase of the cycle before the push (peak deviation, m/s; the pre-push cycle mean), and
+    the time after the push ends until that deviation stays within SPEED_TOLERANCE of the pre-push
+    mean (NaN if it never does, or the human fell).  Needs a full reference period before the push."""
+    t = np.asarray(record["t"], float) - meta["t0"]
+    joints = [meta["human_joints"].index(j) for j in _major(meta)]
+    dq = record["human_q"][:, joints] - record["ref_q"][:, joints]
+    after_start = t >= push_start
+    out = {"peak_joint_rms_dev_rad": float(np.nanmax(np.sqrt(np.nanmean(dq[after_start] ** 2, axis=1)))),
+           "peak_joint_dev_rad": float(np.nanmax(np.abs(dq[after_start])))}
+    period = float(meta["period"])
+    fwd = np.asarray(meta["forward"], float)
+    v = np.asarray(record["root_vel"], float)[:, :3] @ fwd
+    k = max(1, int(round(SPEED_SMOOTH_S / float(meta["record_dt"]))))
+    v = np.convolve(np.pad(v, (k // 2, k - 1 - k // 2), mode="edge"), np.ones(k) / k, mode="valid")
+    pre = (t >= push_start - period) & (t < push_start)
+    if push_start < period or pre.sum() < 3:
+        raise CodesignError(f"push_response needs a full cycle ({period:.2f} s) before the push at {push_start} s")
+    phase = np.mod(t / period, 1.0)
+    order = np.argsort(phase[pre])
+    v_pre = np.interp(phase, phase[pre][order], v[pre][order], period=1.0)
+    dev = v - v_pre
+    mean_pre = float(v[pre].mean())
+    out.update(pre_push_speed_mps=mean_pre, peak_speed_dev_mps=float(np.max(np.abs(dev[after_start]))))
+    if meta["fell"] or meta["diverged"]:
+        out["speed_recovery_s"] = float("nan")
+        return out
+    bad = np.where((t >= push_end) & (np.abs(dev) > SPEED_TOLERANCE * abs(mean_pre)))[0]
+    if len(bad) == 0:
+        out["speed_recovery_s"] = 0.0
+    elif bad[-1] == len(t) - 1:
+        out["speed_recovery_s"] = float("nan")
+    else:
+        out["speed_recovery_s"] = float(t[bad[-1] + 1] - push_end)
+    return out
+
+
+def validate_push(spec: SetupSpec, forces, duration: float, trials: int, out: Path, settle=None,
+                  after=None, workers=None, scheduler=None) -> dict:
+    """Pelvis pushes of ``forces`` N (+ forward) for ``duration`` s, ``trials`` start phases each.
+    The push comes after ``settle`` s (default 1.25 reference periods, so a whole cycle after the
+    reset transient is there to compare the pelvis speed with); the episode goes on ``after`` s
+    (default 2 periods) after it ends."""
     if duration <= 0:
         raise CodesignError("--duration must be > 0")
     setup = setup_for(spec)
     fwd = setup.comp.geometry.forward
     refs = setup.references
+    period = float(refs[0].period)
+    settle = 1.25 * period if settle is None else float(settle)
+    after = 2.0 * period if after is None else float(after)
     jobs, keys = [], []
     for f in forces:
         for i in range(trials):
@@ -167,6 +230,7 @@ def validate_push(spec: SetupSpec, forces, duration: float, trials: int, out: Pa
     for f in forces:
         rows = [(r, m) for (r, m), k in zip(results, keys) if k == f]
         rec = [recovery_time(r, m, settle + duration) for r, m in rows]
+        resp = [push_response(r, m, settle, settle + duration) for r, m in rows]
         falls = sum(bool(m["fell"] or m["diverged"]) for _, m in rows)
         aids = []
         for r, m in rows:
@@ -180,40 +244,71 @@ def validate_push(spec: SetupSpec, forces, duration: float, trials: int, out: Pa
                              "recovered_trials": len(ok), "falls": int(falls), "trials": trials,
                              "aid_force_rms_during_push_n": float(np.mean([a[0] for a in aids])),
                              "aid_force_peak_during_push_n": float(np.max([a[1] for a in aids])),
-                             "recovery_s": rec}
+                             "recovery_s": rec,
+                             "peak_joint_rms_dev_rad": float(np.mean([x["peak_joint_rms_dev_rad"] for x in resp])),
+                             "peak_joint_dev_rad": float(np.max([x["peak_joint_dev_rad"] for x in resp])),
+                             "peak_speed_dev_mps": float(np.mean([x["peak_speed_dev_mps"] for x in resp])),
+                             "pre_push_speed_mps": float(np.mean([x["pre_push_speed_mps"] for x in resp])),
+                             "speed_recovered_trials": int(sum(np.isfinite(x["speed_recovery_s"]) for x in resp)),
+                             "speed_recovery_mean_s": _nanmean([x["speed_recovery_s"] for x in resp]),
+                             "speed_recovery_s": [x["speed_recovery_s"] for x in resp]}
     bw = setup.comp.ctx.body_weight
     summary = {"human": spec.human, "human_controller": spec.human_controller, "duration_s": duration,
                "settle_s": settle, "threshold_rad": RECOVERY_THRESHOLD, "body_weight_n": bw,
                "direction": "positive = forward", "per_force": per_force,
+               "after_s": after, "speed_tolerance": SPEED_TOLERANCE,
                "definition": "recovery time = time from the end of the push until the RMS error over the "
-                             "major joints stays below threshold to the end of the episode"}
+                             "major joints stays below threshold to the end of the episode; speed recovery "
+                             "time = time from the end of the push until the pelvis forward speed "
+                             f"(smoothed over {SPEED_SMOOTH_S} s) stays within {SPEED_TOLERANCE:.0%} of the "
+                             "pre-push cycle mean of the same-phase pre-push speed"}
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     _plot_push(summary, out / "push_recovery.png")
     return summary
 
 
+def _nanmean(values) -> float | None:
+    ok = [v for v in values if np.isfinite(v)]
+    return float(np.mean(ok)) if ok else None
+
+
 def _plot_push(summary, path):
-    import matplotlib
-    matplotlib.use("Agg")
+    matplotlib.use("Agg")     # before pyplot: no display needed
     import matplotlib.pyplot as plt
     rows = sorted(summary["per_force"].values(), key=lambda r: r["force_n"])
     f = np.array([r["force_n"] for r in rows])
-    m = np.array([np.nan if r["recovery_mean_s"] is None else r["recovery_mean_s"] for r in rows])
-    s = np.array([np.nan if r["recovery_sd_s"] is None else r["recovery_sd_s"] for r in rows])
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+
+    def col(key):
+        return np.array([np.nan if r.get(key) is None else r[key] for r in rows], float)
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    ax = axes[0]
+    m, s = col("recovery_mean_s"), col("recovery_sd_s")
     ax.fill_between(f, m - s, m + s, color="C1", alpha=0.3, lw=0, label="± sd over trials")
-    ax.plot(f, m, "o-", color="C1", label="mean recovery time")
+    ax.plot(f, m, "o-", color="C1", label="joints: mean recovery time")
+    ax.plot(f, col("speed_recovery_mean_s"), "s-", color="C0", label="pelvis speed: mean recovery time")
     for r in rows:
         if r["falls"] or r["recovered_trials"] < r["trials"]:
             ax.annotate(f"{r['trials'] - r['recovered_trials']} not recovered", (r["force_n"], 0),
                         fontsize=7, rotation=90, va="bottom", ha="center", color="red")
-    ax.axhline(0.5, color="k", ls=":", lw=1, label="0.5 s target")
-    ax.set_xlabel("pelvis push force (N, + forward), %.2f s" % summary["duration_s"])
+    ax.axhline(0.5, color="k", ls=":", lw=1, label="0.5 s target (joints)")
     ax.set_ylabel("recovery time (s)")
-    ax.set_title(f"{summary['human']}: push recovery (error < {summary['threshold_rad']} rad)", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.set_title(f"recovery (joints < {summary['threshold_rad']} rad; speed within "
+                 f"{summary.get('speed_tolerance', 0.1):.0%})", fontsize=9)
+    axes[1].plot(f, np.rad2deg(col("peak_joint_rms_dev_rad")), "o-", color="C2", label="RMS over major joints")
+    axes[1].plot(f, np.rad2deg(col("peak_joint_dev_rad")), "^--", color="C2", label="largest single joint")
+    axes[1].set_ylabel("peak deviation from reference (deg)")
+    axes[1].set_title("joint deviation after the push", fontsize=9)
+    axes[2].plot(f, col("peak_speed_dev_mps"), "o-", color="C0", label="peak |speed - pre-push same phase|")
+    axes[2].plot(f, col("pre_push_speed_mps"), "k:", label="pre-push mean speed")
+    axes[2].set_ylabel("pelvis forward speed (m/s)")
+    axes[2].set_title("pelvis forward speed", fontsize=9)
+    for ax in axes:
+        ax.set_xlabel("pelvis push force (N, + forward), %.2f s" % summary["duration_s"])
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{summary['human']}: push response", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -19,7 +19,7 @@ def add_episode_args(p) -> None:
     p.add_argument("--budget", type=int, default=300, help="number of evaluations, default design included (300)")
     add_execution_args(p)
     p.add_argument("--objective", default="human_centric", help="objective plugin (default: human_centric)")
-    p.add_argument("--weights", default=None, help="objective weights w1,w2,w3 (default 1,1,1)")
+    p.add_argument("--weights", default=None, help="objective weights (human_centric: kinematic,effort,interaction[,support]; default 1,1,1,1)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
 

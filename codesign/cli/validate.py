@@ -39,6 +39,10 @@ def add_parser(sub) -> None:
         vp.set_defaults(func=run)
 
 
+def _s(x) -> str:
+    return "n/a" if x is None else f"{x:.2f} s"
+
+
 def run(args) -> int:
     from ..analysis.validate import validate_push, validate_tracking   # loads MuJoCo: only when run
     if args.trials < 1:
@@ -50,14 +54,17 @@ def run(args) -> int:
             raise CodesignError("--cycles must be > 0")
         s = validate_tracking(spec, args.trials, args.cycles, out, workers=args.workers, scheduler=args.scheduler)
         keys = ("trials", "fell_trials", "joint_rms_rad", "balance_aid_force_rms_bw", "balance_aid_force_peak_bw",
-                "wall_s_per_sim_s")
+                "balance_aid_forward_mean_bw", "balance_aid_power_mean_w", "grf_peak_vertical_bw", "wall_s_per_sim_s")
         print(json.dumps({k: s[k] for k in keys}, default=float))
         print(f"wrote {out / 'summary.json'} and {out / 'tracking.png'}")
     else:
         s = validate_push(spec, args.forces, args.duration, args.trials, out, workers=args.workers,
                           scheduler=args.scheduler)
         for f, r in s["per_force"].items():
-            print(f"{float(f):+7.0f} N: recovery {r['recovery_mean_s']} s (sd {r['recovery_sd_s']}), "
-                  f"falls {r['falls']}/{r['trials']}, aid peak {r['aid_force_peak_during_push_n']:.0f} N")
+            print(f"{float(f):+7.0f} N: joints recovered in {_s(r['recovery_mean_s'])} "
+                  f"(peak deviation {r['peak_joint_rms_dev_rad']:.3f} rad RMS), pelvis speed recovered in "
+                  f"{_s(r['speed_recovery_mean_s'])} ({r['speed_recovered_trials']}/{r['trials']}; peak "
+                  f"deviation {r['peak_speed_dev_mps']:.2f} m/s), falls {r['falls']}/{r['trials']}, "
+                  f"aid {r['aid_force_rms_during_push_n']:.0f} N RMS during the push")
         print(f"wrote {out / 'summary.json'} and {out / 'push_recovery.png'}")
     return 0

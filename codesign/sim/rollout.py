@@ -71,6 +71,7 @@ class Recorder:
                     self.loads.append((f"{name}_{side}", j, m.jnt_bodyid[j]))
         self.rows: dict[str, list] = {}
         self.root_body = m.jnt_bodyid[m.joint(h.root_joint).id]
+        self.root_dof = int(m.jnt_dofadr[m.joint(h.root_joint).id])
         self.pelvis = m.body(h.segment_map["pelvis"]).id
 
     def capture(self, data, t: float, ref: Pose | None) -> None:
@@ -87,8 +88,15 @@ class Recorder:
             put("ref_qd", [ref.joint_velocities.get(j, np.nan) for j in self.joints])
         put("act", data.act[self.act_adr])
         put("muscle_force", -data.actuator_force[self.muscles])
+        # muscle-tendon length and velocity and the excitation: inputs of metabolic energy models
+        put("muscle_length", data.actuator_length[self.muscles])
+        put("muscle_velocity", data.actuator_velocity[self.muscles])
+        put("excitation", data.ctrl[self.muscles])
         put("aid", self.human_ctrl.aid())
         put("root_pos", data.xpos[self.pelvis])
+        # the aid acts at the root body origin: its power is aid . root_vel (= qfrc_applied . qvel there)
+        d0, rot = self.root_dof, data.xmat[self.root_body].reshape(3, 3)
+        put("root_vel", np.r_[data.qvel[d0:d0 + 3], rot @ data.qvel[d0 + 3:d0 + 6]])
         if self.pairs:
             put("device_q", data.qpos[m.jnt_qposadr[self.pd]])
             put("device_qd", data.qvel[m.jnt_dofadr[self.pd]])
@@ -151,9 +159,15 @@ class Recorder:
         comp, m = self.comp, self.comp.model
         return {"human_joints": self.joints, "pairs": [p.canonical for p in self.pairs],
                 "muscles": [m.actuator(a).name for a in self.muscles],
+                # MuJoCo muscle parameters per muscle (gainprm: range0, range1, force, scale, lmin,
+                # lmax, vmax, fpmax, fvmax; lengthrange of the muscle-tendon unit; acc0)
+                "muscle_gainprm": m.actuator_gainprm[self.muscles, :9].tolist(),
+                "muscle_lengthrange": m.actuator_lengthrange[self.muscles].tolist(),
+                "muscle_acc0": m.actuator_acc0[self.muscles].tolist(),
                 "strap_groups": comp.interface.groups() if comp.interface else [],
                 "load_joints": [n for n, *_ in self.loads],
                 "body_weight_n": comp.ctx.body_weight, "human": comp.human.name,
+                "forward": [float(x) for x in comp.geometry.forward],
                 "device": comp.device.name if comp.device else None,
                 "interface": comp.interface.name if comp.interface else None,
                 "timestep": float(m.opt.timestep)}

@@ -1,11 +1,17 @@
-"""Objective ``human_centric``: kinematic tracking, muscle effort and interaction force, each
-normalized by the default design's value.
+"""Objective ``human_centric``: kinematic tracking, muscle effort, interaction force and the external
+support the human needed, each normalized by the default design's value.
 
 terms (per episode, averaged over trials by the optimizer):
   C_kinematic   mean over joints of the RMS joint tracking error, rad  (metrics.tracking_error)
   C_effort      time integral of the sum of squared muscle forces, N^2 s (metrics.muscle_effort)
   C_interaction peak strap tension, N (metrics.peak_strap_force)
-total = w1 C_kin/C_kin0 + w2 C_eff/C_eff0 + w3 C_int/C_int0 (baseline = default design's terms).
+  C_support     RMS balance-aid force + RMS aid moment per metre, N (metrics.support_cost): a design
+                that makes the human lean on the aid costs more; 0 for an aid-free human controller
+total = w1 C_kin/C_kin0 + w2 C_eff/C_eff0 + w3 C_int/C_int0 + w4 C_sup/C_sup0 (baseline = default
+design's terms; weights default 1, 1, 1, 1; three weights leave w4 = 1).  Besides the cost terms,
+``terms`` returns the aid's accounting as diagnostics that enter no total (keys ``aid_...``: force
+RMS and mean forward force in body weights, mean and positive mechanical power in W, positive work
+per gait cycle in J), so every stored evaluation says how much the aid did.
 A term whose baseline is missing, zero or non-finite enters un-normalized; a NaN term (e.g. no straps)
 is left out.  Failed episodes (fall, divergence, crash) get ``penalty(fraction_survived)``: a finite
 value above any plausible feasible total, larger the earlier the episode ended."""
@@ -18,22 +24,33 @@ from codesign.analysis import metrics
 from codesign.errors import CodesignError
 from codesign.interfaces import Objective
 
-TERMS = ("C_kinematic", "C_effort", "C_interaction")
+TERMS = ("C_kinematic", "C_effort", "C_interaction", "C_support")
 TERM_INFO = {"C_kinematic": ("mean joint tracking error", "rad"),
              "C_effort": ("muscle effort ∫Σ F² dt", "N² s"),
-             "C_interaction": ("peak strap force", "N")}
+             "C_interaction": ("peak strap force", "N"),
+             "C_support": ("external support (aid force RMS + moment RMS / 1 m)", "N")}
+#: diagnostics recorded with every evaluation (no weight): term -> (metrics.aid_* key, label, unit)
+AID_DIAGNOSTICS = {"aid_force_rms_bw": ("force_rms_bw", "aid force RMS", "BW"),
+                   "aid_forward_mean_bw": ("forward_mean_bw", "aid mean forward force", "BW"),
+                   "aid_power_mean_w": ("power_mean_w", "aid mean power on the body", "W"),
+                   "aid_power_positive_mean_w": ("power_positive_mean_w", "aid mean positive power", "W"),
+                   "aid_positive_work_per_cycle_j": ("positive_work_per_cycle_j", "aid positive work per cycle",
+                                                     "J")}
 
 
 class HumanCentric(Objective):
     name = "human_centric"
 
-    def __init__(self, weights=(1.0, 1.0, 1.0), warmup: float = 0.0, penalty_scale: float = 10.0):
+    def __init__(self, weights=(1.0, 1.0, 1.0, 1.0), warmup: float = 0.0, penalty_scale: float = 10.0):
         try:
             weights = tuple(float(w) for w in weights)
         except (TypeError, ValueError):
-            raise CodesignError(f"human_centric weights must be 3 numbers, got {weights!r}") from None
-        if len(weights) != 3 or not all(math.isfinite(w) and w >= 0 for w in weights):
-            raise CodesignError(f"human_centric weights must be 3 finite numbers >= 0, got {weights!r}")
+            raise CodesignError(f"human_centric weights must be 3 or 4 numbers, got {weights!r}") from None
+        if len(weights) == 3:
+            weights += (1.0,)                        # C_support stays on unless weighted explicitly
+        if len(weights) != 4 or not all(math.isfinite(w) and w >= 0 for w in weights):
+            raise CodesignError(f"human_centric weights must be 3 or 4 finite numbers >= 0 "
+                                f"(kinematic, effort, interaction[, support]), got {weights!r}")
         self.weights = weights
         self.warmup = float(warmup)
         self.penalty_scale = float(penalty_scale)
@@ -43,7 +60,11 @@ class HumanCentric(Objective):
             else float("nan")
         eff = metrics.muscle_effort(record, meta, warmup=self.warmup)
         inter = metrics.peak_strap_force(record, meta, warmup=self.warmup)["peak_n"]
-        return {"C_kinematic": _f(kin), "C_effort": _f(eff), "C_interaction": _f(inter)}
+        sup = metrics.support_cost(record, meta, warmup=self.warmup)
+        aid = {**metrics.aid_summary(record, meta, warmup=self.warmup),
+               **metrics.aid_work(record, meta, warmup=self.warmup)}
+        return {"C_kinematic": _f(kin), "C_effort": _f(eff), "C_interaction": _f(inter), "C_support": _f(sup),
+                **{name: _f(aid[key]) for name, (key, _, _) in AID_DIAGNOSTICS.items()}}
 
     def total(self, terms: Mapping[str, float], baseline: Mapping[str, float] | None) -> float:
         out = 0.0
@@ -57,6 +78,9 @@ class HumanCentric(Objective):
 
     def term_info(self) -> dict[str, tuple[str, str]]:
         return dict(TERM_INFO)
+
+    def diagnostic_info(self) -> dict[str, tuple[str, str]]:
+        return {name: (label, unit) for name, (_, label, unit) in AID_DIAGNOSTICS.items()}
 
     def penalty(self, fraction_survived: float) -> float:
         """Finite cost of a failed episode: penalty_scale x number of weights, plus up to
