@@ -1,0 +1,1 @@
+"""OpenExo's firmware controllers on simulated sensors (FSRs, encoders, gait-phase estimate)."""
