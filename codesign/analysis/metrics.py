@@ -3,7 +3,9 @@
 A *record* is a mapping of arrays (written by :mod:`codesign.sim.rollout`; T = recorded steps): ``t`` (T,) s,
 ``human_q/human_qd/ref_q/ref_qd`` (T, J), ``device_q/device_qd/device_torque`` (T, P),
 ``axis_*/anchor_*`` (T, P, 3), ``act``/``muscle_force`` (T, M), ``strap_tension`` (T, S),
-``grf`` (T, 2, 3) [right, left], ``aid`` (T, 6), ``joint_load`` (T, K, 6), ``root_pos`` (T, 3),
+``grf`` (T, 2, 3) [right, left], ``aid`` (T, 6), ``joint_load`` (T, K, 6: intersegmental force and
+moment about the joint anchor), ``joint_contact_load`` (T, K, 6: the same with the muscle forces
+crossing the joint, a joint contact estimate), ``root_pos`` (T, 3),
 ``root_vel`` (T, 6: the root body origin's linear velocity and the angular velocity, world).
 *meta* names the columns: ``human_joints``, ``pairs``, ``muscles``, ``muscle_groups`` (optional),
 ``strap_groups``, ``load_joints``, plus ``body_weight_n`` and ``dt``.
@@ -373,14 +375,15 @@ def device_power(record, meta, warmup: float = 0.0) -> dict[str, Any]:
 
 # ---------------------------------------------------------------- 7-8. loads and balance aid
 
-def joint_loads_summary(record, meta, warmup: float = 0.0) -> dict[str, dict[str, float]]:
-    """Per load joint ("hip_r", ...): peak and mean of the resultant reaction force |F| (N and body
-    weights) and moment |M| (N m).  Keys: force_peak_n, force_mean_n, force_peak_bw, force_mean_bw,
-    moment_peak_nm, moment_mean_nm."""
-    if "joint_load" not in record:
+def joint_loads_summary(record, meta, warmup: float = 0.0, key: str = "joint_load") -> dict[str, dict[str, float]]:
+    """Per load joint ("hip_r", ...): peak and mean of the resultant force |F| (N and body weights)
+    and moment |M| (N m) of ``key``: "joint_load" (intersegmental) or "joint_contact_load" (with the
+    muscles crossing the joint).  Keys: force_peak_n, force_mean_n, force_median_bw, force_peak_bw,
+    force_mean_bw, moment_peak_nm, moment_mean_nm."""
+    if key not in record:
         return {}
     m = _mask(record, meta, warmup)
-    jl = np.asarray(record["joint_load"], float)[m]
+    jl = np.asarray(record[key], float)[m]
     bw = float(meta.get("body_weight_n", float("nan")))
     f = np.linalg.norm(jl[..., :3], axis=-1)
     mo = np.linalg.norm(jl[..., 3:6], axis=-1)
@@ -388,6 +391,7 @@ def joint_loads_summary(record, meta, warmup: float = 0.0) -> dict[str, dict[str
     for i, name in enumerate(_unique_names(list(meta.get("load_joints", [])))[:jl.shape[1]]):
         fp, fm = _fmax(f[:, i]), _fmean(f[:, i])
         out[name] = {"force_peak_n": fp, "force_mean_n": fm, "force_peak_bw": fp / bw,
+                     "force_median_bw": float(np.nanmedian(f[:, i])) / bw if len(f) else float("nan"),
                      "force_mean_bw": fm / bw, "moment_peak_nm": _fmax(mo[:, i]),
                      "moment_mean_nm": _fmean(mo[:, i])}
     return out
@@ -562,6 +566,8 @@ def summarize(record, meta, warmup: float = 0.0) -> dict[str, Any]:
     if "joint_load" in record and meta.get("load_joints"):
         for j, v in joint_loads_summary(record, meta, warmup).items():
             out[f"joint_load_peak_bw/{j}"] = v["force_peak_bw"]
+        for j, v in joint_loads_summary(record, meta, warmup, "joint_contact_load").items():
+            out[f"joint_contact_peak_bw/{j}"] = v["force_peak_bw"]
     return {k: (_json_float(v) if isinstance(v, (float, np.floating, int, np.integer))
                 and not isinstance(v, bool) else v) for k, v in out.items()}
 

@@ -3,7 +3,8 @@
 Per recorded step (every ``record_every`` physics steps): human joint angles/velocities and the
 reference, device joint angles/velocities/torques, muscle activations and forces, strap tensions,
 world axes/anchors of paired human/device joints, ground reaction force per foot, the balance aid,
-joint reaction loads at hip/knee/ankle, root position.  Keys are documented in codesign.metrics.
+joint loads at hip/knee/ankle (intersegmental, and a joint contact estimate with the muscle forces
+that cross each joint), root position and velocity.  Keys are documented in codesign.metrics.
 """
 from __future__ import annotations
 
@@ -108,7 +109,9 @@ class Recorder:
         if comp.interface is not None:
             put("strap_tension", comp.interface.tensions(m, data))
         put("grf", self._grf(m, data))
-        put("joint_load", self._joint_loads(m, data))
+        interseg, contact = self._joint_loads(m, data)
+        put("joint_load", interseg)
+        put("joint_contact_load", contact)
         for role, ctrl in self.controllers:
             for name, value in ctrl.extras().items():
                 self.extras.setdefault(f"{role}_{name}", {})[self.n] = np.array(value, float, copy=True)
@@ -128,12 +131,29 @@ class Recorder:
                     out[k] += world if b2 in bodies else -world
         return out
 
-    def _joint_loads(self, m, data) -> np.ndarray:
-        """Reaction wrench (force, moment about the joint anchor) the parent exerts on the child body
-        across each joint, world frame, from cfrc_int (MuJoCo's com-based interaction force)."""
+    def _joint_loads(self, m, data) -> tuple[np.ndarray, np.ndarray]:
+        """Wrenches (force, moment about the joint anchor; world frame) that the parent side exerts
+        on the child's subtree across each load joint, from MuJoCo's cfrc_int (RNE with constraint
+        forces, mj_rnePostConstraint), twice:
+
+        * intersegmental (inverse dynamics' joint force and moment): the muscles' forces are taken
+          out first, so the wrench is what the subtree's motion and its external loads (ground,
+          straps, pushes) ask of the joint -- a hanging leg's hip carries the leg's weight;
+        * joint contact estimate: as MuJoCo computes it, with every muscle-tendon force applied to
+          the bodies it pulls on (MuJoCo puts actuator forces of tendon transmissions into
+          cfrc_ext), so the joint carries what the muscles crossing it press together, as
+          OpenSim's JointReaction reports (measured: docs/joint-loads.md)."""
         if not self.loads:
-            return np.zeros((0, 6))
+            return np.zeros((0, 6)), np.zeros((0, 6))
+        saved = data.actuator_force[self.muscles].copy()
+        data.actuator_force[self.muscles] = 0.0      # outputs only: restored before anything reads it
         mujoco.mj_rnePostConstraint(m, data)
+        interseg = self._wrenches(m, data)
+        data.actuator_force[self.muscles] = saved
+        mujoco.mj_rnePostConstraint(m, data)
+        return interseg, self._wrenches(m, data)
+
+    def _wrenches(self, m, data) -> np.ndarray:
         out = np.zeros((len(self.loads), 6))
         for k, (_, j, b) in enumerate(self.loads):
             torque, force = data.cfrc_int[b, :3], data.cfrc_int[b, 3:]
