@@ -45,7 +45,7 @@ def check_store(d, budget):
 @pytest.mark.slow
 def test_evaluate_never_raises():
     ok = evaluate(SPEC, {}, {"duration": 0.3})
-    costs = {"C_kinematic", "C_effort", "C_interaction", "C_support"}
+    costs = {"C_kinematic", "C_effort", "C_interaction", "C_support", "C_metabolic"}
     assert ok["status"] == "ok" and costs <= set(ok["terms"])
     assert {k for k in ok["terms"] if k not in costs} == {"aid_force_rms_bw", "aid_forward_mean_bw", "aid_power_mean_w",
                                                           "aid_power_positive_mean_w", "aid_positive_work_per_cycle_j"}

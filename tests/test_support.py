@@ -103,3 +103,16 @@ def test_human_centric_has_a_support_term():
     assert "C_support" in obj.term_info() and "aid_power_mean_w" in obj.diagnostic_info()
     with pytest.raises(Exception, match="3 or 4"):
         registry.create("objectives", "human_centric", weights=(1, 1))
+
+
+def test_metabolic_term_is_recorded_and_weighted_on_request():
+    """C_metabolic is always a term (NaN without muscle states); metabolic_weight puts it in the total."""
+    base = {"C_kinematic": 0.2, "C_effort": 100.0, "C_interaction": 50.0, "C_support": 10.0, "C_metabolic": 3.0}
+    off = registry.create("objectives", "human_centric")
+    on = registry.create("objectives", "human_centric", weights=(1, 0, 1, 1), metabolic_weight=2.0)
+    worse = {**base, "C_metabolic": 4.5}
+    assert off.total(worse, base) == pytest.approx(off.total(base, base))
+    assert on.total(worse, base) - on.total(base, base) == pytest.approx(2.0 * 0.5)
+    assert on.total({**base, "C_effort": 200.0}, base) == pytest.approx(on.total(base, base))  # effort off
+    with pytest.raises(Exception, match="unknown metabolic model"):
+        registry.create("objectives", "human_centric", metabolic_model="nope")

@@ -7,8 +7,12 @@ terms (per episode, averaged over trials by the optimizer):
   C_interaction peak strap tension, N (metrics.peak_strap_force)
   C_support     RMS balance-aid force + RMS aid moment per metre, N (metrics.support_cost): a design
                 that makes the human lean on the aid costs more; 0 for an aid-free human controller
-total = w1 C_kin/C_kin0 + w2 C_eff/C_eff0 + w3 C_int/C_int0 + w4 C_sup/C_sup0 (baseline = default
-design's terms; weights default 1, 1, 1, 1; three weights leave w4 = 1).  Besides the cost terms,
+  C_metabolic   net metabolic rate of the muscles, W/kg (codesign.analysis.metabolics, Umberger 2010
+                by default; ``metabolic_model``); enters the total with ``metabolic_weight``
+                (default 0: recorded, not optimized), beside or instead of C_effort
+total = w1 C_kin/C_kin0 + w2 C_eff/C_eff0 + w3 C_int/C_int0 + w4 C_sup/C_sup0 + wm C_met/C_met0
+(baseline = default design's terms; weights default 1, 1, 1, 1; three weights leave w4 = 1;
+``weights=(1, 0, 1, 1), metabolic_weight=1`` optimizes metabolic cost instead of squared forces).  Besides the cost terms,
 ``terms`` returns the aid's accounting as diagnostics that enter no total (keys ``aid_...``: force
 RMS and mean forward force in body weights, mean and positive mechanical power in W, positive work
 per gait cycle in J), so every stored evaluation says how much the aid did.
@@ -20,15 +24,16 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
-from codesign.analysis import metrics
+from codesign.analysis import metabolics, metrics
 from codesign.errors import CodesignError
 from codesign.interfaces import Objective
 
-TERMS = ("C_kinematic", "C_effort", "C_interaction", "C_support")
+TERMS = ("C_kinematic", "C_effort", "C_interaction", "C_support", "C_metabolic")
 TERM_INFO = {"C_kinematic": ("mean joint tracking error", "rad"),
              "C_effort": ("muscle effort ∫Σ F² dt", "N² s"),
              "C_interaction": ("peak strap force", "N"),
-             "C_support": ("external support (aid force RMS + moment RMS / 1 m)", "N")}
+             "C_support": ("external support (aid force RMS + moment RMS / 1 m)", "N"),
+             "C_metabolic": ("net metabolic rate", "W/kg")}
 #: diagnostics recorded with every evaluation (no weight): term -> (metrics.aid_* key, label, unit)
 AID_DIAGNOSTICS = {"aid_force_rms_bw": ("force_rms_bw", "aid force RMS", "BW"),
                    "aid_forward_mean_bw": ("forward_mean_bw", "aid mean forward force", "BW"),
@@ -41,7 +46,8 @@ AID_DIAGNOSTICS = {"aid_force_rms_bw": ("force_rms_bw", "aid force RMS", "BW"),
 class HumanCentric(Objective):
     name = "human_centric"
 
-    def __init__(self, weights=(1.0, 1.0, 1.0, 1.0), warmup: float = 0.0, penalty_scale: float = 10.0):
+    def __init__(self, weights=(1.0, 1.0, 1.0, 1.0), warmup: float = 0.0, penalty_scale: float = 10.0,
+                 metabolic_weight: float = 0.0, metabolic_model: str = "umberger2010"):
         try:
             weights = tuple(float(w) for w in weights)
         except (TypeError, ValueError):
@@ -52,6 +58,15 @@ class HumanCentric(Objective):
             raise CodesignError(f"human_centric weights must be 3 or 4 finite numbers >= 0 "
                                 f"(kinematic, effort, interaction[, support]), got {weights!r}")
         self.weights = weights
+        try:
+            self.metabolic_weight = float(metabolic_weight)
+        except (TypeError, ValueError):
+            raise CodesignError(f"human_centric metabolic_weight must be a number, got {metabolic_weight!r}") from None
+        if not (math.isfinite(self.metabolic_weight) and self.metabolic_weight >= 0):
+            raise CodesignError(f"human_centric metabolic_weight must be finite and >= 0, got {metabolic_weight!r}")
+        if metabolic_model not in metabolics.MODELS:
+            raise CodesignError(f"unknown metabolic model {metabolic_model!r} (known: {', '.join(metabolics.MODELS)})")
+        self.metabolic_model = metabolic_model
         self.warmup = float(warmup)
         self.penalty_scale = float(penalty_scale)
 
@@ -63,12 +78,15 @@ class HumanCentric(Objective):
         sup = metrics.support_cost(record, meta, warmup=self.warmup)
         aid = {**metrics.aid_summary(record, meta, warmup=self.warmup),
                **metrics.aid_work(record, meta, warmup=self.warmup)}
+        met = (metabolics.metabolic_cost(record, meta, self.metabolic_model, warmup=self.warmup)
+               if "muscle_length" in record and meta.get("muscle_gainprm") else float("nan"))
         return {"C_kinematic": _f(kin), "C_effort": _f(eff), "C_interaction": _f(inter), "C_support": _f(sup),
+                "C_metabolic": _f(met),
                 **{name: _f(aid[key]) for name, (key, _, _) in AID_DIAGNOSTICS.items()}}
 
     def total(self, terms: Mapping[str, float], baseline: Mapping[str, float] | None) -> float:
         out = 0.0
-        for w, k in zip(self.weights, TERMS):
+        for w, k in zip(self.weights + (self.metabolic_weight,), TERMS):
             v = _f(terms.get(k))
             if not math.isfinite(v):
                 continue
