@@ -15,7 +15,7 @@ from ..progress import Progress
 from ..sim.jobs import Job, run_jobs, setup_for
 from ..sim.rollout import Push
 from ..sim.setup import SetupSpec
-from . import metrics
+from . import forceplates, metrics
 
 FIGURE_JOINTS = ("hip_flexion", "knee_angle", "ankle_angle", "shoulder_elevation", "elbow_flexion")
 RECOVERY_THRESHOLD = 0.05   # rad, RMS over the major joints
@@ -58,7 +58,11 @@ def _trial_summary(record, meta, joints):
 
 
 def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, workers=None,
-                      scheduler=None) -> dict:
+                      scheduler=None, grf_files=()) -> dict:
+    """``trials`` episodes of ``cycles`` gait cycles from evenly spread start phases; summary.json,
+    tracking.png, and with ``grf_files`` (force-plate .mot files) grf.png: the simulated vertical
+    GRF per foot over the gait cycle beside the measured one."""
+    measured = [forceplates.measured_cycles(f) for f in grf_files]   # bad files fail before simulating
     setup = setup_for(spec)
     refs = setup.references
     jobs = []
@@ -101,6 +105,15 @@ def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, wo
     }
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
+    if measured:
+        sim = forceplates.simulated_cycles(results)
+        forceplates.plot_grf(sim, measured, out / "grf.png",
+                             f"{spec.human}: vertical GRF per foot, simulated vs force plates")
+        summary["grf_comparison"] = {
+            "simulated_cycles": int(len(sim)),
+            "simulated_peak_bw_mean": float(sim.max(1).mean()) if len(sim) else None,
+            "measured": [{"file": m["file"], "weight_n": m["weight_n"], "peaks_bw": m["peaks_bw"]} for m in measured]}
+        (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     profiles = [_phase_profiles(r, m) for r, m in results]
     _plot_tracking(profiles, results[0][1]["human_joints"], out / "tracking.png", summary)
     np.savez_compressed(out / "profiles.npz", sim=np.stack([p[0] for p in profiles]),

@@ -32,6 +32,9 @@ def add_parser(sub) -> None:
         vp.add_argument("--out", required=True, help="output directory")
         if kind == "tracking":
             vp.add_argument("--cycles", type=float, default=5, help="gait cycles per trial")
+            vp.add_argument("--grf", action="append", default=[], metavar="FILE.mot",
+                            help="a force-plate file (OpenSim .mot) to compare the vertical GRF with "
+                                 "(grf.png; repeatable)")
         else:
             vp.add_argument("--forces", type=_forces, default=_forces("-200,-150,-100,-50,50,100,150,200"),
                             help="comma-separated push forces, N (+ forward)")
@@ -52,7 +55,8 @@ def run(args) -> int:
     if args.kind == "tracking":
         if args.cycles <= 0:
             raise CodesignError("--cycles must be > 0")
-        s = validate_tracking(spec, args.trials, args.cycles, out, workers=args.workers, scheduler=args.scheduler)
+        s = validate_tracking(spec, args.trials, args.cycles, out, workers=args.workers, scheduler=args.scheduler,
+                              grf_files=args.grf)
         keys = ("trials", "fell_trials", "joint_rms_rad", "balance_aid_force_rms_bw", "balance_aid_force_peak_bw",
                 "balance_aid_forward_mean_bw", "balance_aid_power_mean_w", "grf_peak_vertical_bw", "wall_s_per_sim_s")
         print(json.dumps({k: s[k] for k in keys}, default=float))

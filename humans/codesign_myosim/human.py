@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from codesign.humankit import apply_couplings, standing_height, subtree_joints, write_joint_angles
+from codesign.errors import CodesignError
 from codesign.interfaces import Human, Pose
 
 # OpenSim axes (x forward, y up, z right) expressed in the MuJoCo world (model faces -y).
@@ -67,12 +68,41 @@ def pelvis_rotation(tilt: float, list_: float, rotation: float) -> np.ndarray:
     return C @ _rotation(2, tilt) @ _rotation(0, list_) @ _rotation(1, rotation) @ C.T
 
 
+#: the default foot-floor contact: the stiffness of MuJoCo's solref 0.05/1 (the stance foot sinks
+#: ~1 cm, the depth the walk task's no-slip reference fit assumes; heel-pad compression in people is
+#: of that order) at a fifth of myo_sim's damping.  myo_sim's own contact (solref 0.02/1) stops the
+#: foot in one physics step: heel strikes of 1.48 BW at 151 BW/s on the built-in gait; this one
+#: 1.25 BW at 6.1 BW/s, as force plates measure (1.07-1.21 BW, 6.6-9.2 BW/s); docs/ground-contact.md.
+SOFT_FEET = {"solref": [0.1, 0.5]}
+
+
+def _foot_contact(fc):
+    """Check the ``foot_contact`` option: "soft" (SOFT_FEET, the default), "myosim" (myo_sim's own
+    contact), or {"solref": 2 numbers, "solimp": 5, "margin": 1}."""
+    if fc == "soft":
+        return dict(SOFT_FEET)
+    if fc in (None, "myosim"):
+        return None
+    n = {"solref": 2, "solimp": 5, "margin": 1}
+    if not isinstance(fc, Mapping) or set(fc) - set(n):
+        raise CodesignError(f"myo_sim human: foot_contact must be 'soft', 'myosim' or map {', '.join(n)} "
+                            f"to numbers, got {fc!r}")
+    out = {}
+    for k, v in fc.items():
+        a = np.atleast_1d(np.asarray(v, float))
+        if a.shape != (n[k],) or not np.all(np.isfinite(a)):
+            raise CodesignError(f"myo_sim human: foot_contact {k} needs {n[k]} finite number(s), got {v!r}")
+        out[k] = a.tolist() if n[k] > 1 else float(a[0])
+    return out
+
+
 class MyoSimHuman(Human):
     """A myo_sim model built with its MjSpec composer; ``variant`` is the myo_sim registry name."""
 
-    def __init__(self, variant: str = "myofullbody", name: str | None = None):
+    def __init__(self, variant: str = "myofullbody", name: str | None = None, foot_contact="soft"):
         self.variant = variant
         self.name = name or variant
+        self.foot_contact = _foot_contact(foot_contact)
 
     # -- model -------------------------------------------------------------------------------
     def build_spec(self):
@@ -86,7 +116,33 @@ class MyoSimHuman(Human):
         spec.compiler.degree = False
         self._flat_floor(spec)
         self._free_upper_arms(spec)
+        self._soft_feet(spec, self.foot_contact)
         return spec
+
+    @staticmethod
+    def _soft_feet(spec, fc) -> None:
+        """Foot-floor contact parameters (``foot_contact`` option): the foot collision geoms (calcaneus
+        and toes) get ``solref`` / ``solimp`` / ``margin`` and priority 1, so every foot-floor contact
+        uses exactly them (the floor keeps MuJoCo's defaults for anything else).  None: myo_sim's own."""
+        if not fc:
+            return
+        feet = set()
+        for body in spec.bodies:
+            if body.name in ("calcn_r", "calcn_l"):
+                stack = [body]
+                while stack:
+                    b = stack.pop()
+                    feet.add(b.name)
+                    stack += list(b.bodies)
+        for geom in spec.geoms:
+            if geom.parent.name in feet and (geom.contype or geom.conaffinity):
+                geom.priority = 1
+                if "solref" in fc:
+                    geom.solref = fc["solref"]
+                if "solimp" in fc:
+                    geom.solimp = fc["solimp"]
+                if "margin" in fc:
+                    geom.margin = fc["margin"]
 
     @staticmethod
     def _free_upper_arms(spec) -> None:
@@ -228,7 +284,8 @@ class MyoSimHuman(Human):
 
     def info(self):
         m = self._compiled
-        return {"name": self.name, "variant": self.variant, "muscles": int(m.nu), "bodies": int(m.nbody),
+        extra = {"foot_contact": repr(self.foot_contact)} if self.foot_contact else {}
+        return {**extra, "name": self.name, "variant": self.variant, "muscles": int(m.nu), "bodies": int(m.nbody),
                 "joints": int(m.njnt), "mass_kg": float(m.body_subtreemass[0])}
 
 

@@ -59,6 +59,9 @@ DEFAULTS: dict[str, Any] = dict(
     weights=dict(major=1.0, spine=5.0, other=0.01, coupled=0.0, hand=0.0, root_rot=4.0, root_z=1.0, root_xy=0.5),
     wa=1.0, wr=1.0,
     force_cap=40.0, moment_cap=20.0,
+    # "on": the capped balance aid above; "off": no external wrench at all (caps 0; a non-zero
+    # force_cap / moment_cap is refused)
+    aid="on",
     control_every=1,
     qp_iterations=100,
     # "active_set" (capped at qp_iterations; the validated default) or "dual" (exact; see qp.py)
@@ -139,6 +142,7 @@ class TrackingController(Controller):
       wr                  balance-aid regularisation weight (sum (r_i / cap_i)^2)
       force_cap           balance-aid force cap per world axis (N): one number, or three (x, y, z)
       moment_cap          balance-aid moment cap per world axis (N m): one number, or three
+      aid                 "on" (default) or "off": no external wrench (caps 0; non-zero caps refused)
       control_every       solve the QP every k physics steps, holding the target activations and the
                           aid in between (the excitation is recomputed each step to keep a*)
       qp_iterations       iteration cap of the QP solver
@@ -165,6 +169,14 @@ class TrackingController(Controller):
             raise CodesignError(f"tracking: unknown option(s) {', '.join(sorted(unknown))} "
                                 f"(known: {', '.join(sorted(DEFAULTS))})")
         opts = {**DEFAULTS, **options}
+        if opts["aid"] not in ("on", "off"):
+            raise CodesignError(f"tracking: aid must be 'on' or 'off', got {opts['aid']!r}")
+        if opts["aid"] == "off":
+            for k in ("force_cap", "moment_cap"):
+                if k in options and np.any(np.asarray(options[k], float) != 0):
+                    raise CodesignError(f"tracking: aid='off' takes no {k} (got {options[k]!r}): the aid-free "
+                                        "controller applies no external wrench")
+            opts["force_cap"] = opts["moment_cap"] = 0.0
         if opts["qp"] not in ("active_set", "dual"):
             raise CodesignError(f"tracking: qp must be 'active_set' or 'dual', got {opts['qp']!r}")
         opts["weights"] = {**DEFAULTS["weights"], **(options.get("weights") or {})}
@@ -225,7 +237,9 @@ class TrackingController(Controller):
         n_a = len(self.hum_act)
         caps = np.r_[_caps(o["force_cap"], "force_cap"), _caps(o["moment_cap"], "moment_cap")]
         self.caps = caps
-        self.reg = np.r_[np.full(n_a, float(o["wa"])), float(o["wr"]) / np.maximum(caps, 1e-9) ** 2]
+        # a zero cap pins that aid component at 0 (the QP fixes degenerate intervals); its weight is moot
+        self.reg = np.r_[np.full(n_a, float(o["wa"])),
+                         np.where(caps > 0, float(o["wr"]) / np.maximum(caps, 1e-9) ** 2, 1.0)]
         self.u_lo = np.r_[np.zeros(n_a), -caps]
         self.u_hi = np.r_[np.ones(n_a), caps]
 
