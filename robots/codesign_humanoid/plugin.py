@@ -1,0 +1,7 @@
+"""Registers the humanoid collaborator device."""
+from codesign import hookimpl
+
+
+@hookimpl
+def codesign_devices():
+    return {}

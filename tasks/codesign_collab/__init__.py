@@ -1,0 +1,1 @@
+"""Collaboration tasks: the human and a robot hold or carry an object together."""

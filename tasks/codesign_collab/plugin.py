@@ -1,0 +1,7 @@
+"""Registers the collaboration tasks."""
+from codesign import hookimpl
+
+
+@hookimpl
+def codesign_tasks():
+    return {}
