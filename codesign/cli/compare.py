@@ -1,40 +1,59 @@
-"""``codesign compare``: the strategies (co, control, structure) over several seeds."""
+"""``codesign compare``: the strategies over several seeds, with medians, bootstrap intervals and
+paired (same-seed) comparisons of co against each other strategy (:mod:`codesign.analysis.statistics`)."""
 from __future__ import annotations
 
 import json
-import statistics
 from pathlib import Path
 
 from ..errors import CodesignError
 from .options import add_setup_args
 from .run import STRATEGIES, add_episode_args, config
 
+#: compared when --strategies is not given: co against the two single-domain searches; staged
+#: (structure, then co from its best) is the fourth, opt-in: --strategies co,control,structure,staged
+DEFAULT_STRATEGIES = ("co", "control", "structure")
+#: the strategy the paired comparisons take as "a" (a - other, per seed)
+REFERENCE = "co"
+
 
 def add_parser(sub) -> None:
-    sp = sub.add_parser("compare", help="run co/control/structure for several seeds and compare")
+    sp = sub.add_parser("compare", help="run the strategies for several seeds and compare them statistically")
     add_setup_args(sp)
     add_episode_args(sp)
-    sp.add_argument("--seeds", type=int, default=3, help="seeds per strategy (default 3)")
+    sp.add_argument("--seeds", type=int, default=5, help="seeds per strategy (default 5)")
     sp.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
-    sp.add_argument("--strategies", default=None, help="comma-separated subset (default: co,control,structure)")
+    sp.add_argument("--strategies", default=None,
+                    help=f"comma-separated, of {','.join(STRATEGIES)} (default: {','.join(DEFAULT_STRATEGIES)})")
     sp.add_argument("--out", required=True, help="output directory")
     sp.set_defaults(func=run)
 
 
+def _stage_boundary(run_dir: Path) -> int | None:
+    try:
+        return json.loads((run_dir / "run.json").read_text()).get("stage1_budget")
+    except (OSError, ValueError):
+        return None
+
+
 def run(args) -> int:
+    from ..analysis.statistics import CI_METHOD, format_table, plot_comparison, summarize_strategies
     from ..optimize.engine import check_config, cost_curve, run_optimization   # only when run
     from ..optimize.store import read_evaluations, write_json_atomic
     if args.seeds <= 0:
         raise CodesignError("--seeds must be > 0")
-    strategies = args.strategies.split(",") if args.strategies else list(STRATEGIES)
+    strategies = args.strategies.split(",") if args.strategies else list(DEFAULT_STRATEGIES)
     for s in strategies:
         if s not in STRATEGIES:
             raise CodesignError(f"unknown strategy '{s}' (known: {', '.join(STRATEGIES)})")
+    if len(set(strategies)) != len(strategies):
+        raise CodesignError(f"--strategies names a strategy twice: {args.strategies}")
     cfgs = {(s, k): config(args, s, args.seed + k) for s in strategies for k in range(args.seeds)}
     for c in cfgs.values():
         check_config(c)
     out = Path(args.out)
-    result = {"budget": args.budget, "seeds": [args.seed + k for k in range(args.seeds)], "strategies": {}}
+    seeds = [args.seed + k for k in range(args.seeds)]
+    result = {"budget": args.budget, "seeds": seeds, "strategies": {}}
+    curves_of, finals_of, boundaries = {}, {}, {}
     for s in strategies:
         curves, finals = {}, []
         for k in range(args.seeds):
@@ -46,12 +65,29 @@ def run(args) -> int:
                 run_optimization(d, resume=True, show_progress=not args.quiet, overrides={"budget": args.budget})
             else:
                 run_optimization(d, cfgs[(s, k)], show_progress=not args.quiet)
-            curve = cost_curve(read_evaluations(d))
+            curve = cost_curve(read_evaluations(d))[:args.budget]   # equal total evaluations for all
             curves[f"seed{k}"] = curve
             finals.append(curve[-1])
-        result["strategies"][s] = {"curves": curves, "final": finals, "median_final_cost": statistics.median(finals)}
+            if s == "staged" and _stage_boundary(d) is not None:
+                boundaries[s] = _stage_boundary(d)
+        curves_of[s], finals_of[s] = list(curves.values()), finals
+        result["strategies"][s] = {"curves": curves, "final": finals}
+    stats = summarize_strategies(finals_of, reference=REFERENCE)
+    for s, v in stats["strategies"].items():
+        result["strategies"][s].update(median_final_cost=v["median"], ci=v["ci"], ci_level=v["ci_level"],
+                                       n_seeds=v["n"], min_final_cost=v["min"], max_final_cost=v["max"])
+        if s in boundaries:
+            result["strategies"][s]["stage1_budget"] = boundaries[s]
+    result["paired"] = stats["paired"]
+    result["statistics"] = {
+        "final_cost": "min cost over the run's first `budget` evaluations / the default design's cost",
+        "ci": f"{CI_METHOD} of the median, 10000 resamples, resampling seed 0",
+        "paired": f"per seed k (the same CMA seed for both strategies): {REFERENCE} - other; negative = {REFERENCE} "
+                  "better; sign test and Wilcoxon signed-rank p two-sided, zero differences dropped; with n "
+                  "nonzero differences neither can go below min_attainable_p = 2 / 2**n (0.0625 for n = 5)"}
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "compare.json", result)
-    print(json.dumps({s: v["median_final_cost"] for s, v in result["strategies"].items()}))
-    print(f"wrote {out / 'compare.json'}")
+    plot_comparison(curves_of, stats, out / "compare.png", boundaries=boundaries)
+    print(format_table(stats, reference=REFERENCE))
+    print(f"wrote {out / 'compare.json'} and {out / 'compare.png'}")
     return 0

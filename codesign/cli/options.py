@@ -42,6 +42,8 @@ def add_setup_args(p: argparse.ArgumentParser, human_controller: str = "tracking
                    help="options of the human controller as a JSON object, e.g. "
                         "'{\"force_cap\": 60, \"weights\": {\"root_xy\": 0}}' (tracking: see its README)")
     p.add_argument("--device-controller", default=None, help="device controller (default: the device's own)")
+    p.add_argument("--device-controller-options", default=None, metavar="JSON",
+                   help="options of the device controller as a JSON object")
     registry.plugin_manager().hook.codesign_addoption(parser=p)
 
 
@@ -60,7 +62,9 @@ def spec_from(args) -> SetupSpec:
                      task_options=json_object(args.task_options, "--task-options"),
                      interface_options=json_object(args.interface_options, "--interface-options"),
                      human_controller_options=json_object(args.human_controller_options,
-                                                          "--human-controller-options"))
+                                                          "--human-controller-options"),
+                     device_controller_options=json_object(args.device_controller_options,
+                                                           "--device-controller-options"))
     registry.plugin_manager().hook.codesign_configure_spec(args=args, spec=spec)
     return spec
 

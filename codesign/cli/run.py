@@ -8,7 +8,7 @@ from pathlib import Path
 from ..errors import CodesignError
 from .options import add_execution_args, add_setup_args, spec_from
 
-STRATEGIES = ("co", "control", "structure")     # codesign.optimize.engine.STRATEGIES (tested equal)
+STRATEGIES = ("co", "control", "structure", "staged")     # codesign.optimize.engine.STRATEGIES (tested equal)
 
 
 def add_episode_args(p) -> None:
@@ -51,7 +51,7 @@ def add_parser(sub) -> None:
     add_setup_args(sp)
     add_episode_args(sp)
     sp.set_defaults(budget=None)
-    sp.add_argument("--strategy", default="co", help="co (all dims), control, or structure (default: co)")
+    sp.add_argument("--strategy", default="co", help="co (all dims), control, structure, or staged (structure, then co from its best) (default: co)")
     sp.add_argument("--seed", type=int, default=0, help="optimizer seed (default 0)")
     sp.add_argument("--out", default=None, help="new run directory")
     sp.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR")

@@ -5,7 +5,15 @@ Run directory layout (:mod:`codesign.optimize.store`): run.json (config), evalua
 evaluation), best.json, summary.json.  The first evaluation is always the default design; its terms
 are the objective's normalization baseline.  Resuming re-tells the stored evaluations to a fresh
 optimizer (replaying its asks batch by batch, so a deterministic run continues exactly where it
-stopped) and continues until ``budget`` evaluations exist."""
+stopped) and continues until ``budget`` evaluations exist.
+
+The ``staged`` strategy is two searches in one run directory, evaluations numbered on: first
+``structure`` (from the default design) for the first ``stage1_budget`` evaluations (default: half the
+budget, rounded up, the default design included; fixed in run.json when the run starts), then ``co``
+over every dimension with CMA's mean at the best stage-1 design (its control gains still at their
+defaults) and the same initial step (``STEP0``).  The stage boundary is an evaluation index and the
+stage-2 start is the best stored stage-1 row, so resuming rebuilds either stage from the store alone
+(replaying only that stage's rows) and continues exactly as an uninterrupted run would."""
 from __future__ import annotations
 
 import math
@@ -21,7 +29,9 @@ from ..sim.executors import make_executor, one_line
 from .evaluate import evaluate, get_objective, get_setup
 from .store import Store, code_version, coords_of, design_of, read_config, write_json_atomic
 
-STRATEGIES = ("co", "control", "structure")
+#: co searches every design dimension; control and structure only theirs (the others frozen at their
+#: defaults); staged runs structure first, then co from the best structure found (:func:`stage_plan`)
+STRATEGIES = ("co", "control", "structure", "staged")
 
 
 def check_config(cfg: dict) -> None:
@@ -30,6 +40,12 @@ def check_config(cfg: dict) -> None:
     b = cfg.get("budget")
     if not isinstance(b, int) or isinstance(b, bool) or b <= 0:
         raise CodesignError(f"--budget must be a positive integer, got {b!r}")
+    s1 = cfg.get("stage1_budget")
+    if s1 is not None:
+        if cfg.get("strategy") != "staged":
+            raise CodesignError("stage1_budget applies to the staged strategy only")
+        if not isinstance(s1, int) or isinstance(s1, bool) or s1 <= 0:
+            raise CodesignError(f"stage1_budget must be a positive integer, got {s1!r}")
     w = cfg.get("workers")
     if w is not None and (not isinstance(w, int) or w <= 0):
         raise CodesignError(f"--workers must be a positive integer, got {w!r}")
@@ -39,7 +55,8 @@ def check_config(cfg: dict) -> None:
 
 
 def dims_for(space, strategy: str) -> list[str]:
-    if strategy == "co":
+    """The dimensions a strategy searches (staged: every dimension, over its two stages)."""
+    if strategy in ("co", "staged"):
         return list(space.names)
     return space.subset(strategy)
 
@@ -141,6 +158,30 @@ def run_optimization(out_dir, config: dict | None = None, *, resume: bool = Fals
         executor.close()
 
 
+def stage_plan(cfg: dict) -> list[tuple[str, int]]:
+    """The stages of a run as (dimension set, end): evaluations with ``id < end`` (and from the previous
+    stage's end on) belong to that stage.  One stage for co/control/structure; ``staged`` is
+    structure for the first ``stage1_budget`` evaluations (the default design included), then co."""
+    budget = int(cfg["budget"])
+    if cfg["strategy"] != "staged":
+        return [(cfg["strategy"], budget)]
+    return [("structure", int(cfg["stage1_budget"])), ("co", max(budget, int(cfg["stage1_budget"])))]
+
+
+def _stage_seed(seed: int, stage_no: int) -> int:
+    """The CMA seed of a stage: the run's seed for the first (staged's structure stage samples exactly
+    as a structure run of the same seed), a derived one after it.  With the same seed, stage 2's
+    first draws would repeat stage 1's in the structure coordinates (same mean, same step)."""
+    if stage_no == 0:
+        return int(seed)
+    return int(np.random.SeedSequence([int(seed), int(stage_no)]).generate_state(1)[0] % (2 ** 31))
+
+
+def default_stage1_budget(budget: int) -> int:
+    """staged: the first half of the budget, rounded up (it includes the default design)."""
+    return (int(budget) + 1) // 2
+
+
 def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, stream) -> dict:
     wall0 = time.perf_counter()
     spec = cfg["spec"]
@@ -154,10 +195,14 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
         period = getattr(setup.references[0], "period", None)
         episode["duration"] = float(cycles * period) if cycles and period else float(setup.task.default_duration())
         cfg["episode"]["duration"] = episode["duration"]
-    opt_names = dims_for(space, cfg["strategy"])
-    if not opt_names:
-        raise CodesignError(f"strategy '{cfg['strategy']}' has no design dimensions on this device")
-    idx = np.array([space.names.index(n) for n in opt_names], int)
+    if cfg["strategy"] == "staged" and cfg.get("stage1_budget") is None:
+        cfg["stage1_budget"] = default_stage1_budget(cfg["budget"])    # fixed in run.json: resume keeps it
+    plan = stage_plan(cfg)
+    for name, _end in plan:
+        if not dims_for(space, name):
+            raise CodesignError(f"strategy '{cfg['strategy']}' has no design dimensions on this device"
+                                + (f" (stage '{name}')" if len(plan) > 1 else ""))
+    opt_names = list(space.names) if len(plan) > 1 else dims_for(space, plan[0][0])
     u_default = space.normalize(space.default)
     seed, budget = int(cfg["seed"]), int(cfg["budget"])
     workers = executor.n_workers
@@ -172,20 +217,20 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
         cfg["code_version"] = version
         cfg["design_names"] = list(space.names)
         cfg["optimized"] = opt_names
+        if len(plan) > 1:
+            cfg["stages"] = [{"dims": name, "optimized": dims_for(space, name)} for name, _ in plan]
         store.create(cfg)
         rows = []
 
-    opt = _make_optimizer(len(opt_names), seed, workers, init=u_default[idx])
-    baseline = rows[0]["terms"] if rows else None
-    if rows:
-        _tell_value(opt, coords_of(rows[0]), rows[0]["total"])
-    next_ask = _replay(opt, rows[1:]) if len(rows) > 1 else 0
     seen = {_vec_key(list(r["normalized"].values())) for r in rows}
     next_id = max((r["id"] for r in rows), default=-1) + 1
     batch = max((int(r.get("batch", 0)) for r in rows), default=-1) + 1
     best = min(rows, key=lambda r: r["total"]) if rows else None
+    baseline = rows[0]["terms"] if rows else None
     done_here = 0
     bar = Progress(budget, f"run {cfg['strategy']}", unit="eval", stream=stream) if show_progress else None
+    stage_no = 0
+    stage_info = []
 
     def record(res, coords, unit, design, ask_index, b):
         """Store one finished evaluation: ``coords`` the optimizer's point (its dimensions only),
@@ -199,6 +244,8 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
                "reason": res["reason"], "survived": res.get("survived"), "wall_s": res["wall_s"],
                "worker": res["worker"], "seed": seed, "strategy": cfg["strategy"], "batch": b,
                "ask_index": ask_index, "code_version": version}
+        if len(plan) > 1:
+            row["stage"] = stage_no + 1
         store.append(row)
         rows.append(row)
         next_id += 1
@@ -210,48 +257,80 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
             bar.set(len(rows), f"best={best['total']:.4g} evals/s={done_here / el if el > 0 else 0:.3g}")
         return total
 
-    def decode(coords):
-        """Optimizer coordinates -> (whole design normalized, named design); frozen dims at default."""
-        unit = u_default.copy()
-        unit[idx] = np.clip(np.asarray(coords, float), 0.0, 1.0)
-        v = np.clip(space.denormalize(unit), space.lower, space.upper)
-        return unit, dict(zip(space.names, v.tolist()))
+    start = 0
+    for stage_no, (dims_name, end) in enumerate(plan):
+        last = stage_no == len(plan) - 1
+        stop = budget if last else min(end, budget)     # a budget below the stage boundary ends in stage 1
+        names = dims_for(space, dims_name)
+        idx = np.array([space.names.index(n) for n in names], int)
+        if stage_no == 0:
+            centre = u_default                      # CMA's mean: the default design
+        else:
+            # CMA's mean: the best design of the earlier stages (rows with id < start; ties: the
+            # first).  Rebuilt from the stored rows on resume, exactly as in an uninterrupted run.
+            prev = min((r for r in rows if r["id"] < start), key=lambda r: (r["total"], r["id"]))
+            centre = np.array([prev["normalized"][n] for n in space.names], float)
+            stage_info.append({"start_id": start, "from_id": prev["id"], "from_cost": prev["total"]})
+        mine = [r for r in rows if r["id"] >= start and (last or r["id"] < end)]
+        if len(rows) >= stop:                       # done earlier (a resumed run): no optimizer needed
+            start = end
+            if len(rows) < end:
+                break
+            continue
+        opt = _make_optimizer(len(names), _stage_seed(seed, stage_no), workers, init=centre[idx])
+        if stage_no == 0:
+            if rows:
+                _tell_value(opt, coords_of(rows[0]), rows[0]["total"])
+            next_ask = _replay(opt, mine[1:]) if len(mine) > 1 else 0
+        else:
+            _tell_value(opt, centre[idx], prev["total"])
+            next_ask = _replay(opt, mine) if mine else 0
 
-    if not rows:                                   # the baseline: the default design
-        x0 = u_default[idx]
-        unit, design = decode(x0)
-        fut = executor.submit(evaluate, spec, design, episode)
-        total = record(fut.result(), x0, unit, design, None, 0)
-        seen.add(_vec_key(unit))
-        _tell_value(opt, x0, total)
-        batch = 1
+        def decode(coords, idx=idx):
+            """Optimizer coordinates -> (whole design normalized, named design); frozen dims at default."""
+            unit = u_default.copy()
+            unit[idx] = np.clip(np.asarray(coords, float), 0.0, 1.0)
+            v = np.clip(space.denormalize(unit), space.lower, space.upper)
+            return unit, dict(zip(space.names, v.tolist()))
 
-    while len(rows) < budget:
-        n = min(workers, budget - len(rows))
-        pending = {}
-        for _ in range(n):
-            for _try in range(50):
-                c = opt.ask()
-                ai = next_ask
-                next_ask += 1
-                unit, design = decode(c.value)
-                if _vec_key(unit) not in seen:
-                    break
-            else:
-                raise CodesignError("the optimizer keeps proposing evaluated designs; stopping")
-            seen.add(_vec_key(unit))
+        if not rows:                                   # the baseline: the default design
+            x0 = u_default[idx]
+            unit, design = decode(x0)
             fut = executor.submit(evaluate, spec, design, episode)
-            pending[fut] = (c, unit, design, ai)
-        for fut in executor.as_completed(list(pending)):
-            c, unit, design, ai = pending[fut]
-            try:
-                res = fut.result()
-            except Exception as exc:  # noqa: BLE001 - a lost worker: record it, keep going
-                res = {"terms": {}, "status": "error", "reason": one_line(exc), "survived": 0.0,
-                       "wall_s": float("nan"), "worker": "?"}
-            total = record(res, c.value, unit, design, ai, batch)
-            opt.tell(c, total)
-        batch += 1
+            total = record(fut.result(), x0, unit, design, None, 0)
+            seen.add(_vec_key(unit))
+            _tell_value(opt, x0, total)
+            batch = 1
+
+        while len(rows) < stop:
+            n = min(workers, stop - len(rows))
+            pending = {}
+            for _ in range(n):
+                for _try in range(50):
+                    c = opt.ask()
+                    ai = next_ask
+                    next_ask += 1
+                    unit, design = decode(c.value)
+                    if _vec_key(unit) not in seen:
+                        break
+                else:
+                    raise CodesignError("the optimizer keeps proposing evaluated designs; stopping")
+                seen.add(_vec_key(unit))
+                fut = executor.submit(evaluate, spec, design, episode)
+                pending[fut] = (c, unit, design, ai)
+            for fut in executor.as_completed(list(pending)):
+                c, unit, design, ai = pending[fut]
+                try:
+                    res = fut.result()
+                except Exception as exc:  # noqa: BLE001 - a lost worker: record it, keep going
+                    res = {"terms": {}, "status": "error", "reason": one_line(exc), "survived": 0.0,
+                           "wall_s": float("nan"), "worker": "?"}
+                total = record(res, c.value, unit, design, ai, batch)
+                opt.tell(c, total)
+            batch += 1
+        start = end
+        if len(rows) < end:
+            break                                   # the budget ended inside this stage
     if bar is not None:
         bar.close()
 
@@ -265,6 +344,9 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
                "workers": workers, "evaluations_this_call": done_here,
                "evaluations_per_s": done_here / wall if wall > 0 else None, "seed": seed,
                "failed": sum(r["status"] != "ok" for r in rows)}
+    if len(plan) > 1:
+        summary["stage1_budget"] = plan[0][1]
+        summary["stages"] = stage_info
     write_json_atomic(out_dir / "summary.json", summary)
     return summary
 

@@ -35,10 +35,11 @@ class Setup:
             raise CodesignError(f"controller '{spec.human_controller}' is a {self.human_ctrl.role} controller, "
                                 "not a human controller")
         dc = spec.device_controller or (self.device.default_controller if self.device else None)
-        self.device_ctrl = registry.create("controllers", dc) if dc else None
+        self.device_ctrl = registry.create("controllers", dc, **spec.device_controller_options) if dc else None
         if self.device_ctrl is not None and getattr(self.device_ctrl, "role", "device") != "device":
             raise CodesignError(f"controller '{dc}' is not a device controller")
-        self.comp = Composition(self.human, self.device, self.interface, reference=self.references[0])
+        self.comp = Composition(self.human, self.device, self.interface, reference=self.references[0],
+                                task=self.task)
         dims = list(self.device.structure_space() if self.device else ())
         dims += list(self.device_ctrl.parameter_space() if self.device_ctrl else ())
         self.space = DesignSpace(dims)

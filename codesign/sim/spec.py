@@ -19,3 +19,4 @@ class SetupSpec:
     task_options: dict = dataclasses.field(default_factory=dict)
     interface_options: dict = dataclasses.field(default_factory=dict)
     human_controller_options: dict = dataclasses.field(default_factory=dict)
+    device_controller_options: dict = dataclasses.field(default_factory=dict)

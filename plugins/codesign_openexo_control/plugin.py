@@ -1,7 +1,10 @@
-"""Registers OpenExo's firmware controllers as device controllers."""
+"""Registers OpenExo's firmware controllers as device controllers (factories are strings: nothing
+heavy is imported until one is used)."""
 from codesign import hookimpl
 
 
 @hookimpl
 def codesign_controllers():
-    return {}
+    return {"zhang_collins": "codesign_openexo_control.controllers:ZhangCollins",
+            "pjmc": "codesign_openexo_control.controllers:ProportionalJointMoment",
+            "hip_profile": "codesign_openexo_control.controllers:HipProfile"}
