@@ -9,7 +9,12 @@ Conventions shared by all of them
   (dorsiflexion > 0), lumbar_extension, lumbar_bending, lumbar_rotation, shoulder_elevation_r,
   elbow_flexion_r`` and the ``_l`` twins.  A Human maps them to its own joints.
 * Canonical segment names: ``pelvis, torso, femur_r, tibia_r, calcn_r, humerus_r, ulna_r, radius_r``
-  and ``_l`` twins.  A Human maps them to its own bodies.
+  and ``_l`` twins, and the hands ``hand_r, hand_l`` (:data:`HAND_SEGMENTS`).  A Human maps them to
+  its own bodies.
+* Devices either ride on segments (``Device.mounts``, a wearable) or stand in the world
+  (``Device.placement``, a collaborative robot, in the human's heading frame).  A Task may add rigid
+  objects (``Task.objects``: :class:`TaskObject`) coupled to human and device hands
+  (:class:`Coupling`: tension-only straps, or connect / weld equalities switchable by ``eq_active``).
 * Canonical pelvis coordinates (OpenSim): ``pelvis_tx`` forward, ``pelvis_ty`` up, ``pelvis_tz``
   right (m); ``pelvis_tilt, pelvis_list, pelvis_rotation`` (rad).  A Human turns them into root qpos.
 
@@ -37,6 +42,9 @@ SEGMENTS = (
     "pelvis", "torso", "femur_r", "tibia_r", "calcn_r", "humerus_r", "ulna_r", "radius_r",
     "femur_l", "tibia_l", "calcn_l", "humerus_l", "ulna_l", "radius_l",
 )
+#: Canonical hand segments (a Human maps them to a body in the hand, e.g. myo_sim's capitate); kept
+#: out of SEGMENTS so code that iterates SEGMENTS is unchanged.
+HAND_SEGMENTS = ("hand_r", "hand_l")
 PELVIS_COORDS = ("pelvis_tx", "pelvis_ty", "pelvis_tz", "pelvis_tilt", "pelvis_list", "pelvis_rotation")
 
 
@@ -181,6 +189,26 @@ class Device(abc.ABC):
         (recompile) is needed instead.  Default: always rebuild."""
         return False
 
+    # -- world-placed devices (collaborative robots); the defaults keep a wearable device as it was --
+    def placement(self, geometry: "HumanGeometry", structure: Mapping[str, float]) -> "Placement | None":
+        """Where the device's root sits in the world, or None (a wearable: its modules ride on the
+        segments named by ``mounts``).  A world-placed device returns a :class:`Placement` in the
+        human's heading frame; the composer attaches the device's worldbody at that pose (a fixed
+        base; a mobile base adds its own slide/hinge joints below it)."""
+        return None
+
+    def reset_pose(self, structure: Mapping[str, float]) -> Mapping[str, float]:
+        """Device joint (unprefixed name) -> qpos written at every reset, before ``reach``."""
+        return {}
+
+    def hand_sites(self) -> Mapping[str, str]:
+        """Canonical hand name ("hand_r", "hand_l") -> device site (unprefixed) that grips an object."""
+        return {}
+
+    def reach(self, model, data, prefix: str, targets: Mapping[str, np.ndarray]) -> None:
+        """At reset, after the objects are placed: move the device's joints so that each hand site
+        (``hand_sites``) comes close to its world target (e.g. inverse kinematics).  Default: no-op."""
+
 
 @dataclasses.dataclass
 class HumanGeometry:
@@ -201,6 +229,66 @@ class HumanGeometry:
 
     def dir_in(self, segment: str, world_dir) -> np.ndarray:
         return self.segment_rot[segment].T @ np.asarray(world_dir)
+
+
+@dataclasses.dataclass(frozen=True)
+class Placement:
+    """A world pose in the human's heading frame at its neutral pose: ``forward`` (m, along
+    HumanGeometry.forward from the pelvis), ``right`` (m, along outward["r"]), ``up`` (m above the
+    floor) and ``yaw`` (rad about up; 0 = the device's +x along the human's forward, pi = facing the
+    human).  :func:`world_pose` turns it into (pos, quat)."""
+    forward: float
+    right: float
+    up: float
+    yaw: float = 0.0
+
+    def world_pose(self, geometry: "HumanGeometry") -> tuple[np.ndarray, np.ndarray]:
+        f, r, u = geometry.forward, geometry.outward["r"], geometry.up
+        origin = geometry.segment_pos["pelvis"] - (geometry.segment_pos["pelvis"] @ u) * u
+        pos = origin + self.forward * f + self.right * r + self.up * u
+        heading = np.arctan2(f[1], f[0]) + self.yaw
+        quat = np.array([np.cos(heading / 2), 0.0, 0.0, np.sin(heading / 2)])
+        return pos, quat
+
+
+@dataclasses.dataclass(frozen=True)
+class Coupling:
+    """A link between a hand and a task object's handle site.
+
+    ``party``: "human" (``hand`` is a canonical human segment, e.g. "hand_r") or "device" (``hand``
+    is a key of ``Device.hand_sites``).  ``kind``: "straps" (compliant tension-only tendons, like the
+    exo cuffs: ``stiffness`` N/m and ``damping`` N s/m per strap; their tensions are the hand
+    forces), "connect" (a soft ball equality: position only) or "weld" (position and orientation);
+    equalities use ``solref`` and start active unless ``active`` is False (``data.eq_active``
+    switches them: grasp / release)."""
+    name: str
+    party: str
+    hand: str
+    site: str                   # the object's handle site (unprefixed, as in TaskObject.sites)
+    kind: str = "straps"
+    stiffness: float = 4000.0
+    damping: float = 5.0
+    prestrain: float = 0.05
+    solref: tuple[float, float] = (0.02, 1.0)
+    active: bool = True
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskObject:
+    """A rigid object that is part of a task (e.g. a box with handles).
+
+    ``build()`` returns an MjSpec or MJCF XML whose worldbody holds one free body ``body``; the
+    composer attaches it with prefix ``<name>_`` and puts that body at ``pos`` / ``quat`` (world) at
+    every reset.  ``sites`` are its handle sites (unprefixed); ``couplings`` link them to hands."""
+    name: str
+    build: Any                  # callable () -> MjSpec | str
+    body: str
+    pos: tuple[float, float, float]
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    sites: tuple[str, ...] = ()
+    couplings: tuple[Coupling, ...] = ()
+    #: linear velocity (world, m/s) at reset, e.g. a box carried by a walking human
+    vel: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 class Interface(abc.ABC):
@@ -246,6 +334,8 @@ class SimContext:
     pairs: list[JointPair]
     body_weight: float
     options: dict = dataclasses.field(default_factory=dict)
+    #: task objects in this model: name -> (object, prefixed free body name); empty without objects
+    objects: dict = dataclasses.field(default_factory=dict)
 
 
 class Controller(abc.ABC):
@@ -307,6 +397,10 @@ class Task(abc.ABC):
 
     def default_duration(self) -> float:
         return 2.0
+
+    def objects(self, human: Human, geometry: "HumanGeometry") -> Sequence[TaskObject]:
+        """Rigid objects of the task (a box to carry...) with their hand couplings; default none."""
+        return ()
 
 
 class Objective(abc.ABC):

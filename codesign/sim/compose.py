@@ -14,7 +14,7 @@ import numpy as np
 
 from ..humankit import subtree_bodies
 from ..interfaces import (CodesignError, Device, Human, HumanGeometry, Interface, Pose, Reference,
-                         SimContext)
+                         SimContext, Task, TaskObject)
 
 _FREE = mujoco.mjtJoint.mjJNT_FREE
 
@@ -60,12 +60,16 @@ class Composition:
     recompiles otherwise; both give the same model (tested)."""
 
     def __init__(self, human: Human, device: Device | None = None, interface: Interface | None = None,
-                 structure: Mapping[str, float] | None = None, reference: Reference | None = None):
+                 structure: Mapping[str, float] | None = None, reference: Reference | None = None,
+                 task: Task | None = None):
         if device is not None and interface is None:
             raise CodesignError("a device needs an interface (e.g. --interface straps)")
         self.human, self.device, self.interface, self.reference = human, device, interface, reference
+        self.task = task
         self.prefix = f"{device.name}_" if device is not None else ""
         self.geometry = measure_geometry(human)
+        # task objects (a box with handles) and their hand couplings: none for a task without objects
+        self.objects = list(task.objects(human, self.geometry)) if task is not None else []
         self.structure = dict(structure or self.default_structure())
         self._build()
 
@@ -79,8 +83,16 @@ class Composition:
             built = self.device.build(self.geometry, self.structure)
             child = built if isinstance(built, mujoco.MjSpec) else mujoco.MjSpec.from_string(built)
             child.compiler.degree = False if isinstance(built, mujoco.MjSpec) else child.compiler.degree
-            spec.attach(child, prefix=self.prefix, frame=spec.worldbody.add_frame())
+            placement = self.device.placement(self.geometry, self.structure)
+            if placement is None:   # a wearable: its free modules are placed on segments at reset
+                frame = spec.worldbody.add_frame()
+            else:                   # a world-placed device: its worldbody sits at the placement
+                pos, quat = placement.world_pose(self.geometry)
+                frame = spec.worldbody.add_frame(pos=pos, quat=quat)
+            spec.attach(child, prefix=self.prefix, frame=frame)
             self.interface.add(spec, self.prefix, self.device.attachments(), self.human)
+        if self.objects:
+            self._couplings = _add_objects(spec, self.objects, self.human, self.device, self.prefix)
         try:
             self.model = spec.compile()
         except ValueError as exc:
@@ -93,8 +105,11 @@ class Composition:
         root_body = m.jnt_bodyid[m.joint(self.human.root_joint).id]
         human_bodies = subtree_bodies(m, root_body)
         human_dofs = np.array([v for v in range(m.nv) if m.dof_bodyid[v] in human_bodies], int)
+        object_bodies = set()
+        for o in self.objects:   # task objects' DoFs belong to neither human nor device
+            object_bodies |= set(subtree_bodies(m, m.body(f"{o.name}_{o.body}").id))
         device_dofs = np.array([v for v in range(m.nv) if m.dof_bodyid[v] not in human_bodies
-                                and m.dof_bodyid[v] != 0], int)
+                                and m.dof_bodyid[v] != 0 and m.dof_bodyid[v] not in object_bodies], int)
         is_dev = [m.actuator(a).name.startswith(self.prefix) and bool(self.prefix) for a in range(m.nu)]
         human_act = np.array([a for a in range(m.nu) if not is_dev[a]], int)
         device_act = np.array([a for a in range(m.nu) if is_dev[a]], int)
@@ -108,7 +123,8 @@ class Composition:
                           human_joints={c: m.joint(n).id for c, n in self.human.joint_map.items()},
                           human_actuators=human_act, device_actuators=device_act,
                           human_dofs=human_dofs, device_dofs=device_dofs, pairs=pairs,
-                          body_weight=self.human.body_weight(m))
+                          body_weight=self.human.body_weight(m),
+                          objects={o.name: (o, f"{o.name}_{o.body}") for o in self.objects})
 
     def apply_structure(self, structure: Mapping[str, float]) -> str:
         """Set structural values; returns "in-place" or "recompiled"."""
@@ -148,10 +164,15 @@ class Composition:
         if self.device is not None:
             self._place_device(data)
             self.interface.fit(m, data, self.ctx)
+        if self.objects:
+            _place_objects(self, data)
         mujoco.mj_forward(m, data)
 
     def _place_device(self, data) -> None:
         m = self.model
+        if self.device.placement(self.geometry, self.structure) is not None:
+            for joint, value in self.device.reset_pose(self.structure).items():
+                data.qpos[m.joint(self.prefix + joint).qposadr[0]] = value
         mujoco.mj_kinematics(m, data)
         for j, seg_body in self._mount_joints:
             qa, da = m.jnt_qposadr[j], m.jnt_dofadr[j]
@@ -171,3 +192,139 @@ class Composition:
             data.qpos[m.jnt_qposadr[dj]] = data.qpos[m.jnt_qposadr[hj]]
             data.qvel[m.jnt_dofadr[dj]] = data.qvel[m.jnt_dofadr[hj]]
         mujoco.mj_kinematics(m, data)
+
+
+# -- task objects and their hand couplings (only used when a task has objects) ---------------------
+#: strap directions of a human hand coupling, from the handle up to the hand-side anchors (world, at
+#: reset): a sling of four tension-only straps inclined 45 deg (front, back, left, right)
+_SLING = np.array([[1, 0, 1], [-1, 0, 1], [0, 1, 1], [0, -1, 1]], float) / np.sqrt(2)
+_SLING_LENGTH = 0.04
+
+
+def _add_objects(spec, objects, human: Human, device: Device | None, prefix: str) -> list[dict]:
+    """Attach each task object (prefix ``<name>_``) and add its couplings: straps as tension-only
+    spring tendons from the handle site to sites on the hand segment (placed at reset), equalities
+    (connect / weld) between the device's hand body and the object body (anchors fit at reset)."""
+    out = []
+    hands = dict(device.hand_sites()) if device is not None else {}
+    for obj in objects:
+        built = obj.build()
+        child = built if isinstance(built, mujoco.MjSpec) else mujoco.MjSpec.from_string(built)
+        child.compiler.degree = False if isinstance(built, mujoco.MjSpec) else child.compiler.degree
+        op = f"{obj.name}_"
+        spec.attach(child, prefix=op, frame=spec.worldbody.add_frame())
+        for c in obj.couplings:
+            if c.site not in obj.sites:
+                raise CodesignError(f"object '{obj.name}': coupling '{c.name}' names unknown site '{c.site}'")
+            entry = {"name": f"{obj.name}_{c.name}", "coupling": c, "object": op + obj.body,
+                     "site": op + c.site}
+            if c.party == "human":
+                seg = human.segment_map.get(c.hand)
+                if seg is None:
+                    raise CodesignError(f"human '{human.name}' has no segment '{c.hand}' for coupling '{c.name}'")
+                if c.kind != "straps":
+                    raise CodesignError(f"coupling '{c.name}': human hands couple by straps only, got '{c.kind}'")
+                body = spec.body(seg)
+                tendons = []
+                for i in range(len(_SLING)):
+                    hs = f"{entry['name']}_anchor_{i}"
+                    body.add_site(name=hs, size=[0.004, 0, 0], rgba=[0.2, 1, 0.2, 1])
+                    t = spec.add_tendon(name=f"{entry['name']}_{i}", stiffness=[c.stiffness, 0, 0],
+                                        damping=[c.damping, 0, 0], springlength=[0.0, 0.01],
+                                        rgba=[0.1, 0.8, 0.1, 1], width=0.002)
+                    t.wrap_site(op + c.site)
+                    t.wrap_site(hs)
+                    tendons.append((t.name, hs))
+                entry.update(body=seg, tendons=tendons)
+            elif c.party == "device":
+                if c.hand not in hands:
+                    raise CodesignError(f"device has no hand '{c.hand}' for coupling '{c.name}' "
+                                        f"(hands: {', '.join(hands) or 'none'})")
+                site = spec.site(prefix + hands[c.hand])
+                if site is None:
+                    raise CodesignError(f"device hand site '{hands[c.hand]}' not found")
+                kind = {"connect": mujoco.mjtEq.mjEQ_CONNECT, "weld": mujoco.mjtEq.mjEQ_WELD}.get(c.kind)
+                if kind is None:
+                    raise CodesignError(f"coupling '{c.name}': device hands couple by connect or weld, got '{c.kind}'")
+                hand_body = site.parent.name
+                spec.add_equality(name=entry["name"], type=kind, objtype=mujoco.mjtObj.mjOBJ_BODY,
+                                  name1=hand_body, name2=op + obj.body, active=c.active,
+                                  data=[0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1, 0], solref=list(c.solref))
+                entry.update(body=hand_body, hand_site=prefix + hands[c.hand])
+            else:
+                raise CodesignError(f"coupling '{c.name}': party must be 'human' or 'device', got '{c.party}'")
+            out.append(entry)
+    return out
+
+
+def _place_objects(comp: "Composition", data) -> None:
+    """Objects to their task poses (at rest), device hands reached onto their handles, then every
+    coupling anchored where things are now (straps taut at their prestrain, equalities satisfied)."""
+    m = comp.model
+    for obj in comp.objects:
+        b = m.body(f"{obj.name}_{obj.body}").id
+        j = m.body_jntadr[b]
+        if j < 0 or m.jnt_type[j] != _FREE:
+            raise CodesignError(f"object '{obj.name}': body '{obj.body}' needs a free joint")
+        qa, da = m.jnt_qposadr[j], m.jnt_dofadr[j]
+        data.qpos[qa:qa + 3], data.qpos[qa + 3:qa + 7] = obj.pos, obj.quat
+        data.qvel[da:da + 6] = 0.0
+        data.qvel[da:da + 3] = obj.vel
+    mujoco.mj_kinematics(m, data)
+    targets = {e["coupling"].hand: data.site_xpos[m.site(e["site"]).id].copy()
+               for e in comp._couplings if e["coupling"].party == "device"}
+    if targets and comp.device is not None:
+        comp.device.reach(m, data, comp.prefix, targets)
+        mujoco.mj_kinematics(m, data)
+    for e in comp._couplings:
+        c, p = e["coupling"], data.site_xpos[m.site(e["site"]).id]
+        if c.party == "human":
+            hb = m.body(e["body"]).id
+            rot = data.xmat[hb].reshape(3, 3)
+            for (tendon, hs), direction in zip(e["tendons"], _SLING):
+                s = m.site(hs).id
+                m.site_pos[s] = rot.T @ (p + _SLING_LENGTH * direction - data.xpos[hb])
+                m.site_sameframe[s] = 0
+                m.tendon_lengthspring[m.tendon(tendon).id] = [0.0, _SLING_LENGTH * (1 - c.prestrain)]
+        else:
+            eq = m.equality(e["name"]).id
+            b1, b2 = m.body(e["body"]).id, m.body(e["object"]).id
+            r1, r2 = data.xmat[b1].reshape(3, 3), data.xmat[b2].reshape(3, 3)
+            point = data.site_xpos[m.site(e["hand_site"]).id]
+            if c.kind == "connect":   # anchor: the hand site, in both bodies' frames
+                m.eq_data[eq, 0:3] = r1.T @ (point - data.xpos[b1])
+                m.eq_data[eq, 3:6] = r2.T @ (point - data.xpos[b2])
+            else:                     # weld at the current relative pose (as the weld interface)
+                q1inv, rel = np.zeros(4), np.zeros(4)
+                mujoco.mju_negQuat(q1inv, data.xquat[b1])
+                mujoco.mju_mulQuat(rel, q1inv, data.xquat[b2])
+                m.eq_data[eq, 0:3] = 0.0
+                m.eq_data[eq, 3:6] = r1.T @ (data.xpos[b2] - data.xpos[b1])
+                m.eq_data[eq, 6:10] = rel
+            data.eq_active[eq] = c.active
+    mujoco.mj_kinematics(m, data)
+
+
+def coupling_forces(comp: "Composition", data) -> np.ndarray:
+    """Force (world, N) each coupling exerts on its object, one row per coupling: straps as the sum
+    of their tensions along each strap (towards the hand), equalities from their constraint force."""
+    m = comp.model
+    out = np.zeros((len(comp._couplings), 3))
+    for k, e in enumerate(comp._couplings):
+        if e["coupling"].party == "human":
+            p = data.site_xpos[m.site(e["site"]).id]
+            for tendon, hs in e["tendons"]:
+                t = m.tendon(tendon).id
+                # as MuJoCo applies it (and as the straps interface reports): spring past the rest
+                # length plus damping
+                stretch = max(data.ten_length[t] - m.tendon_lengthspring[t, 1], 0.0)
+                tension = m.tendon_stiffness[t] * stretch + m.tendon_damping[t] * data.ten_velocity[t]
+                d = data.site_xpos[m.site(hs).id] - p
+                out[k] += tension * d / max(np.linalg.norm(d), 1e-9)
+        else:
+            eq = m.equality(e["name"]).id
+            rows = np.where((data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (data.efc_id == eq))[0]
+            if len(rows) >= 3:
+                # residual = anchor1 (hand) - anchor2 (object): the object feels -f
+                out[k] = -data.efc_force[rows[:3]]
+    return out

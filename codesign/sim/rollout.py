@@ -17,12 +17,18 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from .compose import Composition
+from .compose import Composition, coupling_forces
 from ..errors import CodesignError
 from ..humankit import fallen, subtree_bodies
 from ..interfaces import Controller, Pose
 
 LOAD_JOINTS = {"hip": "hip_flexion", "knee": "knee_angle", "ankle": "ankle_angle"}
+#: upper-body load joints (docs/joint-loads.md), recorded as ``upper_joint_load`` /
+#: ``upper_joint_contact_load`` (rows named by meta ``upper_load_joints``), so that ``joint_load`` keeps
+#: its rows: shoulder (the glenohumeral elevation joint: the arm below it), elbow (the forearm and
+#: hand) per side, then ``lumbar`` (L5/S1: lumbar_extension's joint, the whole trunk above it)
+UPPER_LOAD_JOINTS = {"shoulder": "shoulder_elevation", "elbow": "elbow_flexion"}
+LUMBAR_LOAD_JOINT = "lumbar_extension"
 
 
 @dataclasses.dataclass
@@ -70,6 +76,19 @@ class Recorder:
                 j = ctx.human_joints.get(f"{canonical}_{side}")
                 if j is not None:
                     self.loads.append((f"{name}_{side}", j, m.jnt_bodyid[j]))
+        self.upper_loads = []
+        for side in "rl":
+            for name, canonical in UPPER_LOAD_JOINTS.items():
+                j = ctx.human_joints.get(f"{canonical}_{side}")
+                if j is not None:
+                    self.upper_loads.append((f"{name}_{side}", j, m.jnt_bodyid[j]))
+        if ctx.human_joints.get(LUMBAR_LOAD_JOINT) is not None:
+            j = ctx.human_joints[LUMBAR_LOAD_JOINT]
+            self.upper_loads.append(("lumbar", j, m.jnt_bodyid[j]))
+        # world-placed devices and task objects: their own keys, only when present
+        self.objects = [(name, m.body(body).id) for name, (_, body) in ctx.objects.items()]
+        self.world_device = comp.device is not None and (
+            bool(self.objects) or comp.device.placement(comp.geometry, comp.structure) is not None)
         self.rows: dict[str, list] = {}
         self.root_body = m.jnt_bodyid[m.joint(h.root_joint).id]
         self.root_dof = int(m.jnt_dofadr[m.joint(h.root_joint).id])
@@ -110,8 +129,19 @@ class Recorder:
             put("strap_tension", comp.interface.tensions(m, data))
         put("grf", self._grf(m, data))
         interseg, contact = self._joint_loads(m, data)
-        put("joint_load", interseg)
-        put("joint_contact_load", contact)
+        n_low = len(self.loads)
+        put("joint_load", interseg[:n_low])
+        put("joint_contact_load", contact[:n_low])
+        if self.upper_loads:
+            put("upper_joint_load", interseg[n_low:])
+            put("upper_joint_contact_load", contact[n_low:])
+        if self.objects:
+            put("object_pos", data.xpos[[b for _, b in self.objects]])
+            put("object_quat", data.xquat[[b for _, b in self.objects]])
+            put("coupling_force", coupling_forces(comp, data))
+        if self.world_device:
+            put("device_actuator_force", data.actuator_force[comp.ctx.device_actuators])
+            put("device_dof_q", data.qpos[m.jnt_qposadr[m.dof_jntid[comp.ctx.device_dofs]]])
         for role, ctrl in self.controllers:
             for name, value in ctrl.extras().items():
                 self.extras.setdefault(f"{role}_{name}", {})[self.n] = np.array(value, float, copy=True)
@@ -143,7 +173,7 @@ class Recorder:
           the bodies it pulls on (MuJoCo puts actuator forces of tendon transmissions into
           cfrc_ext), so the joint carries what the muscles crossing it press together, as
           OpenSim's JointReaction reports (measured: docs/joint-loads.md)."""
-        if not self.loads:
+        if not self.loads and not self.upper_loads:
             return np.zeros((0, 6)), np.zeros((0, 6))
         saved = data.actuator_force[self.muscles].copy()
         data.actuator_force[self.muscles] = 0.0      # outputs only: restored before anything reads it
@@ -154,8 +184,8 @@ class Recorder:
         return interseg, self._wrenches(m, data)
 
     def _wrenches(self, m, data) -> np.ndarray:
-        out = np.zeros((len(self.loads), 6))
-        for k, (_, j, b) in enumerate(self.loads):
+        out = np.zeros((len(self.loads) + len(self.upper_loads), 6))
+        for k, (_, j, b) in enumerate(self.loads + self.upper_loads):
             torque, force = data.cfrc_int[b, :3], data.cfrc_int[b, 3:]
             c = data.subtree_com[m.body_rootid[b]]
             p = data.xanchor[j]
@@ -186,11 +216,21 @@ class Recorder:
                 "muscle_acc0": m.actuator_acc0[self.muscles].tolist(),
                 "strap_groups": comp.interface.groups() if comp.interface else [],
                 "load_joints": [n for n, *_ in self.loads],
+                "upper_load_joints": [n for n, *_ in self.upper_loads],
                 "body_weight_n": comp.ctx.body_weight, "human": comp.human.name,
                 "forward": [float(x) for x in comp.geometry.forward],
                 "device": comp.device.name if comp.device else None,
                 "interface": comp.interface.name if comp.interface else None,
-                "timestep": float(m.opt.timestep)}
+                "timestep": float(m.opt.timestep),
+                **({"objects": [n for n, _ in self.objects],
+                    "couplings": [e["name"] for e in comp._couplings],
+                    "coupling_party": [e["coupling"].party for e in comp._couplings],
+                    "coupling_hand": [e["coupling"].hand for e in comp._couplings],
+                    "object_mass": [float(m.body_subtreemass[b]) for _, b in self.objects]}
+                   if self.objects else {}),
+                **({"device_actuators": [m.actuator(a).name for a in comp.ctx.device_actuators],
+                    "device_ctrlrange": m.actuator_ctrlrange[comp.ctx.device_actuators].tolist()}
+                   if self.world_device else {})}
 
 
 def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller | None, duration: float,

@@ -35,6 +35,9 @@ _UPPER_JOINTS = {
     **{f"wrist_flexion_{s}": f"flexion_{s}" for s in "rl"},
 }
 _UPPER_SEGMENTS = {"torso": "torso", **{f"{b}_{s}": f"{b}_{s}" for s in "rl" for b in ("humerus", "ulna", "radius")}}
+# canonical hands: the capitate (the carpal bone at the centre of the wrist-hand unit; 0.915 m high
+# at rest), which the hand's muscles and the wrist joints move
+_UPPER_SEGMENTS.update({f"hand_{s}": f"capitate_{s}" for s in "rl"})
 # Arm swing is sagittal: hold the plane of elevation forward (1.4 rad measured to move the elbow
 # forward when shoulder_elv grows).  Backward swing below 0 is clipped by the joint range.
 _SCALAR_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))

@@ -1,7 +1,7 @@
-"""Registers the collaboration tasks."""
+"""Registers the collaborative tasks (a human and a robot handling one object)."""
 from codesign import hookimpl
 
 
 @hookimpl
 def codesign_tasks():
-    return {}
+    return {"co_hold": "codesign_collab.task:CoHold"}
