@@ -43,6 +43,18 @@ def foot_geoms(model, segment_map: Mapping[str, str], name: str = "human") -> li
     return ids.tolist()
 
 
+def fit_weld(model, data, eq: int, body1: int, body2: int) -> None:
+    """Set weld equality ``eq`` to hold ``body2`` at its current pose in ``body1``'s frame.  MuJoCo's
+    relpose is body2's pose in body1's frame; the anchor is body2's origin (constraint violation 0)."""
+    r1 = data.xmat[body1].reshape(3, 3)
+    q1inv, rel = np.zeros(4), np.zeros(4)
+    mujoco.mju_negQuat(q1inv, data.xquat[body1])
+    mujoco.mju_mulQuat(rel, q1inv, data.xquat[body2])
+    model.eq_data[eq, 0:3] = 0.0
+    model.eq_data[eq, 3:6] = r1.T @ (data.xpos[body2] - data.xpos[body1])
+    model.eq_data[eq, 6:10] = rel
+
+
 def lowest_point(model, data, geoms: Iterable[int]) -> float:
     """Lowest world z over ``geoms``: exact support functions for primitives, the bounding box for
     meshes and anything else."""

@@ -14,7 +14,8 @@ import numpy as np
 
 from ..humankit import subtree_bodies
 from ..interfaces import (CodesignError, Device, Human, HumanGeometry, Interface, Pose, Reference,
-                         SimContext, Task, TaskObject)
+                         SimContext, Task)
+from ..modeltools import fit_weld
 
 _FREE = mujoco.mjtJoint.mjJNT_FREE
 
@@ -295,12 +296,7 @@ def _place_objects(comp: "Composition", data) -> None:
                 m.eq_data[eq, 0:3] = r1.T @ (point - data.xpos[b1])
                 m.eq_data[eq, 3:6] = r2.T @ (point - data.xpos[b2])
             else:                     # weld at the current relative pose (as the weld interface)
-                q1inv, rel = np.zeros(4), np.zeros(4)
-                mujoco.mju_negQuat(q1inv, data.xquat[b1])
-                mujoco.mju_mulQuat(rel, q1inv, data.xquat[b2])
-                m.eq_data[eq, 0:3] = 0.0
-                m.eq_data[eq, 3:6] = r1.T @ (data.xpos[b2] - data.xpos[b1])
-                m.eq_data[eq, 6:10] = rel
+                fit_weld(m, data, eq, b1, b2)
             data.eq_active[eq] = c.active
     mujoco.mj_kinematics(m, data)
 

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from codesign.interfaces import CodesignError, Interface
+from codesign.modeltools import fit_weld
 
 
 class Straps(Interface):
@@ -103,14 +104,7 @@ class Welds(Interface):
         mujoco.mj_kinematics(model, data)
         for name, b1, b2 in self._welds:
             e = model.equality(f"weld_{name}").id
-            i1, i2 = model.body(b1).id, model.body(b2).id
-            r1 = data.xmat[i1].reshape(3, 3)
-            q1inv, rel = np.zeros(4), np.zeros(4)
-            mujoco.mju_negQuat(q1inv, data.xquat[i1])
-            mujoco.mju_mulQuat(rel, q1inv, data.xquat[i2])
-            model.eq_data[e, 0:3] = 0.0
-            model.eq_data[e, 3:6] = r1.T @ (data.xpos[i2] - data.xpos[i1])
-            model.eq_data[e, 6:10] = rel
+            fit_weld(model, data, e, model.body(b1).id, model.body(b2).id)
 
     def tensions(self, model, data) -> np.ndarray:
         """Magnitude of each weld's constraint force (N)."""
