@@ -30,6 +30,7 @@ class TorsoSupport(Controller):
 
     def reset(self, ctx, data, t0):
         m = ctx.model
+        self._aid = np.zeros(6)          # nothing applied yet: the first recorded sample says so
         root = m.joint(ctx.human.root_joint)
         self._qa, self._da = root.qposadr[0], root.dofadr[0]
         self._body = root.bodyid[0]
