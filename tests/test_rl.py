@@ -52,10 +52,11 @@ def trained(tmp_path_factory):
     from codesign.rl.train import TrainConfig, train
     out = tmp_path_factory.mktemp("policy")
     t = time.perf_counter()
-    # the textbook gait, as in the measurements above: the learning check is about PPO, not about the
-    # gait (on the adapted gait 40 iterations gave 23.1 -> 24.6 steps: too short a run to say)
+    # the textbook gait and myo-sim's own foot contact, as in the measurements above: the learning
+    # check is about PPO, not about the gait or the feet (on the adapted gait 40 iterations gave
+    # 23.1 -> 24.6 steps; with the soft feet 30 -> 29.5 steps (2026-12-16): too short a run to say)
     s = train("myolegs", out=out, envs=32, iterations=40, synergies=8, seed=0, trials=10, quiet=True, eval_envs=8,
-              task_options={"reference": "textbook"},
+              task_options={"reference": "textbook"}, human_options={"foot_contact": "myosim"},
               train_cfg=TrainConfig(hidden=(128, 128), learning_rate=3e-4, init_std=0.3, num_steps_per_env=16,
                                     save_interval=20),
               env_cfg=EnvConfig(push_prob=0.0, episode_s=2.0))
