@@ -60,7 +60,7 @@ def test_run_store_and_determinism(tmp_path):
     b = run_optimization(tmp_path / "b", config(budget=5, seed=3), show_progress=False)
     ra, rb = check_store(tmp_path / "a", 5), check_store(tmp_path / "b", 5)
     assert [r["total"] for r in ra] == [r["total"] for r in rb]
-    assert ra[0]["total"] == pytest.approx(3.0)            # the default design normalizes to sum(w)
+    assert ra[0]["total"] == pytest.approx(4.0)            # the default design normalizes to sum(w): 4 terms
     assert a["n_evaluations"] == 5 and a["best_cost"] == b["best_cost"] <= a["default_cost"]
     best = json.loads((tmp_path / "a" / "best.json").read_text())
     assert set(best["design"]) == set(ra[0]["design"]) and {"value", "unit"} <= set(best["design"]["hip_Kpr"])
