@@ -59,6 +59,7 @@ class Checked(Controller):
         return self.inner.aid()
 
 
+@pytest.mark.slow
 def test_aid_off_applies_nothing_to_the_human():
     human = registry.create("humans", "myolegs")
     ref = registry.create("tasks", "walk").references(human, {"trials": 1})[0]
@@ -81,6 +82,7 @@ def test_options_that_reenable_support_are_refused(opts):
         registry.create("controllers", "tracking", **opts)
 
 
+@pytest.mark.slow
 def test_refused_in_one_line_on_the_command_line(tmp_path):
     proc = run_cli("simulate", "--human", "myolegs", "--device", "none", "--human-controller-options",
                    '{"aid": "off", "force_cap": 40}', "--duration", "0.1", "--out", tmp_path, check=False)

@@ -29,6 +29,7 @@ def test_unknown_device_exits_2_listing_known():
     assert "openexo" in p.stderr and "nosuch" in p.stderr
 
 
+@pytest.mark.slow
 def test_myolegs_counts_and_floor():
     h = registry.create("humans", "myolegs")
     m = h.build_spec().compile()
@@ -41,6 +42,7 @@ def test_myolegs_counts_and_floor():
     assert d.ncon >= 4   # both feet on the floor
 
 
+@pytest.mark.slow
 def test_set_pose_satisfies_couplings_and_signs():
     from codesign.interfaces import Pose
     h = registry.create("humans", "myofullbody")
@@ -57,6 +59,7 @@ def test_set_pose_satisfies_couplings_and_signs():
     assert d.xpos[knee][1] < d.xpos[hip][1] - 0.1
 
 
+@pytest.mark.slow
 def test_default_design_is_aligned(legs_exo):
     m, d = legs_exo.model, mujoco.MjData(legs_exo.model)
     legs_exo.reset(d)
@@ -91,6 +94,7 @@ def test_structure_moves_both_sides_by_expected_amount(legs_exo):
     comp.apply_structure({"hip_module_forward": 0.0, "thigh_cuff_distance": 0.20})
 
 
+@pytest.mark.slow
 def test_in_place_structure_equals_recompile(legs_exo):
     from codesign import registry
     values = {"ankle_module_rotation": 0.2, "shank_cuff_distance": 0.15, "hip_module_up": -0.02}
@@ -136,6 +140,7 @@ def test_out_of_bounds_params_cli(tmp_path):
     assert p.returncode == 2 and "hip_Kpr" in p.stderr and p.stderr.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_weld_interface_holds_at_reset(legs_exo):
     from codesign import registry
     comp = Composition(legs_exo.human, registry.create("devices", "openexo"), registry.create("interfaces", "weld"))
@@ -146,6 +151,7 @@ def test_weld_interface_holds_at_reset(legs_exo):
     assert np.abs(d.efc_pos[eq & weld_rows]).max() < 1e-9
 
 
+@pytest.mark.slow
 def test_set_pose_resets_unlisted_joints():
     from codesign.interfaces import Pose
     h = registry.create("humans", "myolegs")
@@ -156,6 +162,7 @@ def test_set_pose_resets_unlisted_joints():
     assert d.qpos[m.joint("knee_angle_r").qposadr[0]] == 0.0
 
 
+@pytest.mark.slow
 def test_set_pose_holds_clipped_coordinates_still():
     """A coordinate beyond its joint range is held at the limit with zero velocity: a reference velocity
     there drove the tracking controller into the limit (the built-in arm swing is half clipped at
@@ -173,6 +180,7 @@ def test_set_pose_holds_clipped_coordinates_still():
     assert d.qvel[m.joint("hip_flexion_r").dofadr[0]] == pytest.approx(1.5)   # in range: moves
 
 
+@pytest.mark.slow
 def test_hanging_arm_is_not_pushed_off_the_thorax():
     """myo_sim's thorax-humerus capsules overlap at every swing angle; their explicit pairs are dropped
     (the arm was held 4-5 deg out and could not follow the reference), the forearm pairs are kept."""
@@ -190,6 +198,7 @@ def test_hanging_arm_is_not_pushed_off_the_thorax():
     assert not [b for b in touching if b & arm]
 
 
+@pytest.mark.slow
 def test_lumbar_angles_are_torso_relative_to_pelvis():
     """A canonical lumbar angle turns the torso by that angle relative to the pelvis (OpenSim's one
     lumbar joint), although myofullbody spreads it over five coupled vertebrae; the recorder reads the

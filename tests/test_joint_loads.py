@@ -63,6 +63,7 @@ def test_hanging_leg_carries_its_own_weight(legs):
         assert np.hypot(f[0], f[1]) < 0.02 * _subtree_weight(comp, f"hip_flexion_{side}"), (name, f, w)
 
 
+@pytest.mark.slow
 def test_standing_leg_carries_ground_force_minus_its_weight(legs):
     """Standing under the support harness (feet on the floor): per side, joint force = weight of the
     subtree below minus that foot's ground force (quiet stance, within 1 % BW); with the muscles' pull

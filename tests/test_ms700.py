@@ -62,6 +62,7 @@ def test_env_var_and_plugin(monkeypatch):
 
 # -- counts, mass, floor --------------------------------------------------------------------------
 @needs_model
+@pytest.mark.slow
 @pytest.mark.parametrize("variant, muscles, joints, equalities", [("locomotion", 100, 36, 16), ("full", 700, 85, 42)])
 def test_counts_and_mass(variant, muscles, joints, equalities, loco, full):
     h, m = loco if variant == "locomotion" else full
@@ -153,6 +154,7 @@ def _write_stl(path: Path):
 
 
 @needs_model
+@pytest.mark.slow
 def test_only_absent_meshes_dropped_and_warned_once(tmp_path):
     root = tmp_path / "ms_human_700"
     shutil.copytree(MODEL_DIR, root)

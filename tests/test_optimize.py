@@ -68,6 +68,7 @@ def test_run_store_and_determinism(tmp_path):
     assert run_cfg["budget"] == 5 and run_cfg["strategy"] == "co"
 
 
+@pytest.mark.slow
 def test_strategies_freeze_other_dims(tmp_path):
     run_optimization(tmp_path / "s", config(strategy="structure", budget=3), show_progress=False)
     rows = rows_of(tmp_path / "s")
@@ -77,6 +78,7 @@ def test_strategies_freeze_other_dims(tmp_path):
         assert any(r["design"][k] != d[k] for k in d if not k.startswith(("hip_K", "ankle_K", "elbow_K")))
 
 
+@pytest.mark.slow
 def test_resume_after_kill(tmp_path, capsys):
     d = tmp_path / "run"
     assert cli.main(["run", *FAST, "--budget", "4", "--workers", "1", "--seed", "1", "--out", str(d), "--quiet"]) == 0
@@ -107,6 +109,7 @@ def test_dask_cluster(tmp_path):
     assert s["workers"] == 2 and all(r["status"] == "ok" for r in rows)
 
 
+@pytest.mark.slow
 def test_compare(tmp_path, capsys):
     out = tmp_path / "cmp"
     assert cli.main(["compare", *FAST, "--budget", "2", "--seeds", "1", "--workers", "1", "--out", str(out),
@@ -128,6 +131,7 @@ def _bad(capsys, *argv):
     return err
 
 
+@pytest.mark.slow
 def test_bad_inputs(tmp_path, capsys):
     good = tmp_path / "good"
     assert cli.main(["run", *FAST, "--budget", "2", "--workers", "1", "--out", str(good), "--quiet"]) == 0
@@ -146,6 +150,7 @@ def test_bad_inputs(tmp_path, capsys):
     assert {p.name: p.read_bytes() for p in good.iterdir()} == before
 
 
+@pytest.mark.slow
 def test_cli_exit_code():
     proc = run_cli("run", "--strategy", "nope", "--out", "/nonexistent/x", check=False, timeout=120)
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1

@@ -307,6 +307,7 @@ def test_fit_pelvis_height_on_fake_human():
     assert fit_pelvis_height(fitted, FakeHuman()).pelvis_height_offset == pytest.approx(fitted.pelvis_height_offset)
 
 
+@pytest.mark.slow
 def test_walk_task_builtin_and_file(tmp_path):
     task = WalkTask()
     refs = task.references(FakeHuman(), {"trials": 3, "seed": 1})

@@ -78,6 +78,7 @@ def test_short_training_learns(trained):
     assert meta["num_actions"] == 8 and len(meta["muscles"]) == 80
 
 
+@pytest.mark.slow
 def test_policy_controller_in_rollout(trained, legs):
     import mujoco
     from codesign.sim.compose import Composition

@@ -69,6 +69,7 @@ class KnownPush(Controller):
         return np.r_[self.force, 0.0, 0.0, 0.0]
 
 
+@pytest.mark.slow
 def test_reported_work_equals_force_times_displacement():
     """myolegs, 150 N forward and 100 N up on the root for 0.4 s: the work the metrics report from
     the record (every 5th step, trapezoid rule) equals the force times the root's displacement."""

@@ -89,6 +89,7 @@ def installed(tmp_path_factory):
     subprocess.run(pip + ["uninstall", "-y", "-q", DIST], check=True, capture_output=True)
 
 
+@pytest.mark.slow
 def test_listed_with_its_distribution(installed):
     out = json.loads(run_cli("plugins", "--json").stdout)
     assert out["devices"]["brace"]["distribution"] == f"{DIST} 0.0.1"

@@ -84,6 +84,7 @@ def test_registered_as_human_controller():
         TrackingController(qp="osqp")
 
 
+@pytest.mark.slow
 def test_fell_helper(legs):
     m, ctx = legs.model, legs.ctx
     d = mujoco.MjData(m)
@@ -94,6 +95,7 @@ def test_fell_helper(legs):
     assert fell(ctx, d)
 
 
+@pytest.mark.slow
 def test_walks_myolegs_with_bounded_aid(legs):
     m, ctx = legs.model, legs.ctx
     ctrl = TrackingController()
@@ -139,6 +141,7 @@ def test_walks_myolegs_with_bounded_aid(legs):
     assert ctrl.extras()["qp_iterations"] >= 0
 
 
+@pytest.mark.slow
 def test_dual_qp_plans_converge_and_match_the_active_set(legs):
     """qp="dual": every plan of a myolegs walk converges, and at the first plan (same state, same
     problem) both solvers land on the same activations and aid."""
@@ -162,6 +165,7 @@ def test_dual_qp_plans_converge_and_match_the_active_set(legs):
     np.testing.assert_allclose(plans["dual"], plans["active_set"], atol=1e-6)
 
 
+@pytest.mark.slow
 def test_staged_prediction_is_bit_identical_to_copy_and_step(legs):
     """The one-step prediction reuses the last plan's position/velocity stages when the physics
     reached the same qpos/qvel; the walk must be bit for bit the one a full mj_copyData + mj_step

@@ -48,6 +48,7 @@ def test_validate_push_writes_per_force(tmp_path):
     ("name x\nendheader\ntime\thip_flexion_r\n" + "".join(f"{i / 100}\t{i % 7}\n" for i in range(200)), "missing"),
     ("name x\nendheader\ntime\thip_flexion_r\n0\t1\n0.01\t2\n", "too short"),
 ])
+@pytest.mark.slow
 def test_bad_motion_file_one_line_error(tmp_path, content, needle):
     f = tmp_path / "bad.mot"
     f.write_text(content)
@@ -59,6 +60,7 @@ def test_bad_motion_file_one_line_error(tmp_path, content, needle):
 
 @pytest.mark.parametrize("text,needle", [('{"force_cap": [1', "not valid json"), ("[1]", "expected a json object"),
                                          ('{"bogus": 1}', "unknown option")])
+@pytest.mark.slow
 def test_bad_controller_options_one_line_error(tmp_path, text, needle):
     p = run_cli("validate", "tracking", "--human", "myolegs", "--human-controller-options", text,
                 "--trials", "1", "--cycles", "0.2", "--out", tmp_path / "o", check=False)
@@ -69,6 +71,7 @@ def test_bad_controller_options_one_line_error(tmp_path, text, needle):
 
 @pytest.mark.parametrize("text,needle", [('{"adaptation": {"kne": 1}}', "adaptation"), ('{"trials": 0}', "trials"),
                                          ("[]", "expected a json object")])
+@pytest.mark.slow
 def test_bad_task_options_one_line_error(tmp_path, text, needle):
     """--task-options reaches the task, which refuses what it does not know before any simulation."""
     p = run_cli("validate", "tracking", "--human", "myolegs", "--device", "none", "--task-options", text,
