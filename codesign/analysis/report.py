@@ -66,18 +66,12 @@ def _objective(run_config: dict):
         return None               # the objective's plugin is not installed here: names only
 
 
-def term_labels(run_config: dict, evals) -> dict[str, tuple[str, str]]:
-    """cost term -> (label, unit) from the run's objective (``Objective.term_info``); without it,
-    every stored term labelled by its name."""
-    obj = _objective(run_config)
-    info = obj.term_info() if obj is not None else {}
+def term_labels(objective, evals) -> dict[str, tuple[str, str]]:
+    """cost term -> (label, unit) from the run's objective (``Objective.term_info``); without it
+    (None), every stored term labelled by its name."""
+    info = objective.term_info() if objective is not None else {}
     terms = [t for t in evals[0].get("terms", {})] if evals else []
     return {t: info.get(t, (t, "-")) for t in (list(info) or terms)}
-
-
-def diagnostic_labels(run_config: dict) -> dict[str, tuple[str, str]]:
-    obj = _objective(run_config)
-    return obj.diagnostic_info() if obj is not None else {}
 
 
 def plot_progress(evals, path: Path, labels: dict[str, tuple[str, str]]) -> dict:
@@ -299,7 +293,8 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
     md += [f"Setup: human `{cfg.get('spec', {}).get('human')}`, device `{cfg.get('spec', {}).get('device')}`, "
            f"strategy `{cfg.get('strategy')}`, budget {cfg.get('budget')}, {len(run['evals'])} evaluations.", ""]
 
-    labels = term_labels(cfg, run["evals"])
+    objective = _objective(cfg)
+    labels = term_labels(objective, run["evals"])
     numbers["progress"] = plot_progress(run["evals"], out / "progress.png", labels)
     totals = [e["total"] for e in run["evals"]]
     numbers["default_cost"], numbers["best_cost"] = float(totals[0]), float(min(totals))
@@ -311,7 +306,7 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
         md.append(f"| {labels[term][0]} ({labels[term][1]}) | {v['default']:.4g} | "
                   f"{'n/a' if v['min'] is None else format(v['min'], '.4g')} |")
     md.append("")
-    diag = diagnostic_labels(cfg)
+    diag = objective.diagnostic_info() if objective is not None else {}
     best_row = min(run["evals"], key=lambda e: e["total"])
     shown = {k: v for k, v in diag.items() if k in run["evals"][0].get("terms", {})}
     if shown:

@@ -282,7 +282,8 @@ class HipProfile(_OpenExoController):
     """Hip extension/flexion torque over percent gait (OpenExo ``franks_collins_hip``)."""
     name = "hip_profile"
     joint = "hip"
-    # the firmware's fixed-per-session values (OpenExo SDCard/hipControllers/franksCollinsHip.csv)
+    # values the firmware reads once from the SD card, not tuned per step
+    # (OpenExo SDCard/hipControllers/franksCollinsHip.csv)
     own_options: ClassVar[dict] = {"start_percent_gait": 84.0, "mid_duration": 1.6}
 
     def parameter_space(self):

@@ -34,7 +34,7 @@ from codesign.analysis.validate import start_time
 from codesign.interfaces import MAJOR_JOINTS
 from codesign.optimize.store import append_jsonl, read_jsonl
 from codesign.progress import Progress
-from codesign.sim.executors import make_executor
+from codesign.sim.executors import make_executor, map_ordered
 from codesign.sim.jobs import Job, run_job, setup_for
 from codesign.sim.spec import SetupSpec
 
@@ -95,8 +95,7 @@ def search(out: Path, budget: int, starts: int, cycles: float, workers: int, hum
             if len(replayed) == len(cands):   # logged before a kill: tell what was measured, in order
                 results = [{k: v for k, v in r.items() if k not in ("n", "adaptation")} for r in replayed]
             else:
-                futures = [executor.submit(evaluate, ad, human, starts, cycles) for ad in ads]
-                results = [f.result() for f in futures]
+                results = map_ordered(evaluate, [(ad, human, starts, cycles) for ad in ads], executor)
             for c, ad, r in zip(cands, ads, results):
                 opt.tell(c, r["cost"])
                 n += 1
