@@ -399,6 +399,11 @@ class Task(abc.ABC):
     def default_duration(self) -> float:
         return 2.0
 
+    def default_warmup(self) -> float:
+        """Seconds at the start of each optimization episode that are simulated but left out of the
+        objective (the start-up transient after reset); ``codesign run --warmup`` overrides it."""
+        return 0.0
+
     def default_objective(self) -> str:
         """The objective plugin ``codesign run`` / ``compare`` use for this task when none is named."""
         return "human_centric"

@@ -77,7 +77,8 @@ def optimize(args, out: Path) -> dict:
         raise CodesignError(f"{run_dir} already holds a run; add --resume to continue it")
     cfg = {"spec": dataclasses.asdict(spec_for(args, CONTROLLER)), "strategy": "control", "budget": args.budget,
            "workers": args.workers, "scheduler": None, "seed": args.seed,
-           "episode": {"duration": None, "cycles": args.cycles, "t0": 0.0, "trials": args.trials},
+           # the warmup is the objective's own (it also applies to the three conditions below)
+           "episode": {"duration": None, "cycles": args.cycles, "warmup": 0.0, "t0": 0.0, "trials": args.trials},
            "objective": "human_centric", "objective_options": objective_options(args)}
     return run_optimization(run_dir, cfg)
 

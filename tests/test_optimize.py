@@ -16,12 +16,12 @@ from conftest import refused, run_cli, run_cli_killed_at
 
 SPEC = dataclasses.asdict(SetupSpec(human="myolegs", device="openexo", interface="straps", task="walk",
                                     human_controller="support", task_options={"trials": 1}))
-FAST = ["--human", "myolegs", "--human-controller", "support", "--trials", "1", "--duration", "0.3"]
+FAST = ["--human", "myolegs", "--human-controller", "support", "--trials", "1", "--duration", "0.3", "--warmup", "0"]
 
 
 def config(strategy="co", budget=4, workers=1, seed=0, scheduler=None):
     return {"spec": SPEC, "strategy": strategy, "budget": budget, "workers": workers, "scheduler": scheduler,
-            "seed": seed, "episode": {"duration": 0.3, "t0": 0.0}, "objective": "human_centric",
+            "seed": seed, "episode": {"duration": 0.3, "warmup": 0.0, "t0": 0.0}, "objective": "human_centric",
             "objective_options": {}}
 
 

@@ -13,7 +13,7 @@ from codesign.optimize.engine import _loss, _make_optimizer, _tell_value, run_op
 from codesign.optimize.store import read_evaluations
 from conftest import refused, run_cli, run_cli_killed_at
 
-FAST = ["--human", "myolegs", "--human-controller", "support", "--trials", "1", "--duration", "0.3"]
+FAST = ["--human", "myolegs", "--human-controller", "support", "--trials", "1", "--duration", "0.3", "--warmup", "0"]
 TERMS = ["C_kinematic", "C_effort", "C_interaction"]
 
 

@@ -13,7 +13,7 @@ from codesign.optimize.engine import _total
 from codesign.optimize.store import read_evaluations
 from conftest import refused
 
-FAST = ["--human-controller", "support", "--trials", "1", "--duration", "0.3"]
+FAST = ["--human-controller", "support", "--trials", "1", "--duration", "0.3", "--warmup", "0"]
 #: two bodies that exist today: myolegs with its soft feet (the default) and with myo_sim's own contact
 BODIES = [{"human": "myolegs", "label": "soft feet"},
           {"human": "myolegs", "human_options": {"foot_contact": "myosim"}, "label": "myosim feet"}]

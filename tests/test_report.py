@@ -8,7 +8,7 @@ from codesign.analysis.report import min_so_far
 from codesign.optimize.store import read_jsonl
 from conftest import run_cli
 
-FAST = ["--human", "myolegs", "--human-controller", "support", "--duration", "0.3", "--trials", "2", "--quiet"]
+FAST = ["--human", "myolegs", "--human-controller", "support", "--duration", "0.3", "--warmup", "0", "--trials", "2", "--quiet"]
 
 
 @pytest.fixture(scope="module")

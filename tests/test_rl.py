@@ -173,7 +173,7 @@ def test_policy_is_the_evaluator_of_codesign_run(trained, tmp_path):
     from conftest import run_cli
     out_dir, _ = trained
     run_cli("run", "--human", "myolegs", "--human-controller", "policy", "--policy", out_dir, "--budget", "3",
-            "--workers", "2", "--duration", "0.3", "--out", tmp_path / "run", "--quiet", timeout=300)
+            "--workers", "2", "--duration", "0.3", "--warmup", "0", "--out", tmp_path / "run", "--quiet", timeout=300)
     rows = [json.loads(line) for line in (tmp_path / "run" / "evaluations.jsonl").read_text().splitlines()]
     assert len(rows) == 3 and all(r["status"] in ("ok", "fell") for r in rows)
     assert len({r["worker"] for r in rows}) >= 1

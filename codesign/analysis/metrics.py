@@ -45,6 +45,17 @@ def _mask(record, meta, warmup: float) -> np.ndarray:
     return t >= t[0] + warmup - 1e-12
 
 
+def after_warmup(record, meta, warmup: float) -> dict:
+    """The record without its first ``warmup`` s: every per-sample array cut the same way (an
+    objective then sees only the measured part of an episode).  Unchanged if fewer than two samples
+    would remain (an episode that failed during the warmup keeps all it has)."""
+    t = _time(record, meta)
+    keep = _mask(record, meta, warmup)
+    if warmup <= 0 or keep.sum() < 2:
+        return dict(record)
+    return {k: (np.asarray(v)[keep] if np.ndim(v) and len(v) == len(t) else v) for k, v in record.items()}
+
+
 def _dt(record, meta) -> float:
     if meta.get("dt"):
         return float(meta["dt"])

@@ -17,6 +17,9 @@ def add_episode_args(p) -> None:
     """Options of the evaluation episodes and the objective (run and compare)."""
     p.add_argument("--cycles", type=float, default=None, help="gait cycles per episode (default: task's duration)")
     p.add_argument("--duration", type=float, default=None, help="episode length in s (overrides --cycles)")
+    p.add_argument("--warmup", type=float, default=None,
+                   help="s simulated before each episode's measured part and left out of the objective "
+                        "(default: the task's; walk: a quarter gait cycle)")
     p.add_argument("--trials", type=int, default=1, help="reference variants averaged per evaluation (default 1)")
     p.add_argument("--budget", type=int, default=300, help="number of evaluations, default design included (300)")
     add_execution_args(p)
@@ -59,7 +62,8 @@ def config(args, strategy: str, seed: int) -> dict:
             raise CodesignError(f"--weights must be comma-separated numbers, got '{args.weights}'") from None
     cfg = {"spec": dataclasses.asdict(spec), "strategy": strategy, "budget": args.budget,
            "workers": args.workers, "scheduler": args.scheduler, "seed": seed,
-           "episode": {"duration": args.duration, "cycles": args.cycles, "t0": 0.0, "trials": args.trials},
+           "episode": {"duration": args.duration, "cycles": args.cycles, "warmup": args.warmup, "t0": 0.0,
+                       "trials": args.trials},
            "objective": args.objective or _task_objective(spec.task), "objective_options": opts}
     population = _population(args)
     if population:

@@ -60,6 +60,9 @@ def check_config(cfg: dict) -> None:
     d = cfg.get("episode", {}).get("duration")
     if d is not None and not (isinstance(d, (int, float)) and math.isfinite(d) and d > 0):
         raise CodesignError(f"episode duration must be > 0 s, got {d!r}")
+    w = cfg.get("episode", {}).get("warmup")
+    if w is not None and not (isinstance(w, (int, float)) and math.isfinite(w) and w >= 0):
+        raise CodesignError(f"--warmup must be >= 0 s, got {w!r}")
     pop.check_population(cfg.get("population"))
     if cfg.get("pareto") is not None:
         if cfg.get("strategy") == "staged":
@@ -222,6 +225,10 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
         period = getattr(setup.references[0], "period", None)
         episode["duration"] = float(cycles * period) if cycles and period else float(setup.task.default_duration())
         cfg["episode"]["duration"] = episode["duration"]
+    if episode.get("warmup") is None:
+        # fixed in run.json; a run stored before warmups existed resumes without one
+        episode["warmup"] = 0.0 if resume else float(setup.task.default_warmup())
+        cfg["episode"]["warmup"] = episode["warmup"]
     if cfg["strategy"] == "staged" and cfg.get("stage1_budget") is None:
         cfg["stage1_budget"] = default_stage1_budget(cfg["budget"])    # fixed in run.json: resume keeps it
     if not resume and cfg.get("pareto") is not None:

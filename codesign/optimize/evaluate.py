@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from .. import registry
+from ..analysis import metrics
 from ..sim import jobs
 from ..sim.executors import one_line
 from ..sim.jobs import Job, run_job, setup_for
@@ -41,7 +42,8 @@ def get_objective(name: str, options: dict | None = None):
 def evaluate(spec: dict, design: dict, episode: dict) -> dict:
     """Simulate ``design`` on the setup ``spec`` and return its objective terms.  Never raises.
 
-    ``episode``: duration (s), t0 (s, default 0), trials (how many of the task's references to
+    ``episode``: duration (s, the measured part), warmup (s simulated before it and left out of the
+    objective; default 0), t0 (s, default 0), trials (how many of the task's references to
     average over; default all), objective, objective_options, bodies (a population run's number of
     bodies: how many setups a worker keeps).  Returns terms, status ("ok", "fell",
     "diverged", "error"), reason, survived (fraction of the simulated time survived), wall_s, worker."""
@@ -52,7 +54,8 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
         jobs.keep_setups(int(episode.get("bodies") or 1))
         setup = get_setup(spec)
         objective = get_objective(episode.get("objective", "human_centric"), episode.get("objective_options"))
-        duration = float(episode["duration"])
+        warmup = float(episode.get("warmup") or 0.0)
+        duration = float(episode["duration"]) + warmup
         n = len(setup.references)
         if episode.get("trials"):
             n = max(1, min(n, int(episode["trials"])))
@@ -61,7 +64,7 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
             record, meta = run_job(SetupSpec(**spec), Job(trial=i, t0=float(episode.get("t0", 0.0)),
                                                          duration=duration, design=design))
             sim += float(meta["duration_s"])
-            per.append(objective.terms(record, meta))
+            per.append(objective.terms(metrics.after_warmup(record, meta, warmup), meta))
             if meta["fell"] or meta["diverged"]:
                 out["status"] = "diverged" if meta["diverged"] else "fell"
                 out["reason"] = f"trial {i}: {meta['reason']}"

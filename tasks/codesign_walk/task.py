@@ -352,3 +352,11 @@ class WalkTask(Task):
 
     def default_duration(self) -> float:
         return 2.0 * self._base(self.options)[0].period
+
+    def default_warmup(self) -> float:
+        # A walker put on the reference pose and speed at t0 (a device's modules placed on the
+        # segments) starts with a transient: the largest strap force of a one-cycle episode, 56 N at
+        # 2 % of the cycle, was 1.8x the largest of the next cycle (myolegs + OpenExo,
+        # docs/optimizer-notes.md), and it was what the interaction term optimized.  A quarter
+        # cycle is simulated before the objective looks.
+        return 0.25 * self._base(self.options)[0].period
