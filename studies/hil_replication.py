@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from codesign.cli.options import json_object
 from codesign.errors import CodesignError
 from codesign.optimize.engine import run_optimization
 from codesign.optimize.store import design_of, read_evaluations, write_json_atomic
@@ -55,13 +56,17 @@ def parse(argv):
                    "evaluation (default 5)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--human-controller-options", default=None, metavar="JSON",
+                   help="options of the tracking controller as a JSON object, e.g. '{\"wa\": 20}' "
+                        "(a resumed run keeps the ones it started with)")
     return p.parse_args(argv)
 
 
 def spec_for(args, controller: str) -> SetupSpec:
     return SetupSpec(human=args.human, device="openexo", interface="straps", task="walk",
                      human_controller="tracking", device_controller=controller,
-                     task_options={"trials": max(args.trials, args.eval_trials)})
+                     task_options={"trials": max(args.trials, args.eval_trials)},
+                     human_controller_options=dict(args.hc_options))
 
 
 def objective_options(args) -> dict:
@@ -97,11 +102,12 @@ def condition(args, controller: str, design: dict, label: str, objective, durati
     jobs = [Job(trial=i, duration=duration, design=design) for i in range(args.eval_trials)]
     print(f"[hil] evaluating {label}: {args.eval_trials} trials x {duration:.2f} s", flush=True)
     results = run_jobs(spec, jobs, workers=args.workers)
-    per, fell = [], 0
-    for record, meta in results:
+    per, fell, kept = [], 0, []
+    for i, (record, meta) in enumerate(results):
         if meta.get("fell") or meta.get("diverged"):
             fell += 1
             continue
+        kept.append(i)
         terms = objective.terms(record, meta)
         mass = meta["body_weight_n"] / 9.81
         t = np.asarray(record["t"])
@@ -116,8 +122,26 @@ def condition(args, controller: str, design: dict, label: str, objective, durati
     out = {"label": label, "controller": controller, "design": design, "trials": args.eval_trials, "fell": fell}
     for k in (per[0] if per else {}):
         v = np.array([p[k] for p in per], float)
-        out[k] = {"mean": float(v.mean()), "sd": float(v.std(ddof=1)) if len(v) > 1 else 0.0}
+        out[k] = {"mean": float(v.mean()), "sd": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
+                  "per_trial": dict(zip(map(str, kept), v.tolist()))}
     return out
+
+
+def paired_change(cond: dict, zero: dict, key: str = "metabolic_w_kg") -> dict:
+    """Per-trial change of ``key`` against zero torque on the trials both walked (the same start
+    phase and reference in both): percent changes, their mean and sd, and the paired tests of
+    :func:`codesign.analysis.statistics.paired_comparison` on the raw values."""
+    from codesign.analysis.statistics import paired_comparison
+    a, b = cond.get(key, {}).get("per_trial", {}), zero.get(key, {}).get("per_trial", {})
+    trials = sorted(set(a) & set(b), key=int)
+    if len(trials) < 2:
+        return {"trials": len(trials)}
+    x, y = np.array([a[t] for t in trials]), np.array([b[t] for t in trials])
+    pct = 100.0 * (x / y - 1.0)
+    test = paired_comparison(x, y, n_boot=2000)
+    return {"trials": len(trials), "pct": pct.tolist(), "pct_mean": float(pct.mean()), "pct_sd": float(pct.std(ddof=1)),
+            "n_lower": int((x < y).sum()), "sign_test_p": test["sign_test_p"], "wilcoxon_p": test["wilcoxon_p"],
+            "min_attainable_p": test["min_attainable_p"]}
 
 
 def profile_plot(conditions, path: Path) -> None:
@@ -154,7 +178,7 @@ def fmt(c, k, digits=3):
     return "fell" if v is None else f"{v['mean']:.{digits}g} ± {v['sd']:.2g}"
 
 
-def table(conditions, change) -> str:
+def table(conditions, change, paired=None) -> str:
     rows = ["| condition | peak torque (N m/kg) | peak / rise / fall time (% gait) | net metabolic (W/kg) | "
             "muscle effort (N² s) | peak ankle moment (N m/kg) | tracking (rad) | aid RMS (BW) | falls |",
             "|---|---|---|---|---|---|---|---|---|"]
@@ -169,6 +193,12 @@ def table(conditions, change) -> str:
     rows += ["", f"Net metabolic rate vs zero torque: generic {change['generic']:+.1f} %, optimized "
              f"{change['optimized']:+.1f} % (published: {PUBLISHED['metabolic_change_vs_zero_pct']:+.1f} %, "
              f"{PUBLISHED['source']})."]
+    for name, p in (paired or {}).items():
+        if p.get("trials", 0) >= 2:
+            rows.append(f"Paired over the {p['trials']} trials both walked, {name}: {p['pct_mean']:+.1f} ± "
+                        f"{p['pct_sd']:.1f} % (lower on {p['n_lower']} of {p['trials']}; sign test p = "
+                        f"{p['sign_test_p']:.3g}, Wilcoxon p = {p['wilcoxon_p']:.3g}, smallest attainable "
+                        f"{p['min_attainable_p']:.3g}).")
     return "\n".join(rows)
 
 
@@ -178,6 +208,10 @@ def main(argv=None) -> int:
     try:
         if args.budget <= 0 or args.eval_trials <= 0 or args.cycles <= 0:
             raise CodesignError("--budget, --eval-trials and --cycles must be > 0")
+        args.hc_options = json_object(args.human_controller_options, "--human-controller-options")
+        stored = out / "optimization" / "run.json"
+        if args.resume and stored.exists():
+            args.hc_options = json.loads(stored.read_text())["spec"].get("human_controller_options", {})
         out.mkdir(parents=True, exist_ok=True)
         summary = optimize(args, out)
         rows = read_evaluations(out / "optimization")
@@ -194,12 +228,14 @@ def main(argv=None) -> int:
         zero = conds[0].get("metabolic_w_kg", {}).get("mean", math.nan)
         change = {c["label"].split()[0]: 100.0 * (c.get("metabolic_w_kg", {}).get("mean", math.nan) / zero - 1.0)
                   for c in conds[1:]}
+        paired = {c["label"].split()[0]: paired_change(c, conds[0]) for c in conds[1:]}
         result = {"optimization": summary, "best_evaluation": best["id"], "conditions": conds,
-                  "metabolic_change_vs_zero_pct": change, "published": PUBLISHED,
-                  "protocol": {k: getattr(args, k) for k in ("human", "budget", "cycles", "warmup", "trials",
-                                                             "eval_trials", "seed")}}
+                  "metabolic_change_vs_zero_pct": change, "paired_vs_zero": paired, "published": PUBLISHED,
+                  "protocol": {**{k: getattr(args, k) for k in ("human", "budget", "cycles", "warmup", "trials",
+                                                                "eval_trials", "seed")},
+                               "human_controller_options": dict(args.hc_options)}}
         write_json_atomic(out / "results.json", result)
-        (out / "table.md").write_text(table(conds, change) + "\n")
+        (out / "table.md").write_text(table(conds, change, paired) + "\n")
         profile_plot(conds, out / "profiles.png")
     except CodesignError as e:
         print(f"hil_replication: error: {e}", file=sys.stderr)
