@@ -27,7 +27,9 @@ def main():
     spec = ({"human": "myofullbody", "human_controller": "tracking"} if a.full
             else {"human": "myolegs", "human_controller": "support"})
     spec.update(device="openexo", interface="straps", task="walk", task_options={"trials": a.trials})
-    episode = {"duration": a.duration, "cycles": None if a.duration else 1.0, "t0": 0.0, "trials": a.trials}
+    # no warmup: evaluations per second of the stored rows count the measured episode only
+    episode = {"duration": a.duration, "cycles": None if a.duration else 1.0, "warmup": 0.0, "t0": 0.0,
+               "trials": a.trials}
     rates = {}
     for workers in (1, a.workers):
         with tempfile.TemporaryDirectory() as tmp:
