@@ -117,3 +117,19 @@ def test_metabolic_term_is_recorded_and_weighted_on_request():
     assert on.total({**base, "C_effort": 200.0}, base) == pytest.approx(on.total(base, base))  # effort off
     with pytest.raises(Exception, match="unknown metabolic model"):
         registry.create("objectives", "human_centric", metabolic_model="nope")
+
+
+def test_interaction_reads_the_peak_or_every_cuff():
+    """interaction="peak": the largest strap force anywhere; "cuff_mean": each cuff's peak, averaged
+    over cuffs (a cuff far below the largest one still counts)."""
+    t = np.linspace(0, 1, 11)
+    tension = np.zeros((11, 3))
+    tension[5, 0], tension[2, 1], tension[7, 2] = 40.0, 10.0, 4.0     # cuff a: straps 0 and 1, cuff b: strap 2
+    meta = {"body_weight_n": BW, "human_joints": [], "muscles": [], "strap_groups": ["a", "a", "b"]}
+    rec = {**_record([0] * 6, [0] * 6, t), "muscle_force": np.ones((11, 1)), "strap_tension": tension}
+    peak = registry.create("objectives", "human_centric").terms(rec, meta)["C_interaction"]
+    mean = registry.create("objectives", "human_centric", interaction="cuff_mean")
+    assert peak == pytest.approx(40.0) and mean.terms(rec, meta)["C_interaction"] == pytest.approx(22.0)
+    assert "each cuff" in mean.term_info()["C_interaction"][0]
+    with pytest.raises(Exception, match="interaction must be one of"):
+        registry.create("objectives", "human_centric", interaction="sum")

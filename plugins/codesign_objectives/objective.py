@@ -4,7 +4,9 @@ support the human needed, each normalized by the default design's value.
 terms (per episode, averaged over trials by the optimizer):
   C_kinematic   mean over joints of the RMS joint tracking error, rad  (metrics.tracking_error)
   C_effort      time integral of the sum of squared muscle forces, N^2 s (metrics.muscle_effort)
-  C_interaction peak strap tension, N (metrics.peak_strap_force)
+  C_interaction peak strap tension, N (metrics.peak_strap_force); with ``interaction="cuff_mean"``
+                the mean over cuffs of each cuff's peak, so every cuff counts, not only the one
+                with the largest force
   C_support     RMS balance-aid force + RMS aid moment per metre, N (metrics.support_cost): a design
                 that makes the human lean on the aid costs more; 0 for an aid-free human controller
   C_metabolic   net metabolic rate of the muscles, W/kg (codesign.analysis.metabolics, Umberger 2010
@@ -34,6 +36,11 @@ TERM_INFO = {"C_kinematic": ("mean joint tracking error", "rad"),
              "C_interaction": ("peak strap force", "N"),
              "C_support": ("external support (aid force RMS + moment RMS / 1 m)", "N"),
              "C_metabolic": ("net metabolic rate", "W/kg")}
+#: how C_interaction reads the strap tensions: option value -> (label, function of peak_strap_force's result)
+INTERACTION = {"peak": ("peak strap force", lambda ps: ps["peak_n"]),
+               "cuff_mean": ("mean over cuffs of each cuff's peak strap force",
+                             lambda ps: (sum(v["peak_n"] for v in ps["per_cuff"].values()) / len(ps["per_cuff"])
+                                         if ps["per_cuff"] else float("nan")))}
 #: diagnostics recorded with every evaluation (no weight): term -> (metrics.aid_* key, label, unit)
 AID_DIAGNOSTICS = {"aid_force_rms_bw": ("force_rms_bw", "aid force RMS", "BW"),
                    "aid_forward_mean_bw": ("forward_mean_bw", "aid mean forward force", "BW"),
@@ -47,7 +54,7 @@ class HumanCentric(Objective):
     name = "human_centric"
 
     def __init__(self, weights=(1.0, 1.0, 1.0, 1.0), warmup: float = 0.0, penalty_scale: float = 10.0,
-                 metabolic_weight: float = 0.0, metabolic_model: str = "umberger2010"):
+                 metabolic_weight: float = 0.0, metabolic_model: str = "umberger2010", interaction: str = "peak"):
         try:
             weights = tuple(float(w) for w in weights)
         except (TypeError, ValueError):
@@ -67,6 +74,9 @@ class HumanCentric(Objective):
         if metabolic_model not in metabolics.MODELS:
             raise CodesignError(f"unknown metabolic model {metabolic_model!r} (known: {', '.join(metabolics.MODELS)})")
         self.metabolic_model = metabolic_model
+        if interaction not in INTERACTION:
+            raise CodesignError(f"human_centric interaction must be one of {', '.join(INTERACTION)}, got {interaction!r}")
+        self.interaction = interaction
         self.warmup = float(warmup)
         self.penalty_scale = float(penalty_scale)
 
@@ -74,7 +84,7 @@ class HumanCentric(Objective):
         kin = metrics.tracking_error(record, meta, warmup=self.warmup)["rms_rad"] if "ref_q" in record \
             else float("nan")
         eff = metrics.muscle_effort(record, meta, warmup=self.warmup)
-        inter = metrics.peak_strap_force(record, meta, warmup=self.warmup)["peak_n"]
+        inter = INTERACTION[self.interaction][1](metrics.peak_strap_force(record, meta, warmup=self.warmup))
         sup = metrics.support_cost(record, meta, warmup=self.warmup)
         aid = {**metrics.aid_summary(record, meta, warmup=self.warmup),
                **metrics.aid_work(record, meta, warmup=self.warmup)}
@@ -88,7 +98,7 @@ class HumanCentric(Objective):
         return self.normalized_sum(self.weights + (self.metabolic_weight,), TERMS, terms, baseline)
 
     def term_info(self) -> dict[str, tuple[str, str]]:
-        return dict(TERM_INFO)
+        return {**TERM_INFO, "C_interaction": (INTERACTION[self.interaction][0], "N")}
 
     def diagnostic_info(self) -> dict[str, tuple[str, str]]:
         return {name: (label, unit) for name, (_, label, unit) in AID_DIAGNOSTICS.items()}
