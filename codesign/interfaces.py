@@ -458,6 +458,14 @@ class Objective(abc.ABC):
         return float(scale * n_terms + scale * (1.0 - f))
 
     @staticmethod
+    def term_value(x) -> float:
+        """``x`` as a float for a terms dict, NaN where it is not a number (a missing metric)."""
+        try:
+            return float(x)
+        except (TypeError, ValueError):
+            return float("nan")
+
+    @staticmethod
     def normalized_sum(weights, names, terms: Mapping[str, float], baseline: Mapping[str, float] | None) -> float:
         """sum of w * term / baseline over ``names`` (a term whose baseline is missing, zero or
         non-finite enters un-normalized; a non-finite term is left out): the usual ``total``."""

@@ -90,9 +90,9 @@ class HumanCentric(Objective):
                **metrics.aid_work(record, meta, warmup=self.warmup)}
         met = (metabolics.metabolic_cost(record, meta, self.metabolic_model, warmup=self.warmup)
                if "muscle_length" in record and meta.get("muscle_gainprm") else float("nan"))
-        return {"C_kinematic": _f(kin), "C_effort": _f(eff), "C_interaction": _f(inter), "C_support": _f(sup),
-                "C_metabolic": _f(met),
-                **{name: _f(aid[key]) for name, (key, _, _) in AID_DIAGNOSTICS.items()}}
+        costs = {"C_kinematic": kin, "C_effort": eff, "C_interaction": inter, "C_support": sup, "C_metabolic": met}
+        return {**{k: self.term_value(v) for k, v in costs.items()},
+                **{name: self.term_value(aid[key]) for name, (key, _, _) in AID_DIAGNOSTICS.items()}}
 
     def total(self, terms: Mapping[str, float], baseline: Mapping[str, float] | None) -> float:
         return self.normalized_sum(self.weights + (self.metabolic_weight,), TERMS, terms, baseline)
@@ -115,10 +115,3 @@ class HumanCentric(Objective):
         """Finite cost of a failed episode: penalty_scale x number of weights, plus up to
         penalty_scale more the less of the episode was survived."""
         return self.graded_penalty(self.penalty_scale, len(self.weights), fraction_survived)
-
-
-def _f(x) -> float:
-    try:
-        return float(x)
-    except (TypeError, ValueError):
-        return float("nan")

@@ -95,11 +95,11 @@ class CollabHuman(Objective):
                "C_support": metrics.support_cost(record, meta, warmup=w)}
         for name, (key, _, _) in DIAGNOSTICS.items():
             out[name] = aid[key] if key in _AID else s.get(key, float("nan"))
-        return {k: _f(v) for k, v in out.items()}
+        return {k: self.term_value(v) for k, v in out.items()}
 
     def total(self, terms: Mapping[str, float], baseline: Mapping[str, float] | None) -> float:
-        if _f(terms.get("dropped")) > 0:
-            return self.penalty(_f(terms.get("held_fraction")))
+        if self.term_value(terms.get("dropped")) > 0:
+            return self.penalty(self.term_value(terms.get("held_fraction")))
         return self.normalized_sum(self.weights, TERMS, terms, baseline)
 
     def term_info(self) -> dict[str, tuple[str, str]]:
@@ -114,10 +114,3 @@ class CollabHuman(Objective):
         """Finite cost of a failed episode (fall, divergence, dropped box): penalty_scale x number of
         terms, plus up to penalty_scale more the less of the episode went well."""
         return self.graded_penalty(self.penalty_scale, len(self.weights), fraction_survived)
-
-
-def _f(x) -> float:
-    try:
-        return float(x)
-    except (TypeError, ValueError):
-        return float("nan")
