@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from codesign.analysis import metrics
+from codesign.analysis.statistics import paired_comparison
 from codesign.cli.options import json_object
 from codesign.errors import CodesignError
 from codesign.optimize.engine import run_optimization
@@ -110,14 +112,12 @@ def condition(args, controller: str, design: dict, label: str, objective, durati
         kept.append(i)
         terms = objective.terms(record, meta)
         mass = meta["body_weight_n"] / 9.81
-        t = np.asarray(record["t"])
-        keep = t >= t[0] + args.warmup
-        torque = np.abs(np.asarray(record["device_torque"])[keep]) if "device_torque" in record else np.zeros(1)
+        cut = metrics.after_warmup(record, meta, args.warmup)
+        torque = np.abs(np.asarray(cut["device_torque"])) if "device_torque" in cut else np.zeros(1)
         per.append({"metabolic_w_kg": terms["C_metabolic"], "effort_n2s": terms["C_effort"],
                     "tracking_rad": terms["C_kinematic"], "support_n": terms["C_support"],
                     "aid_force_rms_bw": terms.get("aid_force_rms_bw", math.nan),
-                    "peak_ankle_moment_nm_kg": float(ankle_moment({k: np.asarray(v)[keep] for k, v in record.items()
-                                                                   if k == "joint_load"}, meta).mean() / mass),
+                    "peak_ankle_moment_nm_kg": float(ankle_moment(cut, meta).mean() / mass),
                     "peak_device_torque_nm_kg": float(torque.max() / mass)})
     out = {"label": label, "controller": controller, "design": design, "trials": args.eval_trials, "fell": fell}
     for k in (per[0] if per else {}):
@@ -131,7 +131,6 @@ def paired_change(cond: dict, zero: dict, key: str = "metabolic_w_kg") -> dict:
     """Per-trial change of ``key`` against zero torque on the trials both walked (the same start
     phase and reference in both): percent changes, their mean and sd, and the paired tests of
     :func:`codesign.analysis.statistics.paired_comparison` on the raw values."""
-    from codesign.analysis.statistics import paired_comparison
     a, b = cond.get(key, {}).get("per_trial", {}), zero.get(key, {}).get("per_trial", {})
     trials = sorted(set(a) & set(b), key=int)
     if len(trials) < 2:
