@@ -9,7 +9,8 @@ for the RL policy).  Factories are called with keyword options and return an ins
 matching contract in :mod:`codesign.interfaces`.
 
 Two more hooks let a plugin contribute command-line options to the setup commands (``simulate``,
-``validate``, ``run``, ``compare``), as pytest's ``pytest_addoption`` does.  A hook name that is
+``validate``, ``run``, ``compare``), as pytest's ``pytest_addoption`` does, and one lets a plugin
+fill in the options it has validated for a combination of plugins (``codesign_spec_defaults``).  A hook name that is
 not declared here is refused when plugins load (pluggy's ``check_pending``), so a misspelt hook
 fails loudly instead of being ignored.
 """
@@ -61,3 +62,12 @@ def codesign_configure_spec(args, spec):
     """Copy this plugin's parsed options from ``args`` (an ``argparse.Namespace``) into ``spec``
     (a :class:`codesign.sim.setup.SetupSpec`: its ``human_options``, ``task_options``,
     ``interface_options``, ``human_controller_options`` dicts).  Called after the core options."""
+
+
+@hookspec
+def codesign_spec_defaults(spec):
+    """Fill in the options this plugin has validated for ``spec``'s combination of plugins (e.g. a
+    human's settings for walking with a controller) where the user gave none: ``setdefault`` on the
+    spec's option dicts, never overwriting a given value (an explicit ``None`` counts as given).
+    The setup commands call it on every new setup, after :func:`codesign_configure_spec`; a resumed
+    run keeps the options stored in its run.json.  Python callers: ``registry.apply_spec_defaults``."""

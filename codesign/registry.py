@@ -78,3 +78,10 @@ def create(kind: str, name: str, **options):
 
 def names(kind: str) -> list[str]:
     return sorted(catalogue()[kind])
+
+
+def apply_spec_defaults(spec):
+    """Let every plugin fill in the options it has validated for ``spec``'s combination
+    (hook ``codesign_spec_defaults``; only options not given).  Returns ``spec``, changed in place."""
+    plugin_manager().hook.codesign_spec_defaults(spec=spec)
+    return spec

@@ -369,7 +369,7 @@ def test_walk_task_and_its_option_come_from_the_plugin():
     from codesign.cli.options import spec_from
     assert registry.resolve(registry.catalogue()["tasks"]["walk"]["factory"]) is WalkTask
     args = build_parser().parse_args(["simulate", "--reference", "x.mot", "--out", "o"])
-    assert spec_from(args).task_options == {"reference": "x.mot"}
+    assert spec_from(args).task_options["reference"] == "x.mot"
     args = build_parser().parse_args(["simulate", "--out", "o"])
     assert "reference" not in spec_from(args).task_options
 

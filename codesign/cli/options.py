@@ -53,7 +53,9 @@ def add_execution_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
 
 
-def spec_from(args) -> SetupSpec:
+def spec_from(args, defaults: bool = True) -> SetupSpec:
+    """The setup the parsed options describe; ``defaults``: then the plugins' validated defaults
+    (``registry.apply_spec_defaults``; a caller that changes the human afterwards applies them itself)."""
     spec = SetupSpec(human=args.human, device=None if args.device in (None, "none") else args.device,
                      interface=args.interface, task=args.task, human_controller=args.human_controller,
                      device_controller=args.device_controller,
@@ -66,7 +68,7 @@ def spec_from(args) -> SetupSpec:
                      device_controller_options=json_object(args.device_controller_options,
                                                            "--device-controller-options"))
     registry.plugin_manager().hook.codesign_configure_spec(args=args, spec=spec)
-    return spec
+    return registry.apply_spec_defaults(spec) if defaults else spec
 
 
 def positive(value, flag: str, kind=int):

@@ -7,7 +7,9 @@ import dataclasses
 import json
 from pathlib import Path
 
+from .. import registry
 from ..errors import CodesignError
+from ..sim.spec import SetupSpec
 from .options import add_execution_args, add_setup_args, json_object, spec_from
 
 STRATEGIES = ("co", "control", "structure", "staged")     # codesign.optimize.engine.STRATEGIES (tested equal)
@@ -37,13 +39,12 @@ def add_episode_args(p) -> None:
 
 def _task_objective(task: str) -> str:
     """The objective a task asks for when ``--objective`` is not given (``Task.default_objective``)."""
-    from .. import registry
     return registry.create("tasks", task).default_objective()
 
 
 def config(args, strategy: str, seed: int) -> dict:
     """The run configuration (run.json) of one optimization from the parsed options."""
-    spec = spec_from(args)
+    spec = spec_from(args, defaults=False)     # defaults below, once the population names the body
     if args.trials is not None:
         if args.trials <= 0:
             raise CodesignError("--trials must be > 0")
@@ -70,6 +71,7 @@ def config(args, strategy: str, seed: int) -> dict:
         cfg["population"] = population
         first = population["humans"][0]          # the run's spec names the first body (reports, tools)
         cfg["spec"].update(human=first["human"], human_options=dict(first["human_options"]))
+    cfg["spec"] = dataclasses.asdict(registry.apply_spec_defaults(SetupSpec(**cfg["spec"])))
     pareto = _pareto(args)
     if pareto is not None:
         cfg["pareto"] = pareto
