@@ -78,3 +78,5 @@ def test_alignment_trials_start_at_validates_phases():
     phases = sorted(round((j.t0 / 1.2 + refs[i].phase) % 1.0, 9) for i, j in enumerate(jobs))
     assert phases == [i / n for i in range(n)]          # the old t0 = i/n * period gave 0, 0.5, 0, 0.5
     assert all(j.duration == pytest.approx(1.2) for j in jobs)
+    warm = alignment_jobs(refs, {}, trials=n, cycles=1.0, warmup=0.3)     # the run's warmup comes first
+    assert [j.t0 for j in warm] == [j.t0 for j in jobs] and all(j.duration == pytest.approx(1.5) for j in warm)

@@ -197,31 +197,38 @@ def plot_alignment(default, optimized, path: Path) -> dict:
     return numbers
 
 
-def alignment_jobs(refs, design: dict, trials: int, cycles: float) -> list[Job]:
+def alignment_jobs(refs, design: dict, trials: int, cycles: float, warmup: float = 0.0) -> list[Job]:
     """Trial i starts at cycle phase i / trials of reference variant i, as validate's trials do
-    (:func:`codesign.analysis.validate.start_time`: file references already carry a phase offset)."""
+    (:func:`codesign.analysis.validate.start_time`: file references already carry a phase offset),
+    and runs ``warmup`` s (the run's, cut before measuring) plus ``cycles`` periods."""
     return [Job(trial=i, t0=start_time(refs[i % len(refs)], i / trials),
-                duration=cycles * refs[i % len(refs)].period, design=design) for i in range(trials)]
+                duration=warmup + cycles * refs[i % len(refs)].period, design=design) for i in range(trials)]
 
 
-def run_alignment_trials(spec: SetupSpec, design: dict, trials: int, cycles: float, workers=None, scheduler=None):
+def run_alignment_trials(spec: SetupSpec, design: dict, trials: int, cycles: float, workers=None, scheduler=None,
+                         warmup: float = 0.0):
+    """(record, meta) per trial with the first ``warmup`` s cut, as the run's evaluations measured."""
     if not setup_for(spec).comp.ctx.pairs:     # no device joint meant to sit on a human joint: no axes
         return []
-    return run_jobs(spec, alignment_jobs(setup_for(spec).references, design, trials, cycles), workers, scheduler)
+    jobs = alignment_jobs(setup_for(spec).references, design, trials, cycles, warmup)
+    return [(metrics.after_warmup(r, m, warmup), m) for r, m in run_jobs(spec, jobs, workers, scheduler)]
 
 
 class TaskEpisodes(Mapping):
-    """Design name -> (record, meta) of one episode of it from t0 = 0 (the run's episode length),
-    for ``Task.report_figures``: simulated together when one is first read, never if none is."""
+    """Design name -> (record, meta) of one episode of it from t0 = 0 (the run's warmup, cut, and
+    episode length), for ``Task.report_figures``: simulated together when one is first read, never
+    if none is."""
 
-    def __init__(self, spec: SetupSpec, designs: dict, duration: float, workers=None, scheduler=None):
-        self.spec, self.designs, self.duration = spec, designs, float(duration)
+    def __init__(self, spec: SetupSpec, designs: dict, duration: float, workers=None, scheduler=None,
+                 warmup: float = 0.0):
+        self.spec, self.designs, self.duration, self.warmup = spec, designs, float(duration), float(warmup)
         self.workers, self.scheduler, self._done = workers, scheduler, None
 
     def __getitem__(self, name):
         if self._done is None:
-            jobs = [Job(duration=self.duration, design=d) for d in self.designs.values()]
-            self._done = dict(zip(self.designs, run_jobs(self.spec, jobs, self.workers, self.scheduler)))
+            jobs = [Job(duration=self.warmup + self.duration, design=d) for d in self.designs.values()]
+            done = run_jobs(self.spec, jobs, self.workers, self.scheduler)
+            self._done = {k: (metrics.after_warmup(r, m, self.warmup), m) for k, (r, m) in zip(self.designs, done)}
         return self._done[name]
 
     def __iter__(self):
@@ -367,9 +374,10 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
     if best is not None and cfg.get("spec"):
         spec = SetupSpec(**cfg["spec"])
         best_design = {k: (v["value"] if isinstance(v, dict) else v) for k, v in best["design"].items()}
-        default = alignment_over_cycle(run_alignment_trials(spec, {}, trials, cycles, workers, scheduler))
+        warmup = float((cfg.get("episode") or {}).get("warmup") or 0.0)     # as the run measured
+        default = alignment_over_cycle(run_alignment_trials(spec, {}, trials, cycles, workers, scheduler, warmup))
         optimized = alignment_over_cycle(run_alignment_trials(spec, best_design, trials, cycles, workers,
-                                                              scheduler))
+                                                              scheduler, warmup))
         if default:
             numbers["alignment"] = plot_alignment(default, optimized, out / "alignment.png")
             md += ["## Joint-axis alignment", "", "![alignment](alignment.png)", "",
@@ -384,7 +392,8 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
         md += ["## Optimized design", ""] + _design_table(run, best) + [""]
         task = setup_for(spec).task                 # the task's own figures (Task.report_figures)
         duration = (cfg.get("episode") or {}).get("duration") or task.default_duration()
-        designs = TaskEpisodes(spec, {"default": {}, "optimized": best_design}, duration, workers, scheduler)
+        designs = TaskEpisodes(spec, {"default": {}, "optimized": best_design}, duration, workers, scheduler,
+                               warmup)
         for title, file in task.report_figures(designs, out) or ():
             md += [f"## {title}", "", f"![{title}]({file})", ""]
         if render:
