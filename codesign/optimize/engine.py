@@ -292,7 +292,7 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
             baselines = [r["terms"] for r in results]
         if population:
             res = pop.merged(results, labels)
-            total, per_body = pop.total(objective, results, baselines, population.get("combine", "mean"), _total)
+            total, per_body = pop.total(objective, results, baselines, combine, _total)
         else:
             res = results[0]
             total = _total(objective, res, baselines[0])

@@ -124,13 +124,13 @@ def merged(results: list[dict], labels: list[str]) -> dict:
             "worker": ",".join(dict.fromkeys(str(r.get("worker")) for r in results))}
 
 
-def total(objective, results: list[dict], baselines: list[dict], how: str, body_total) -> tuple[float, list[float]]:
+def total(objective, results: list[dict], baselines: list[dict], combine, body_total) -> tuple[float, list[float]]:
     """(combined cost, per-body costs): each body's cost against its own baseline (``body_total``:
-    the engine's scalar cost of one result), combined by ``how``; a failure on any body: the worst
-    failed body's cost (its penalty)."""
+    the engine's scalar cost of one result), combined by ``combine`` (from :func:`combiner`); a
+    failure on any body: the worst failed body's cost (its penalty)."""
     per = [float(body_total(objective, r, b)) for r, b in zip(results, baselines)]
     failed = [t for r, t in zip(results, per) if r["status"] != "ok"]
-    return (max(failed) if failed else combiner(how)(per)), per
+    return (max(failed) if failed else float(combine(per))), per
 
 
 def body_rows(pop: dict, results: list[dict], per_body_totals: list[float]) -> list[dict]:
