@@ -237,7 +237,8 @@ class WalkTask(Task):
       tables / the file as they are.
     * ``trunk_lean_deg``: trunk flexion over the pelvis (deg) replacing the lumbar offset of whichever
       adaptation applies (the built-in gait's is 6.9): 24 lets the full body walk with the balance
-      aid's force capped at 8 N (``docs/aid-free-walking.md``).
+      aid's force capped at 8 N, 30 with the exoskeleton too (``docs/aid-free-walking.md``; the
+      command line's default for myofullbody with the tracking controller).
     * ``trials``: how many reference variants (default 10).
     * ``belt_speed``: "auto" (default: fitted to the human so the stance foot does not slide, any
       reference), None (the built-in gait's own speed, 1.25 m/s nominal; 1.0 m/s for treadmill
