@@ -1,0 +1,209 @@
+"""Where the Zhang-Collins profile's metabolic saving goes: an ideal joint torque against the device.
+
+The in-silico human-in-the-loop study (``studies/hil_replication.py``) finds no saving relative to
+zero torque.  This study separates three things on the same reference trials (start phases
+0, 1/n, ..., walked ``--cycles`` after ``--warmup``, net metabolic rate by Umberger 2010):
+
+* ``ideal``: the generic profile applied straight to the human's ankle DoFs (``qfrc_applied``; no
+  device, no straps, the reference clock's phase), against the same human with no torque: what the
+  human model can turn into a saving (Uchida et al. 2016 and Dembia et al. 2017 estimate ideal
+  devices this way);
+* ``exo, true phase``: the OpenExo with the controller on the reference clock's phase
+  (``phase_source: "reference"``), against the same exoskeleton at zero torque;
+* ``exo, firmware phase``: the same on the phase the firmware estimates from the simulated heel and
+  toe FSRs (the default), and optionally with a shifted profile (``--shifted PEAK,RISE,FALL``).
+
+Per condition: falls, the mean net metabolic rate and the change against its zero-torque
+condition paired by trial (trials where either fell are left out of the pairs), the lag of the
+firmware's phase estimate behind the reference clock, and the torque's mean power.
+
+    python studies/hil_diagnosis.py --out runs/hil_diagnosis [--trials 5] [--human-controller-options '{"wa": 20}']
+
+One process, every episode recorded in memory (about 15 episodes of 2.8 s on myolegs)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from codesign.analysis import metrics
+from codesign.analysis.metabolics import metabolic_rate
+from codesign.analysis.validate import start_time
+from codesign.cli.options import json_object
+from codesign.errors import CodesignError
+from codesign.interfaces import MAJOR_JOINTS, Controller
+from codesign.optimize.store import write_json_atomic
+from codesign.sim.rollout import rollout
+from codesign.sim.setup import Setup, SetupSpec
+from codesign_openexo_control.controllers import ZhangCollins, zhang_collins_torque
+
+GENERIC = {d.name: d.default for d in ZhangCollins().parameter_space()}
+
+
+def reference_percent(ref, t: float, side: str) -> float:
+    """Percent gait of ``side`` on the reference clock (phase 0 = right heel strike, left half a cycle later)."""
+    return 100.0 * ((t / float(ref.period) + float(getattr(ref, "phase", 0.0)) - (0.0 if side == "r" else 0.5)) % 1.0)
+
+
+class IdealAnkleTorque(Controller):
+    """The Zhang-Collins plantarflexion torque applied straight to the human's ankle DoFs, on the
+    reference clock: an ideal device (no mass, no straps, no sensors).  Run as the device
+    controller of a setup without a device, so the human controller's plan sees it (the rollout
+    calls the device first)."""
+    role, name = "device", "ideal_ankle"
+
+    def __init__(self, torque_Nm_kg: float, peak_time: float, rise_time: float, fall_time: float):
+        self.p = (float(torque_Nm_kg), float(peak_time), float(rise_time), float(fall_time))
+        self.work = 0.0
+
+    def reset(self, ctx, data, t0):
+        m = ctx.model
+        self.dofs = {s: int(m.jnt_dofadr[m.joint(ctx.human.joint_map[f"ankle_angle_{s}"]).id]) for s in "rl"}
+        self.mass = float(np.sum(m.body_mass))
+        self.ref, self.work = ctx.reference, 0.0
+
+    def torque(self, side: str, t: float) -> float:
+        """Plantarflexion torque (N m) at time t."""
+        return zhang_collins_torque(reference_percent(self.ref, t, side), self.p[0] * self.mass, *self.p[1:])
+
+    def __call__(self, ctx, data, t):
+        for s, d in self.dofs.items():
+            tau = self.torque(s, t)
+            data.qfrc_applied[d] = -tau        # ankle_angle is dorsiflexion-positive
+            self.work += -tau * float(data.qvel[d]) * float(ctx.model.opt.timestep)
+
+    def extras(self):
+        return {}
+
+
+def episode(setup: Setup, trial: int, trials: int, warmup: float, cycles: float, device_ctrl) -> dict:
+    setup.use_reference(trial)
+    ref = setup.references[trial]
+    duration = warmup + cycles * float(ref.period)
+    record, meta = rollout(setup.comp, setup.human_ctrl, device_ctrl, duration, t0=start_time(ref, trial / trials))
+    cut = metrics.after_warmup(record, meta, warmup)
+    joints = [j for j in meta["human_joints"] if j in MAJOR_JOINTS]
+    out = {"trial": trial, "fell": bool(meta["fell"] or meta["diverged"]),
+           "net_w_kg": float(metabolic_rate(record, meta, warmup=warmup)["mean_w_per_kg"]["net"]),
+           "joint_rms_rad": float(metrics.tracking_error(cut, meta, joints=joints)["rms_rad"])}
+    if isinstance(device_ctrl, IdealAnkleTorque):
+        out["torque_power_mean_w"] = device_ctrl.work / float(meta["duration_s"])
+    elif "device_percent_gait_r" in record:        # an OpenExo controller: its phase and power
+        t = np.asarray(record["t"], float)
+        est = np.asarray(record["device_percent_gait_r"], float)
+        keep = (t >= t[0] + warmup) & np.isfinite(est)
+        true = np.array([reference_percent(ref, x, "r") for x in t[keep]])
+        out["phase_lag_pct"] = float(np.mean((true - est[keep] + 50.0) % 100.0 - 50.0)) if keep.any() else float("nan")
+        dp = metrics.device_power(record, meta, warmup=warmup)
+        out["torque_power_mean_w"] = (dp["positive_work_j"] + dp["negative_work_j"]) / max(float(meta["duration_s"]) - warmup, 1e-9)
+    return out
+
+
+def conditions(shifted):
+    """(label, device, device controller, its options, baseline label); None for the ideal torque."""
+    rows = [("no device, no torque", None, None, {}, None),
+            ("ideal ankle torque (generic profile, true phase)", None, "ideal", GENERIC, "no device, no torque"),
+            ("exo, zero torque", "openexo", "zero", {}, None),
+            ("exo, generic profile, true phase", "openexo", "zhang_collins", {"phase_source": "reference"}, "exo, zero torque"),
+            ("exo, generic profile, firmware phase", "openexo", "zhang_collins", {}, "exo, zero torque")]
+    if shifted:
+        pk, rise, fall = shifted
+        rows.append((f"exo, profile {pk:g}/{rise:g}/{fall:g}, firmware phase", "openexo", "zhang_collins",
+                     {"peak_time": pk, "rise_time": rise, "fall_time": fall}, "exo, zero torque"))
+    return rows
+
+
+def paired(trials: list[dict], base: list[dict]) -> dict:
+    ch = [100.0 * (a["net_w_kg"] / b["net_w_kg"] - 1.0) for a, b in zip(trials, base) if not (a["fell"] or b["fell"])]
+    return {"pairs": len(ch), "mean_pct": float(np.mean(ch)) if ch else float("nan"),
+            "sd_pct": float(np.std(ch, ddof=1)) if len(ch) > 1 else float("nan"),
+            "lower_in": int(sum(c < 0 for c in ch)), "per_trial_pct": ch}
+
+
+def run(args) -> dict:
+    hc = json_object(args.human_controller_options, "--human-controller-options")
+    results: dict[str, dict] = {}
+    for label, device, dc, opts, base in conditions(args.shifted):
+        spec = SetupSpec(human=args.human, device=device, device_controller=None if dc == "ideal" else dc,
+                         device_controller_options={} if dc == "ideal" else dict(opts),
+                         task_options={"trials": args.trials}, human_controller_options=dict(hc))
+        setup = Setup(spec)
+        per = []
+        for i in range(args.trials):
+            ctrl = IdealAnkleTorque(**opts) if dc == "ideal" else setup.device_ctrl
+            per.append(episode(setup, i, args.trials, args.warmup, args.cycles, ctrl))
+            print(f"[{label}] trial {i + 1}/{args.trials}: net {per[-1]['net_w_kg']:.2f} W/kg"
+                  f"{' (fell)' if per[-1]['fell'] else ''}", file=sys.stderr, flush=True)
+        walked = [r for r in per if not r["fell"]]
+        res = {"device": device, "controller": dc, "options": opts, "trials": per,
+               "falls": len(per) - len(walked),
+               "net_w_kg_mean": float(np.mean([r["net_w_kg"] for r in walked])) if walked else float("nan")}
+        for k in ("phase_lag_pct", "torque_power_mean_w"):
+            vals = [r[k] for r in walked if k in r]
+            if vals:
+                res[k + "_mean"] = float(np.mean(vals))
+        if base:
+            res["vs"] = base
+            res["paired_change"] = paired(per, results[base]["trials"])
+        results[label] = res
+    return {"protocol": {"human": args.human, "trials": args.trials, "warmup_s": args.warmup, "cycles": args.cycles,
+                         "human_controller_options": hc, "generic": GENERIC}, "conditions": results}
+
+
+def table(out: dict) -> str:
+    lines = ["| condition | falls | net metabolic (W/kg, walked trials) | change vs its zero torque, paired (%) | "
+             "firmware phase lag (% gait) | torque mean power (W) |", "|---|---|---|---|---|---|"]
+    n = out["protocol"]["trials"]
+    for label, r in out["conditions"].items():
+        pc = r.get("paired_change")
+        change = "-" if not pc else f"{pc['mean_pct']:+.1f} ± {pc['sd_pct']:.1f} (lower in {pc['lower_in']} of {pc['pairs']})"
+        lag = r.get("phase_lag_pct_mean")
+        pw = r.get("torque_power_mean_w_mean")
+        lines.append(f"| {label} | {r['falls']}/{n} | {r['net_w_kg_mean']:.2f} | {change} | "
+                     f"{'-' if lag is None else format(lag, '+.1f')} | {'-' if pw is None else format(pw, '.1f')} |")
+    return "\n".join(lines) + "\n"
+
+
+def parse_shifted(text):
+    if not text:
+        return None
+    try:
+        pk, rise, fall = (float(x) for x in text.split(","))
+    except ValueError:
+        raise CodesignError(f"--shifted must be PEAK,RISE,FALL in % gait, got {text!r}") from None
+    ZhangCollins(peak_time=pk, rise_time=rise, fall_time=fall)      # the controller's own checks
+    return pk, rise, fall
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--human", default="myolegs")
+    ap.add_argument("--human-controller-options", default='{"wa": 20}', metavar="JSON")
+    ap.add_argument("--trials", type=int, default=5)
+    ap.add_argument("--warmup", type=float, default=0.5)
+    ap.add_argument("--cycles", type=float, default=2.0)
+    ap.add_argument("--shifted", default="48,25,8", metavar="PEAK,RISE,FALL",
+                    help="one more exo condition with this profile timing on the firmware phase ('' for none)")
+    try:
+        args = ap.parse_args(argv)
+        if args.trials < 1 or args.cycles <= 0 or args.warmup < 0:
+            raise CodesignError("--trials must be >= 1, --cycles > 0 and --warmup >= 0")
+        args.shifted = parse_shifted(args.shifted)
+        out_dir = Path(args.out)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        out = run(args)
+    except CodesignError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    write_json_atomic(out_dir / "results.json", out)
+    (out_dir / "table.md").write_text(table(out))
+    print(table(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,66 @@
+"""studies/hil_diagnosis.py: the ideal ankle torque is the documented profile on the human's ankle
+DoFs and nothing else; the paired change and the bad input."""
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+STUDY = Path(__file__).resolve().parents[1] / "studies" / "hil_diagnosis.py"
+
+
+def _study():
+    spec = importlib.util.spec_from_file_location("hil_diagnosis", STUDY)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_bad_input_is_a_one_line_error(tmp_path, capsys):
+    mod = _study()
+    for argv, words in ((["--shifted", "48,25"], "PEAK,RISE,FALL"), (["--shifted", "30,40,10"], "outside 0-100"),
+                        (["--trials", "0"], "--trials"), (["--human-controller-options", "[1]"], "JSON object")):
+        assert mod.main(["--out", str(tmp_path / "x"), *argv]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], (argv, err)
+
+
+def test_paired_change_leaves_out_falls():
+    mod = _study()
+    base = [{"net_w_kg": 10.0, "fell": False}, {"net_w_kg": 20.0, "fell": False}, {"net_w_kg": 10.0, "fell": False}]
+    cond = [{"net_w_kg": 9.0, "fell": False}, {"net_w_kg": 30.0, "fell": True}, {"net_w_kg": 11.0, "fell": False}]
+    pc = mod.paired(cond, base)
+    assert pc["pairs"] == 2 and pc["lower_in"] == 1 and pc["per_trial_pct"] == pytest.approx([-10.0, 10.0])
+    assert pc["mean_pct"] == pytest.approx(0.0)
+
+
+@pytest.mark.slow
+def test_ideal_torque_is_the_profile_on_the_ankle_dofs_only():
+    import mujoco
+
+    from codesign.sim.setup import Setup, SetupSpec
+    from codesign_openexo_control.controllers import zhang_collins_torque
+    mod = _study()
+    setup = Setup(SetupSpec(human="myolegs", device=None, task_options={"trials": 1}))
+    ctx, m = setup.comp.ctx, setup.comp.model
+    data = mujoco.MjData(m)
+    ctrl = mod.IdealAnkleTorque(**mod.GENERIC)
+    ctrl.reset(ctx, data, 0.0)
+    mass = float(np.sum(m.body_mass))
+    assert mass == pytest.approx(75.0, rel=0.05)          # myolegs' 75 kg: the torque is per body mass
+    T = float(ctx.reference.period)
+    seen = 0.0
+    for frac in np.linspace(0.0, 1.0, 21, endpoint=False):
+        t = frac * T
+        data.qfrc_applied[:] = 0.0
+        ctrl(ctx, data, t)
+        for side, dof in ctrl.dofs.items():
+            want = zhang_collins_torque(mod.reference_percent(ctx.reference, t, side), 0.25 * mass, 53.0, 25.0, 10.0)
+            assert data.qfrc_applied[dof] == pytest.approx(-want)      # plantarflexion: negative ankle angle
+            seen = max(seen, want)
+        others = np.delete(data.qfrc_applied, list(ctrl.dofs.values()))
+        assert np.all(others == 0.0)
+    assert seen == pytest.approx(0.25 * mass, rel=0.1)      # the profile's peak is reached on the 5 % grid
+    # the left side is the right half a cycle later
+    r = mod.reference_percent(ctx.reference, 0.1 * T, "r")
+    assert mod.reference_percent(ctx.reference, 0.6 * T, "l") == pytest.approx(r)
