@@ -15,7 +15,8 @@ zero torque.  This study separates three things on the same reference trials (st
 
 Per condition: falls, the mean net metabolic rate and the change against its zero-torque
 condition paired by trial (trials where either fell are left out of the pairs), the lag of the
-firmware's phase estimate behind the reference clock, and the torque's mean power.
+controller's phase behind the reference clock (median over the measured part, % gait), and the
+torque's mean power.
 
     python studies/hil_diagnosis.py --out runs/hil_diagnosis [--trials 5] [--human-controller-options '{"wa": 20}']
 
@@ -94,9 +95,11 @@ def episode(setup: Setup, trial: int, trials: int, warmup: float, cycles: float,
     elif "device_percent_gait_r" in record:        # an OpenExo controller: its phase and power
         t = np.asarray(record["t"], float)
         est = np.asarray(record["device_percent_gait_r"], float)
-        keep = (t >= t[0] + warmup) & np.isfinite(est)
+        # the median of (clock - estimate), wrapped to +-50 %: positive = the estimate lags; samples
+        # where the estimate sits at its 100 % ceiling (a step longer than expected) say nothing
+        keep = (t >= t[0] + warmup) & np.isfinite(est) & (est < 100.0)
         true = np.array([reference_percent(ref, x, "r") for x in t[keep]])
-        out["phase_lag_pct"] = float(np.mean((true - est[keep] + 50.0) % 100.0 - 50.0)) if keep.any() else float("nan")
+        out["phase_lag_pct"] = float(np.median((true - est[keep] + 50.0) % 100.0 - 50.0)) if keep.any() else float("nan")
         dp = metrics.device_power(record, meta, warmup=warmup)
         out["torque_power_mean_w"] = (dp["positive_work_j"] + dp["negative_work_j"]) / max(float(meta["duration_s"]) - warmup, 1e-9)
     return out
@@ -141,7 +144,7 @@ def run(args) -> dict:
         res = {"device": device, "controller": dc, "options": opts, "trials": per,
                "falls": len(per) - len(walked),
                "net_w_kg_mean": float(np.mean([r["net_w_kg"] for r in walked])) if walked else float("nan")}
-        for k in ("phase_lag_pct", "torque_power_mean_w"):
+        for k in ("phase_lag_pct", "torque_power_mean_w"):     # over the walked trials
             vals = [r[k] for r in walked if k in r]
             if vals:
                 res[k + "_mean"] = float(np.mean(vals))
