@@ -13,10 +13,10 @@ zero torque.  This study separates three things on the same reference trials (st
 * ``exo, firmware phase``: the same on the phase the firmware estimates from the simulated heel and
   toe FSRs (the default), and optionally with a shifted profile (``--shifted PEAK,RISE,FALL``).
 
-Per condition: falls, the mean net metabolic rate and the change against its zero-torque
-condition paired by trial (trials where either fell are left out of the pairs), the lag of the
-controller's phase behind the reference clock (median over the measured part, % gait), and the
-torque's mean power.
+Per condition: falls; the mean net metabolic rate and its change against the zero-torque condition
+paired by trial (trials where either fell are left out of the pairs); each muscle's mean power over
+all trials and its change against the zero-torque condition; the lag of the controller's phase
+behind the reference clock (median over the measured part, % gait); the torque's mean power.
 
     python studies/hil_diagnosis.py --out runs/hil_diagnosis [--trials 5] [--human-controller-options '{"wa": 20}']
 
@@ -87,8 +87,9 @@ def episode(setup: Setup, trial: int, trials: int, warmup: float, cycles: float,
     record, meta = rollout(setup.comp, setup.human_ctrl, device_ctrl, duration, t0=start_time(ref, trial / trials))
     cut = metrics.after_warmup(record, meta, warmup)
     joints = [j for j in meta["human_joints"] if j in MAJOR_JOINTS]
+    met = metabolic_rate(record, meta, warmup=warmup)
     out = {"trial": trial, "fell": bool(meta["fell"] or meta["diverged"]),
-           "net_w_kg": float(metabolic_rate(record, meta, warmup=warmup)["mean_w_per_kg"]["net"]),
+           "net_w_kg": float(met["mean_w_per_kg"]["net"]), "per_muscle_w": dict(met["per_muscle_mean_w"]),
            "joint_rms_rad": float(metrics.tracking_error(cut, meta, joints=joints)["rms_rad"])}
     if isinstance(device_ctrl, IdealAnkleTorque):
         out["torque_power_mean_w"] = device_ctrl.work / float(meta["duration_s"])
@@ -148,9 +149,12 @@ def run(args) -> dict:
             vals = [r[k] for r in walked if k in r]
             if vals:
                 res[k + "_mean"] = float(np.mean(vals))
+        res["per_muscle_w_mean"] = {k: float(np.mean([r["per_muscle_w"][k] for r in per])) for k in per[0]["per_muscle_w"]}
         if base:
             res["vs"] = base
             res["paired_change"] = paired(per, results[base]["trials"])
+            b0 = results[base]["per_muscle_w_mean"]      # all trials, falls included: where the energy goes
+            res["per_muscle_change_w"] = {k: v - b0[k] for k, v in res["per_muscle_w_mean"].items()}
         results[label] = res
     return {"protocol": {"human": args.human, "trials": args.trials, "warmup_s": args.warmup, "cycles": args.cycles,
                          "human_controller_options": hc, "generic": GENERIC}, "conditions": results}
