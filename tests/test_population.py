@@ -52,12 +52,12 @@ def test_combined_cost_and_failures():
     b2 = {"C_kinematic": 0.4, "C_effort": 300.0, "C_interaction": 10.0}
     r1 = {"status": "ok", "terms": {"C_kinematic": 0.1, "C_effort": 100.0, "C_interaction": 50.0}, "survived": 1.0}
     r2 = {"status": "ok", "terms": {"C_kinematic": 0.4, "C_effort": 600.0, "C_interaction": 10.0}, "survived": 1.0}
-    mean, per = pop.total(obj, [r1, r2], [b1, b2], "mean", _total)
+    mean, per = pop.total(obj, [r1, r2], [b1, b2], pop.combiner("mean"), _total)
     assert per == pytest.approx([2.5, 4.0]) and mean == pytest.approx(3.25)       # each body by its own baseline
-    assert pop.total(obj, [r1, r2], [b1, b2], "worst", _total)[0] == pytest.approx(4.0)
+    assert pop.total(obj, [r1, r2], [b1, b2], pop.combiner("worst"), _total)[0] == pytest.approx(4.0)
     fell = {"status": "fell", "terms": r2["terms"], "survived": 0.5, "reason": "fell at t=0.1 s"}
     for how in pop.COMBINE:
-        assert pop.total(obj, [r1, fell], [b1, b2], how, _total)[0] == pytest.approx(obj.penalty(0.5))
+        assert pop.total(obj, [r1, fell], [b1, b2], pop.combiner(how), _total)[0] == pytest.approx(obj.penalty(0.5))
     m = pop.merged([r1, fell], ["a", "b"])
     assert m["status"] == "fell" and m["reason"] == "b: fell at t=0.1 s" and m["survived"] == 0.5
     assert m["terms"]["C_effort"] == pytest.approx(350.0)
