@@ -80,3 +80,19 @@ def test_alignment_trials_start_at_validates_phases():
     assert all(j.duration == pytest.approx(1.2) for j in jobs)
     warm = alignment_jobs(refs, {}, trials=n, cycles=1.0, warmup=0.3)     # the run's warmup comes first
     assert [j.t0 for j in warm] == [j.t0 for j in jobs] and all(j.duration == pytest.approx(1.5) for j in warm)
+
+
+def test_task_episodes_simulate_the_warmup_and_cut_it(monkeypatch):
+    """Task figures see what the run's evaluations measured: warmup + episode simulated, warmup cut."""
+    from codesign.analysis import report
+    seen = []
+
+    def fake_run_jobs(spec, jobs, workers=None, scheduler=None):
+        seen.extend(jobs)
+        return [({"t": np.arange(0.0, j.duration + 1e-9, 0.1), "x": np.arange(len(np.arange(0.0, j.duration + 1e-9, 0.1)))},
+                 {"dt": 0.1}) for j in jobs]
+    monkeypatch.setattr(report, "run_jobs", fake_run_jobs)
+    eps = report.TaskEpisodes(None, {"default": {}, "optimized": {"a": 1.0}}, duration=0.3, warmup=0.2)
+    rec, _ = eps["optimized"]
+    assert [j.duration for j in seen] == [pytest.approx(0.5)] * 2 and seen[1].design == {"a": 1.0}
+    assert rec["t"][0] == pytest.approx(0.2) and len(rec["x"]) == len(rec["t"]) == 4
