@@ -7,7 +7,7 @@ zero torque.  This study separates three things on the same reference trials (st
 * ``ideal``: the generic profile applied straight to the human's ankle DoFs (``qfrc_applied``; no
   device, no straps, the reference clock's phase), against the same human with no torque: what the
   human model can turn into a saving (Uchida et al. 2016 and Dembia et al. 2017 estimate ideal
-  devices this way);
+  devices this way); and the same torque with the exoskeleton worn, its motors off;
 * ``exo, true phase``: the OpenExo with the controller on the reference clock's phase
   (``phase_source: "reference"``), against the same exoskeleton at zero torque;
 * ``exo, firmware phase``: the same on the phase the firmware estimates from the simulated heel and
@@ -111,6 +111,9 @@ def conditions(shifted):
     rows = [("no device, no torque", None, None, {}, None),
             ("ideal ankle torque (generic profile, true phase)", None, "ideal", GENERIC, "no device, no torque"),
             ("exo, zero torque", "openexo", "zero", {}, None),
+            # the device worn, its motors off, the same ideal torque on the joints: what the device's
+            # presence (mass, straps) does to the saving, apart from how it transmits torque
+            ("exo worn at zero torque + ideal ankle torque", "openexo", "ideal", GENERIC, "exo, zero torque"),
             ("exo, generic profile, true phase", "openexo", "zhang_collins", {"phase_source": "reference"}, "exo, zero torque"),
             ("exo, generic profile, firmware phase", "openexo", "zhang_collins", {}, "exo, zero torque")]
     if shifted:
@@ -131,7 +134,7 @@ def run(args) -> dict:
     hc = json_object(args.human_controller_options, "--human-controller-options")
     results: dict[str, dict] = {}
     for label, device, dc, opts, base in conditions(args.shifted):
-        spec = SetupSpec(human=args.human, device=device, device_controller=None if dc == "ideal" else dc,
+        spec = SetupSpec(human=args.human, device=device, device_controller=(("zero" if device else None) if dc == "ideal" else dc),
                          device_controller_options={} if dc == "ideal" else dict(opts),
                          task_options={"trials": args.trials}, human_controller_options=dict(hc))
         setup = Setup(spec)
