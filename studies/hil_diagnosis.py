@@ -19,6 +19,7 @@ all trials and its change against the zero-torque condition; the lag of the cont
 behind the reference clock (median over the measured part, % gait); the torque's mean power.
 
     python studies/hil_diagnosis.py --out runs/hil_diagnosis [--trials 5] [--human-controller-options '{"wa": 20}']
+                                    [--device-options '{"fit": "ideal"}']
 
 One process, every episode recorded in memory (about 15 episodes of 2.8 s on myolegs)."""
 from __future__ import annotations
@@ -132,9 +133,11 @@ def paired(trials: list[dict], base: list[dict]) -> dict:
 
 def run(args) -> dict:
     hc = json_object(args.human_controller_options, "--human-controller-options")
+    do = json_object(args.device_options, "--device-options")
     results: dict[str, dict] = {}
     for label, device, dc, opts, base in conditions(args.shifted):
-        spec = SetupSpec(human=args.human, device=device, device_controller=(("zero" if device else None) if dc == "ideal" else dc),
+        spec = SetupSpec(human=args.human, device=device, device_options=dict(do) if device else {},
+                         device_controller=(("zero" if device else None) if dc == "ideal" else dc),
                          device_controller_options={} if dc == "ideal" else dict(opts),
                          task_options={"trials": args.trials}, human_controller_options=dict(hc))
         setup = Setup(spec)
@@ -160,7 +163,8 @@ def run(args) -> dict:
             res["per_muscle_change_w"] = {k: v - b0[k] for k, v in res["per_muscle_w_mean"].items()}
         results[label] = res
     return {"protocol": {"human": args.human, "trials": args.trials, "warmup_s": args.warmup, "cycles": args.cycles,
-                         "human_controller_options": hc, "generic": GENERIC}, "conditions": results}
+                         "human_controller_options": hc, "device_options": do, "generic": GENERIC},
+            "conditions": results}
 
 
 def table(out: dict) -> str:
@@ -193,6 +197,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True)
     ap.add_argument("--human", default="myolegs")
     ap.add_argument("--human-controller-options", default='{"wa": 20}', metavar="JSON")
+    ap.add_argument("--device-options", default=None, metavar="JSON",
+                    help="options of the exoskeleton in its conditions, e.g. '{\"fit\": \"ideal\"}'")
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--warmup", type=float, default=0.5)
     ap.add_argument("--cycles", type=float, default=2.0)

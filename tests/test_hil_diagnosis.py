@@ -19,7 +19,8 @@ def _study():
 def test_bad_input_is_a_one_line_error(tmp_path, capsys):
     mod = _study()
     for argv, words in ((["--shifted", "48,25"], "PEAK,RISE,FALL"), (["--shifted", "30,40,10"], "outside 0-100"),
-                        (["--trials", "0"], "--trials"), (["--human-controller-options", "[1]"], "JSON object")):
+                        (["--trials", "0"], "--trials"), (["--human-controller-options", "[1]"], "JSON object"),
+                        (["--device-options", "{"], "--device-options")):
         assert mod.main(["--out", str(tmp_path / "x"), *argv]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and words in err[0], (argv, err)
