@@ -9,6 +9,15 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 
 
+def load_study(name: str):
+    """Import ``studies/<name>.py`` (scripts, not a package) as a module."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(name, ROOT / "studies" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def run_cli(*args, check=True, timeout=600, env=None):
     """Run the installed ``codesign`` CLI in a subprocess (what a user runs)."""
     exe = Path(sys.executable).with_name("codesign")

@@ -1,19 +1,14 @@
 """studies/hil_diagnosis.py: the ideal ankle torque is the documented profile on the human's ankle
 DoFs and nothing else; the paired change and the bad input."""
-import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-STUDY = Path(__file__).resolve().parents[1] / "studies" / "hil_diagnosis.py"
+from conftest import load_study
 
 
 def _study():
-    spec = importlib.util.spec_from_file_location("hil_diagnosis", STUDY)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_study("hil_diagnosis")
 
 
 def test_bad_input_is_a_one_line_error(tmp_path, capsys):

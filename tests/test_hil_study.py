@@ -1,18 +1,13 @@
 """studies/hil_replication.py: the three conditions, the resumable optimization and its bad input."""
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-STUDY = Path(__file__).resolve().parents[1] / "studies" / "hil_replication.py"
+from conftest import load_study
 
 
 def _study():
-    spec = importlib.util.spec_from_file_location("hil_replication", STUDY)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_study("hil_replication")
 
 
 def test_bad_input_is_a_one_line_error(tmp_path, capsys):
