@@ -169,7 +169,7 @@ def run(args) -> dict:
 
 def table(out: dict) -> str:
     lines = ["| condition | falls | net metabolic (W/kg, walked trials) | change vs its zero torque, paired (%) | "
-             "firmware phase lag (% gait) | torque mean power (W) |", "|---|---|---|---|---|---|"]
+             "controller phase lag behind the clock (% gait, median) | torque mean power (W) |", "|---|---|---|---|---|---|"]
     n = out["protocol"]["trials"]
     for label, r in out["conditions"].items():
         pc = r.get("paired_change")
