@@ -25,7 +25,6 @@ One process, every episode recorded in memory (about 15 episodes of 2.8 s on myo
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -40,14 +39,9 @@ from codesign.interfaces import MAJOR_JOINTS, Controller
 from codesign.optimize.store import write_json_atomic
 from codesign.sim.rollout import rollout
 from codesign.sim.setup import Setup, SetupSpec
-from codesign_openexo_control.controllers import ZhangCollins, zhang_collins_torque
+from codesign_openexo_control.controllers import ZhangCollins, reference_percent_gait, zhang_collins_torque
 
 GENERIC = {d.name: d.default for d in ZhangCollins().parameter_space()}
-
-
-def reference_percent(ref, t: float, side: str) -> float:
-    """Percent gait of ``side`` on the reference clock (phase 0 = right heel strike, left half a cycle later)."""
-    return 100.0 * ((t / float(ref.period) + float(getattr(ref, "phase", 0.0)) - (0.0 if side == "r" else 0.5)) % 1.0)
 
 
 class IdealAnkleTorque(Controller):
@@ -69,7 +63,7 @@ class IdealAnkleTorque(Controller):
 
     def torque(self, side: str, t: float) -> float:
         """Plantarflexion torque (N m) at time t."""
-        return zhang_collins_torque(reference_percent(self.ref, t, side), self.p[0] * self.mass, *self.p[1:])
+        return zhang_collins_torque(reference_percent_gait(self.ref, t, side), self.p[0] * self.mass, *self.p[1:])
 
     def __call__(self, ctx, data, t):
         for s, d in self.dofs.items():
@@ -100,7 +94,7 @@ def episode(setup: Setup, trial: int, trials: int, warmup: float, cycles: float,
         # the median of (clock - estimate), wrapped to +-50 %: positive = the estimate lags; samples
         # where the estimate sits at its 100 % ceiling (a step longer than expected) say nothing
         keep = (t >= t[0] + warmup) & np.isfinite(est) & (est < 100.0)
-        true = np.array([reference_percent(ref, x, "r") for x in t[keep]])
+        true = reference_percent_gait(ref, t[keep], "r")
         out["phase_lag_pct"] = float(np.median((true - est[keep] + 50.0) % 100.0 - 50.0)) if keep.any() else float("nan")
         dp = metrics.device_power(record, meta, warmup=warmup)
         out["torque_power_mean_w"] = (dp["positive_work_j"] + dp["negative_work_j"]) / max(float(meta["duration_s"]) - warmup, 1e-9)

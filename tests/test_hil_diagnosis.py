@@ -35,7 +35,7 @@ def test_ideal_torque_is_the_profile_on_the_ankle_dofs_only():
     import mujoco
 
     from codesign.sim.setup import Setup, SetupSpec
-    from codesign_openexo_control.controllers import zhang_collins_torque
+    from codesign_openexo_control.controllers import reference_percent_gait, zhang_collins_torque
     mod = _study()
     setup = Setup(SetupSpec(human="myolegs", device=None, task_options={"trials": 1}))
     ctx, m = setup.comp.ctx, setup.comp.model
@@ -51,12 +51,12 @@ def test_ideal_torque_is_the_profile_on_the_ankle_dofs_only():
         data.qfrc_applied[:] = 0.0
         ctrl(ctx, data, t)
         for side, dof in ctrl.dofs.items():
-            want = zhang_collins_torque(mod.reference_percent(ctx.reference, t, side), 0.25 * mass, 53.0, 25.0, 10.0)
+            want = zhang_collins_torque(reference_percent_gait(ctx.reference, t, side), 0.25 * mass, 53.0, 25.0, 10.0)
             assert data.qfrc_applied[dof] == pytest.approx(-want)      # plantarflexion: negative ankle angle
             seen = max(seen, want)
         others = np.delete(data.qfrc_applied, list(ctrl.dofs.values()))
         assert np.all(others == 0.0)
     assert seen == pytest.approx(0.25 * mass, rel=0.1)      # the profile's peak is reached on the 5 % grid
     # the left side is the right half a cycle later
-    r = mod.reference_percent(ctx.reference, 0.1 * T, "r")
-    assert mod.reference_percent(ctx.reference, 0.6 * T, "l") == pytest.approx(r)
+    r = reference_percent_gait(ctx.reference, 0.1 * T, "r")
+    assert reference_percent_gait(ctx.reference, 0.6 * T, "l") == pytest.approx(r)

@@ -58,6 +58,13 @@ def hermite3(x: float, nodes, peak: float, end_slope_factor: float) -> float:
     return ys[k] + s * (dy[k] + s * (b + (x - xs[k + 1]) * d))
 
 
+def reference_percent_gait(ref, t, side: str):
+    """Percent gait (0-100) of ``side`` at time ``t`` (s, or an array of times) on the reference
+    clock: phase 0 is the right heel strike, the left one half a cycle later."""
+    tau = t / float(ref.period) + float(getattr(ref, "phase", 0.0)) - (0.0 if side == "r" else 0.5)
+    return 100.0 * (tau % 1.0)
+
+
 def zhang_collins_torque(percent_gait: float, torque: float, peak_time: float, rise_time: float,
                          fall_time: float) -> float:
     """Plantarflexion torque (unit of ``torque``) at ``percent_gait`` (0-100, NaN = unknown -> 0)."""
@@ -198,9 +205,7 @@ class _OpenExoController(Controller):
 
     def phase(self, side: str, t: float) -> float:
         if self.phase_source == "reference" and self._ref is not None and getattr(self._ref, "period", None):
-            T = float(self._ref.period)
-            tau = t / T + float(getattr(self._ref, "phase", 0.0)) - (0.0 if side == "r" else 0.5)
-            return 100.0 * (tau % 1.0)
+            return reference_percent_gait(self._ref, t, side)
         return self.sensors.percent[side]
 
     def torque(self, side: str, t: float) -> float:
