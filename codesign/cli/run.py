@@ -9,7 +9,6 @@ from pathlib import Path
 
 from .. import registry
 from ..errors import CodesignError
-from ..sim.spec import SetupSpec
 from .options import add_execution_args, add_setup_args, json_object, spec_from
 
 STRATEGIES = ("co", "control", "structure", "staged")     # codesign.optimize.engine.STRATEGIES (tested equal)
@@ -44,7 +43,7 @@ def _task_objective(task: str) -> str:
 
 def config(args, strategy: str, seed: int) -> dict:
     """The run configuration (run.json) of one optimization from the parsed options."""
-    spec = spec_from(args, defaults=False)     # defaults below, once the population names the body
+    spec = spec_from(args, defaults=False)     # defaults below, once the population has named the body
     if args.trials is not None:
         if args.trials <= 0:
             raise CodesignError("--trials must be > 0")
@@ -61,17 +60,19 @@ def config(args, strategy: str, seed: int) -> dict:
             opts["weights"] = [float(w) for w in args.weights.split(",")]
         except ValueError:
             raise CodesignError(f"--weights must be comma-separated numbers, got '{args.weights}'") from None
+    objective = args.objective or _task_objective(spec.task)
+    population = _population(args)
+    if population:
+        first = population["humans"][0]          # the run's spec names the first body (reports, tools)
+        spec.human, spec.human_options = first["human"], dict(first["human_options"])
+    registry.apply_spec_defaults(spec)
     cfg = {"spec": dataclasses.asdict(spec), "strategy": strategy, "budget": args.budget,
            "workers": args.workers, "scheduler": args.scheduler, "seed": seed,
            "episode": {"duration": args.duration, "cycles": args.cycles, "warmup": args.warmup, "t0": 0.0,
                        "trials": args.trials},
-           "objective": args.objective or _task_objective(spec.task), "objective_options": opts}
-    population = _population(args)
+           "objective": objective, "objective_options": opts}
     if population:
         cfg["population"] = population
-        first = population["humans"][0]          # the run's spec names the first body (reports, tools)
-        cfg["spec"].update(human=first["human"], human_options=dict(first["human_options"]))
-    cfg["spec"] = dataclasses.asdict(registry.apply_spec_defaults(SetupSpec(**cfg["spec"])))
     pareto = _pareto(args)
     if pareto is not None:
         cfg["pareto"] = pareto
