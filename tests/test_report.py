@@ -21,7 +21,8 @@ def dirs(tmp_path_factory):
     run_cli("validate", "push", "--human", "myolegs", "--human-controller", "support", "--trials", "1",
             "--forces", "50", "--duration", "0.1", "--workers", "1", "--out", base / "vp")
     run_cli("report", base / "run", "--compare", base / "cmp", "--tracking", base / "vt", "--push", base / "vp",
-            "--trials", "2", "--cycles", "0.3", "--workers", "1", "--out", base / "rep")
+            "--trials", "2", "--cycles", "0.3", "--workers", "1", "--reference-controller", "zero",
+            "--out", base / "rep")
     return base
 
 
@@ -59,6 +60,26 @@ def test_alignment_reported_for_both_designs(dirs):
             assert np.isfinite(v["distance_m_mean"]) and 0 <= v["angle_rad_mean"] < 0.6
 
 
+@pytest.mark.slow
+def test_heldout_trials_paired_against_the_reference_controller(dirs):
+    held = json.loads((dirs / "rep" / "report.json").read_text())["heldout"]
+    assert set(held["conditions"]) == {"default", "optimized", "zero"}
+    assert all(c["trials"] == 2 for c in held["conditions"].values())
+    per = held["per_trial"]
+    for pair, (a, b) in (("optimized vs default", ("optimized", "default")), ("optimized vs zero", ("optimized", "zero"))):
+        c = held["pairs"][pair]["C_effort"]
+        walked = [(x, y) for x, y in zip(per[a], per[b]) if not (x["fell"] or y["fell"])]
+        assert c["n"] == len(walked)
+        assert c["mean_diff"] == pytest.approx(np.mean([x["C_effort"] - y["C_effort"] for x, y in walked]))
+    assert "## Held-out trials" in (dirs / "rep" / "report.md").read_text()
+
+
+def test_unknown_reference_controller_is_one_line_error(dirs):
+    p = run_cli("report", dirs / "run", "--reference-controller", "nosuch", "--out", dirs / "bad", check=False)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "nosuch" in p.stderr
+    assert not (dirs / "bad" / "report.md").exists()
+
+
 def test_report_on_non_run_dir_is_one_line_error(tmp_path):
     p = run_cli("report", tmp_path, check=False)
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "not a run directory" in p.stderr
@@ -69,7 +90,7 @@ def test_alignment_trials_start_at_validates_phases():
     alignment trials must start where validate's do, so every trial starts at a different phase."""
     from types import SimpleNamespace
 
-    from codesign.analysis.report import alignment_jobs
+    from codesign.analysis.heldout import trial_jobs as alignment_jobs
     from codesign.analysis.validate import start_time
     n = 4
     refs = [SimpleNamespace(period=1.2, phase=i / n) for i in range(n)]

@@ -6,6 +6,9 @@
   structure-only and co-optimization, from a ``codesign compare`` directory;
 * joint-axis alignment (Fig. 7): distance and angle between paired human/device axes over the gait
   cycle, default vs optimized design, mean ± sd over trials with different start phases;
+* held-out trials: the default and optimized designs (and, with ``reference_controller``, the
+  optimized structure under another device controller, e.g. ``zero``) on start phases the optimizer
+  never saw, every objective term per trial and paired changes (:mod:`codesign.analysis.heldout`);
 * tracking validation (Fig. 4) and push recovery (Fig. 5) from ``codesign validate`` directories;
 * the optimized design beside the default, with units.
 Every number in report.md is also written to report.json (the test recomputes one from the store).
@@ -29,8 +32,8 @@ from ..optimize.store import design_of, read_evaluations
 from ..sim.jobs import Job, run_jobs, setup_for
 from ..sim.rollout import rollout
 from ..sim.setup import SetupSpec
-from . import metrics
-from .validate import start_time
+from . import heldout, metrics
+from .heldout import run_trials
 
 PAIR_TYPES = ("hip", "ankle", "elbow")
 
@@ -197,23 +200,6 @@ def plot_alignment(default, optimized, path: Path) -> dict:
     return numbers
 
 
-def alignment_jobs(refs, design: dict, trials: int, cycles: float, warmup: float = 0.0) -> list[Job]:
-    """Trial i starts at cycle phase i / trials of reference variant i, as validate's trials do
-    (:func:`codesign.analysis.validate.start_time`: file references already carry a phase offset),
-    and runs ``warmup`` s (the run's, cut before measuring) plus ``cycles`` periods."""
-    return [Job(trial=i, t0=start_time(refs[i % len(refs)], i / trials),
-                duration=warmup + cycles * refs[i % len(refs)].period, design=design) for i in range(trials)]
-
-
-def run_alignment_trials(spec: SetupSpec, design: dict, trials: int, cycles: float, workers=None, scheduler=None,
-                         warmup: float = 0.0):
-    """(record, meta) per trial with the first ``warmup`` s cut, as the run's evaluations measured."""
-    if not setup_for(spec).comp.ctx.pairs:     # no device joint meant to sit on a human joint: no axes
-        return []
-    jobs = alignment_jobs(setup_for(spec).references, design, trials, cycles, warmup)
-    return [(metrics.after_warmup(r, m, warmup), m) for r, m in run_jobs(spec, jobs, workers, scheduler)]
-
-
 class TaskEpisodes(Mapping):
     """Design name -> (record, meta) of one episode of it from t0 = 0 (the run's warmup, cut, and
     episode length), for ``Task.report_figures``: simulated together when one is first read, never
@@ -316,7 +302,8 @@ def _design_table(run, best) -> list[str]:
 
 
 def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir=None, trials=10,
-                cycles=1.0, workers=None, render=True, scheduler=None) -> dict:
+                cycles=1.0, workers=None, render=True, scheduler=None, reference_controller=None,
+                reference_controller_options=None) -> dict:
     run = load_run(run_dir)
     out = Path(out or Path(run_dir) / "report")
     out.mkdir(parents=True, exist_ok=True)
@@ -375,9 +362,17 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
         spec = SetupSpec(**cfg["spec"])
         best_design = {k: (v["value"] if isinstance(v, dict) else v) for k, v in best["design"].items()}
         warmup = float((cfg.get("episode") or {}).get("warmup") or 0.0)     # as the run measured
-        default = alignment_over_cycle(run_alignment_trials(spec, {}, trials, cycles, workers, scheduler, warmup))
-        optimized = alignment_over_cycle(run_alignment_trials(spec, best_design, trials, cycles, workers,
-                                                              scheduler, warmup))
+        has_axes = bool(setup_for(spec).comp.ctx.pairs)   # a device joint meant to sit on a human joint
+        if reference_controller:       # built first: a bad name fails before anything is simulated
+            ref_spec, ref_design = heldout.reference_condition(spec, best_design, reference_controller,
+                                                               reference_controller_options)
+        episodes = {"default": run_trials(spec, {}, trials, cycles, workers, scheduler, warmup),
+                    "optimized": run_trials(spec, best_design, trials, cycles, workers, scheduler, warmup)}
+        if reference_controller:
+            episodes[reference_controller] = run_trials(ref_spec, ref_design, trials, cycles, workers,
+                                                        scheduler, warmup)
+        default = alignment_over_cycle(episodes["default"]) if has_axes else {}
+        optimized = alignment_over_cycle(episodes["optimized"]) if has_axes else {}
         if default:
             numbers["alignment"] = plot_alignment(default, optimized, out / "alignment.png")
             md += ["## Joint-axis alignment", "", "![alignment](alignment.png)", "",
@@ -389,6 +384,11 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
                           f"{np.rad2deg(v['default']['angle_rad_mean']):.2f} | "
                           f"{np.rad2deg(v['optimized']['angle_rad_mean']):.2f} |")
             md.append("")
+        if objective is not None:
+            per = {k: heldout.terms_per_trial(objective, eps) for k, eps in episodes.items()}
+            pairs = [("optimized", "default")] + ([("optimized", reference_controller)] if reference_controller else [])
+            numbers["heldout"] = heldout.compare_conditions(per, list(labels), pairs)
+            md += heldout.section(numbers["heldout"], labels, cycles, warmup, reference_controller)
         md += ["## Optimized design", ""] + _design_table(run, best) + [""]
         task = setup_for(spec).task                 # the task's own figures (Task.report_figures)
         duration = (cfg.get("episode") or {}).get("duration") or task.default_duration()

@@ -1,0 +1,118 @@
+"""Held-out trials of a run: the default and the optimized design (and optionally the optimized
+structure under another device controller, e.g. the device switched off) walked on trials the
+optimizer never saw -- other start phases and reference variants -- with the run's objective terms
+per trial and paired comparisons between conditions.
+
+Why: a run evaluates every design on the same trial (t0 = 0 by default), so the best of a budget-100
+search is partly chosen on that trial's noise.  Differences that survive on other start phases, paired
+trial by trial, are the ones worth reporting; the experiment this replaces (human-in-the-loop
+optimization) likewise compares conditions on fresh walking bouts against the device at zero torque.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..sim.jobs import Job, run_jobs, setup_for
+from ..sim.setup import SetupSpec
+from . import metrics
+from .statistics import paired_comparison
+from .validate import start_time
+
+
+def trial_jobs(refs, design: dict, trials: int, cycles: float, warmup: float = 0.0) -> list[Job]:
+    """Trial i starts at cycle phase i / trials of reference variant i, as validate's trials do
+    (:func:`codesign.analysis.validate.start_time`: file references already carry a phase offset),
+    and runs ``warmup`` s (the run's, cut before measuring) plus ``cycles`` periods."""
+    return [Job(trial=i, t0=start_time(refs[i % len(refs)], i / trials),
+                duration=warmup + cycles * refs[i % len(refs)].period, design=design) for i in range(trials)]
+
+
+def run_trials(spec: SetupSpec, design: dict, trials: int, cycles: float, workers=None, scheduler=None,
+               warmup: float = 0.0) -> list[tuple[dict, dict]]:
+    """(record, meta) per trial with the first ``warmup`` s cut, as the run's evaluations measured."""
+    jobs = trial_jobs(setup_for(spec).references, design, trials, cycles, warmup)
+    return [(metrics.after_warmup(r, m, warmup), m) for r, m in run_jobs(spec, jobs, workers, scheduler)]
+
+
+def reference_condition(spec: SetupSpec, design: dict, controller: str, options: dict | None = None):
+    """(spec, design) of ``design``'s structure driven by device controller ``controller``: the
+    design's values of every dimension the new setup has (its structure; the old controller's
+    parameters are dropped, the new controller's stay at their defaults)."""
+    ref_spec = dataclasses.replace(spec, device_controller=controller,
+                                   device_controller_options=dict(options or {}))
+    names = set(setup_for(ref_spec).space.names)
+    return ref_spec, {k: v for k, v in design.items() if k in names}
+
+
+def terms_per_trial(objective, episodes) -> list[dict]:
+    """The objective's terms of each (record, meta), plus whether the trial fell."""
+    return [{**objective.terms(r, m), "fell": bool(m.get("fell") or m.get("diverged"))} for r, m in episodes]
+
+
+def compare_conditions(per_condition: dict[str, list[dict]], terms, pairs) -> dict:
+    """Per condition: falls and each term's mean and sd over the trials that walked; per pair
+    ``(a, b)``: each term's paired comparison ``a - b`` over the trials both walked, in the term's
+    unit and in % of ``b``'s value on the same trial."""
+    out = {"conditions": {}, "pairs": {}, "per_trial": {k: [{t: r.get(t) for t in (*terms, "fell")} for r in rows]
+                                                          for k, rows in per_condition.items()}}
+    for name, rows in per_condition.items():
+        ok = [r for r in rows if not r["fell"]]
+        out["conditions"][name] = {"trials": len(rows), "falls": len(rows) - len(ok), "terms": {
+            t: {"mean": float(np.mean(v)) if v else None, "sd": float(np.std(v)) if v else None}
+            for t in terms for v in [[r[t] for r in ok if np.isfinite(r.get(t, np.nan))]]}}
+    for a, b in pairs:
+        both = [(x, y) for x, y in zip(per_condition[a], per_condition[b]) if not (x["fell"] or y["fell"])]
+        res = {}
+        for t in terms:
+            xy = [(x[t], y[t]) for x, y in both if np.isfinite(x.get(t, np.nan)) and np.isfinite(y.get(t, np.nan))]
+            if len(xy) < 2:
+                continue
+            x, y = np.array(xy).T
+            c = paired_comparison(x, y)
+            pct = paired_comparison(100 * x / y, np.full_like(y, 100.0)) if np.all(y != 0) else None
+            res[t] = {**{k: c[k] for k in ("n", "median_diff", "ci", "n_a_better", "sign_test_p",
+                                           "wilcoxon_p", "min_attainable_p")},
+                      "mean_diff": float(np.mean(x - y)),
+                      "mean_pct": None if pct is None else float(np.mean(100 * x / y - 100)),
+                      "median_pct": None if pct is None else pct["median_diff"],
+                      "ci_pct": None if pct is None else pct["ci"]}
+        out["pairs"][f"{a} vs {b}"] = res
+    return out
+
+
+def section(result: dict, labels: dict, cycles: float, warmup: float, reference: str | None) -> list[str]:
+    """report.md lines of :func:`compare_conditions`'s result."""
+    conds = result["conditions"]
+    n = next(iter(conds.values()))["trials"]
+    md = ["## Held-out trials", "",
+          f"{n} trials the optimizer did not see (trial i starts at phase i/{n} of the cycle on reference "
+          f"variant i), {cycles:g} gait cycles each after the run's {warmup:g} s warmup; terms as the run's "
+          "objective measures them, mean ± sd over the trials that walked"
+          + (f"; `{reference}`: the optimized structure with that device controller" if reference else "")
+          + ".", "",
+          "| term | " + " | ".join(conds) + " |", "| --- |" + " --- |" * len(conds),
+          "| falls | " + " | ".join(f"{c['falls']}/{c['trials']}" for c in conds.values()) + " |"]
+    terms = list(next(iter(conds.values()))["terms"])
+    for t in terms:
+        label, unit = labels.get(t, (t, ""))
+        cells = [("n/a" if v["mean"] is None else f"{v['mean']:.4g} ± {v['sd']:.2g}")
+                 for v in (c["terms"][t] for c in conds.values())]
+        md.append(f"| {label} ({unit}) | " + " | ".join(cells) + " |")
+    md.append("")
+    for pair, res in result["pairs"].items():
+        if not res:
+            continue
+        md += [f"Paired, {pair} (difference on each trial both walked; negative: the first is lower):", "",
+               "| term | mean change (%) | median change (%) [95 % CI] | lower in | sign-test p |",
+               "| --- | --- | --- | --- | --- |"]
+        for t, c in res.items():
+            label = labels.get(t, (t, ""))[0]
+            pct = "n/a" if c["median_pct"] is None else \
+                f"{c['median_pct']:+.2f} [{c['ci_pct'][0]:+.2f}, {c['ci_pct'][1]:+.2f}]"
+            mean = "n/a" if c["mean_pct"] is None else f"{c['mean_pct']:+.2f}"
+            md.append(f"| {label} | {mean} | {pct} | {c['n_a_better']} of {c['n']} | {c['sign_test_p']:.3g} "
+                      f"(smallest possible {c['min_attainable_p']:.3g}) |")
+        md.append("")
+    return md
