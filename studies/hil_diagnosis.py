@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from codesign import registry
 from codesign.analysis import metrics
 from codesign.analysis.metabolics import metabolic_rate
 from codesign.analysis.validate import start_time
@@ -134,7 +135,7 @@ def run(args) -> dict:
                          device_controller=(("zero" if device else None) if dc == "ideal" else dc),
                          device_controller_options={} if dc == "ideal" else dict(opts),
                          task_options={"trials": args.trials}, human_controller_options=dict(hc))
-        setup = Setup(spec)
+        setup = Setup(registry.apply_spec_defaults(spec))     # what `codesign simulate` would walk
         per = []
         for i in range(args.trials):
             ctrl = IdealAnkleTorque(**opts) if dc == "ideal" else setup.device_ctrl

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from codesign import registry
 from codesign.analysis import metrics
 from codesign.analysis.statistics import paired_comparison
 from codesign.cli.options import json_object
@@ -65,10 +66,11 @@ def parse(argv):
 
 
 def spec_for(args, controller: str) -> SetupSpec:
-    return SetupSpec(human=args.human, device="openexo", interface="straps", task="walk",
+    spec = SetupSpec(human=args.human, device="openexo", interface="straps", task="walk",
                      human_controller="tracking", device_controller=controller,
                      task_options={"trials": max(args.trials, args.eval_trials)},
                      human_controller_options=dict(args.hc_options))
+    return registry.apply_spec_defaults(spec)        # the options `codesign run` would give this body
 
 
 def objective_options(args) -> dict:
@@ -219,7 +221,6 @@ def main(argv=None) -> int:
         generic = {d.name: d.default for d in setup.space.dims}
         optimized = {**generic, **design_of(best)}
         duration = float(args.cycles * setup.references[0].period)
-        from codesign import registry
         objective = registry.create("objectives", "human_centric", **objective_options(args))
         conds = [condition(args, "zero", {}, "zero torque", objective, duration),
                  condition(args, CONTROLLER, generic, "generic profile", objective, duration),
