@@ -14,6 +14,7 @@ import dataclasses
 
 import numpy as np
 
+from ..progress import Progress
 from ..sim.jobs import Job, run_jobs, setup_for
 from ..sim.setup import SetupSpec
 from . import metrics
@@ -30,10 +31,13 @@ def trial_jobs(refs, design: dict, trials: int, cycles: float, warmup: float = 0
 
 
 def run_trials(spec: SetupSpec, design: dict, trials: int, cycles: float, workers=None, scheduler=None,
-               warmup: float = 0.0) -> list[tuple[dict, dict]]:
+               warmup: float = 0.0, label: str = "trials") -> list[tuple[dict, dict]]:
     """(record, meta) per trial with the first ``warmup`` s cut, as the run's evaluations measured."""
     jobs = trial_jobs(setup_for(spec).references, design, trials, cycles, warmup)
-    return [(metrics.after_warmup(r, m, warmup), m) for r, m in run_jobs(spec, jobs, workers, scheduler)]
+    bar, done = Progress(len(jobs), label, unit="trial"), []
+    out = run_jobs(spec, jobs, workers, scheduler, on_done=lambda i, m: (done.append(i), bar.set(len(done))))
+    bar.close()
+    return [(metrics.after_warmup(r, m, warmup), m) for r, m in out]
 
 
 def reference_condition(spec: SetupSpec, design: dict, controller: str, options: dict | None = None):

@@ -366,11 +366,12 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
         if reference_controller:       # built first: a bad name fails before anything is simulated
             ref_spec, ref_design = heldout.reference_condition(spec, best_design, reference_controller,
                                                                reference_controller_options)
-        episodes = {"default": run_trials(spec, {}, trials, cycles, workers, scheduler, warmup),
-                    "optimized": run_trials(spec, best_design, trials, cycles, workers, scheduler, warmup)}
+        episodes = {"default": run_trials(spec, {}, trials, cycles, workers, scheduler, warmup, "report: default"),
+                    "optimized": run_trials(spec, best_design, trials, cycles, workers, scheduler, warmup,
+                                            "report: optimized")}
         if reference_controller:
             episodes[reference_controller] = run_trials(ref_spec, ref_design, trials, cycles, workers,
-                                                        scheduler, warmup)
+                                                        scheduler, warmup, f"report: {reference_controller}")
         default = alignment_over_cycle(episodes["default"]) if has_axes else {}
         optimized = alignment_over_cycle(episodes["optimized"]) if has_axes else {}
         if default:
