@@ -1,7 +1,8 @@
 """Held-out trials of a run: the default and the optimized design (and optionally the optimized
 structure under another device controller, e.g. the device switched off) walked on trials the
 optimizer never saw -- other start phases and reference variants -- with the run's objective terms
-per trial and paired comparisons between conditions.
+per trial and paired comparisons between conditions.  Trial 0 starts at phase 0 of variant 0, the
+trial a run evaluates by default: with the run's episode length it reproduces the stored terms.
 
 Why: a run evaluates every design on the same trial (t0 = 0 by default), so the best of a budget-100
 search is partly chosen on that trial's noise.  Differences that survive on other start phases, paired
@@ -91,8 +92,9 @@ def section(result: dict, labels: dict, cycles: float, warmup: float, reference:
     conds = result["conditions"]
     n = next(iter(conds.values()))["trials"]
     md = ["## Held-out trials", "",
-          f"{n} trials the optimizer did not see (trial i starts at phase i/{n} of the cycle on reference "
-          f"variant i), {cycles:g} gait cycles each after the run's {warmup:g} s warmup; terms as the run's "
+          f"{n} trials, trial i from phase i/{n} of the cycle on reference variant i (trial 0, from phase 0, "
+          "is the run's own trial when it evaluated one trial from t0 = 0; the others it never saw), "
+          f"{cycles:g} gait cycles each after the run's {warmup:.3g} s warmup; terms as the run's "
           "objective measures them, mean ± sd over the trials that walked"
           + (f"; `{reference}`: the optimized structure with that device controller" if reference else "")
           + ".", "",
