@@ -273,9 +273,9 @@ def test_report_of_a_collaboration_run_draws_the_task_figures(tmp_path):
     run = tmp_path / "run"
     run_cli("run", "--device", "humanoid", "--task", "co_hold", "--objective", "collab_human", "--budget", "2",
             "--duration", "0.3", "--workers", "1", "--quiet", "--out", run)
-    run_cli("report", run, "--workers", "1", "--no-render")
+    run_cli("report", run, "--trials", "2", "--cycles", "0.3", "--workers", "1", "--no-render")
     md = (run / "report" / "report.md").read_text()
-    for title in ("Hand forces", "Load share over time", "Human joint loads (shoulder, L5/S1)", "Box height and tilt"):
+    for title in ("Held-out trials", "Hand forces", "Load share over time", "Human joint loads (shoulder, L5/S1)", "Box height and tilt"):
         assert f"## {title}" in md
     assert "Joint-axis alignment" not in md and "box tilt RMS (deg)" in md
     assert "| aid force RMS (BW) |" in md                # the balance aid, reported for the episodes

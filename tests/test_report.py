@@ -74,6 +74,7 @@ def test_heldout_trials_paired_against_the_reference_controller(dirs):
     assert "## Held-out trials" in (dirs / "rep" / "report.md").read_text()
 
 
+@pytest.mark.slow
 def test_unknown_reference_controller_is_one_line_error(dirs):
     p = run_cli("report", dirs / "run", "--reference-controller", "nosuch", "--out", dirs / "bad", check=False)
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "nosuch" in p.stderr
