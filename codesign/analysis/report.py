@@ -7,8 +7,9 @@
 * joint-axis alignment (Fig. 7): distance and angle between paired human/device axes over the gait
   cycle, default vs optimized design, mean ± sd over trials with different start phases;
 * held-out trials: the default and optimized designs (and, with ``reference_controller``, the
-  optimized structure under another device controller, e.g. ``zero``) on start phases the optimizer
-  never saw, every objective term per trial and paired changes (:mod:`codesign.analysis.heldout`);
+  optimized structure under another device controller, e.g. ``zero``) on ``trials`` start phases
+  (all but trial 0 unseen by the optimizer), every objective term per trial and paired changes
+  (:mod:`codesign.analysis.heldout`);
 * tracking validation (Fig. 4) and push recovery (Fig. 5) from ``codesign validate`` directories;
 * the optimized design beside the default, with units.
 Every number in report.md is also written to report.json (the test recomputes one from the store).
