@@ -91,16 +91,15 @@ def test_alignment_trials_start_at_validates_phases():
     alignment trials must start where validate's do, so every trial starts at a different phase."""
     from types import SimpleNamespace
 
-    from codesign.analysis.heldout import trial_jobs as alignment_jobs
-    from codesign.analysis.validate import start_time
+    from codesign.analysis.validate import start_time, trial_jobs
     n = 4
     refs = [SimpleNamespace(period=1.2, phase=i / n) for i in range(n)]
-    jobs = alignment_jobs(refs, {}, trials=n, cycles=1.0)
+    jobs = trial_jobs(refs, {}, trials=n, cycles=1.0)
     assert [j.t0 for j in jobs] == [start_time(refs[i], i / n) for i in range(n)]
     phases = sorted(round((j.t0 / 1.2 + refs[i].phase) % 1.0, 9) for i, j in enumerate(jobs))
     assert phases == [i / n for i in range(n)]          # the old t0 = i/n * period gave 0, 0.5, 0, 0.5
     assert all(j.duration == pytest.approx(1.2) for j in jobs)
-    warm = alignment_jobs(refs, {}, trials=n, cycles=1.0, warmup=0.3)     # the run's warmup comes first
+    warm = trial_jobs(refs, {}, trials=n, cycles=1.0, warmup=0.3)     # the run's warmup comes first
     assert [j.t0 for j in warm] == [j.t0 for j in jobs] and all(j.duration == pytest.approx(1.5) for j in warm)
 
 

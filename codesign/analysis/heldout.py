@@ -16,19 +16,11 @@ import dataclasses
 import numpy as np
 
 from ..progress import Progress
-from ..sim.jobs import Job, run_jobs, setup_for
+from ..sim.jobs import run_jobs, setup_for
 from ..sim.setup import SetupSpec
 from . import metrics
 from .statistics import paired_comparison
-from .validate import start_time
-
-
-def trial_jobs(refs, design: dict, trials: int, cycles: float, warmup: float = 0.0) -> list[Job]:
-    """Trial i starts at cycle phase i / trials of reference variant i, as validate's trials do
-    (:func:`codesign.analysis.validate.start_time`: file references already carry a phase offset),
-    and runs ``warmup`` s (the run's, cut before measuring) plus ``cycles`` periods."""
-    return [Job(trial=i, t0=start_time(refs[i % len(refs)], i / trials),
-                duration=warmup + cycles * refs[i % len(refs)].period, design=design) for i in range(trials)]
+from .validate import trial_jobs
 
 
 def run_trials(spec: SetupSpec, design: dict, trials: int, cycles: float, workers=None, scheduler=None,
@@ -56,6 +48,10 @@ def terms_per_trial(objective, episodes) -> list[dict]:
     return [{**objective.terms(r, m), "fell": bool(m.get("fell") or m.get("diverged"))} for r, m in episodes]
 
 
+def _mean_sd(values) -> dict:
+    return {"mean": float(np.mean(values)), "sd": float(np.std(values))} if values else {"mean": None, "sd": None}
+
+
 def compare_conditions(per_condition: dict[str, list[dict]], terms, pairs) -> dict:
     """Per condition: falls and each term's mean and sd over the trials that walked; per pair
     ``(a, b)``: each term's paired comparison ``a - b`` over the trials both walked, in the term's
@@ -65,8 +61,7 @@ def compare_conditions(per_condition: dict[str, list[dict]], terms, pairs) -> di
     for name, rows in per_condition.items():
         ok = [r for r in rows if not r["fell"]]
         out["conditions"][name] = {"trials": len(rows), "falls": len(rows) - len(ok), "terms": {
-            t: {"mean": float(np.mean(v)) if v else None, "sd": float(np.std(v)) if v else None}
-            for t in terms for v in [[r[t] for r in ok if np.isfinite(r.get(t, np.nan))]]}}
+            t: _mean_sd([r[t] for r in ok if np.isfinite(r.get(t, np.nan))]) for t in terms}}
     for a, b in pairs:
         both = [(x, y) for x, y in zip(per_condition[a], per_condition[b]) if not (x["fell"] or y["fell"])]
         res = {}

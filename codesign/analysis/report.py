@@ -30,7 +30,7 @@ from .. import registry
 from ..errors import CodesignError
 from ..interfaces import Controller
 from ..optimize.store import design_of, read_evaluations
-from ..sim.jobs import Job, run_jobs, setup_for
+from ..sim.jobs import Job, keep_setups, run_jobs, setup_for
 from ..sim.rollout import rollout
 from ..sim.setup import SetupSpec
 from . import heldout, metrics
@@ -365,6 +365,7 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
         warmup = float((cfg.get("episode") or {}).get("warmup") or 0.0)     # as the run measured
         has_axes = bool(setup_for(spec).comp.ctx.pairs)   # a device joint meant to sit on a human joint
         if reference_controller:       # built first: a bad name fails before anything is simulated
+            keep_setups(2)             # and kept beside the run's own, so neither is built twice
             ref_spec, ref_design = heldout.reference_condition(spec, best_design, reference_controller,
                                                                reference_controller_options)
         episodes = {"default": run_trials(spec, {}, trials, cycles, workers, scheduler, warmup, "report: default"),

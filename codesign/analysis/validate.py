@@ -47,6 +47,14 @@ def start_time(ref, fraction: float) -> float:
     return ((fraction - float(getattr(ref, "phase", 0.0))) % 1.0) * period
 
 
+def trial_jobs(refs, design: dict, trials: int, cycles: float, warmup: float = 0.0) -> list[Job]:
+    """Trial i starts at cycle phase i / trials of reference variant i (:func:`start_time`: file
+    references already carry a phase offset) and runs ``warmup`` s (cut before measuring) plus
+    ``cycles`` periods."""
+    return [Job(trial=i, t0=start_time(refs[i % len(refs)], i / trials),
+                duration=warmup + cycles * refs[i % len(refs)].period, design=design) for i in range(trials)]
+
+
 def _trial_summary(record, meta, joints):
     te = metrics.tracking_error(record, meta, joints=joints)
     aid = {**metrics.aid_summary(record, meta), **metrics.aid_work(record, meta)}
@@ -65,10 +73,7 @@ def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, wo
     measured = [forceplates.measured_cycles(f) for f in grf_files]   # bad files fail before simulating
     setup = setup_for(spec)
     refs = setup.references
-    jobs = []
-    for i in range(trials):
-        ref = refs[i % len(refs)]
-        jobs.append(Job(trial=i, t0=start_time(ref, i / trials), duration=cycles * ref.period))
+    jobs = trial_jobs(refs, {}, trials, cycles)
     bar = Progress(trials, "validate tracking", unit="trial")
     done = []
     t_wall = time.perf_counter()
