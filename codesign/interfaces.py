@@ -30,7 +30,6 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from . import modeltools
 from .errors import CodesignError  # noqa: F401  (re-exported: plugins import it from here)
 
 MAJOR_JOINTS = (
@@ -115,6 +114,7 @@ class Human(abc.ABC):
 
     def foot_geoms(self, model) -> list[int]:
         """Collision geoms on both feet (the calcn segments and their descendants)."""
+        from . import modeltools   # MuJoCo: imported on use, so a plugin defining its classes costs nothing to list
         return modeltools.foot_geoms(model, self.segment_map, self.name)
 
     def body_weight(self, model) -> float:

@@ -2,6 +2,7 @@
 point, contributes its own command-line option and is simulated; the core is not touched.  This is
 the README's plugin guide, followed step by step."""
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -82,23 +83,34 @@ def installed(tmp_path_factory):
         [tool.setuptools]
         packages = ["codesign_testdevice"]
     """))
-    pip = [sys.executable, "-m", "pip"]
-    subprocess.run(pip + ["install", "-q", "--no-deps", "--no-build-isolation", "--no-index", str(d)],
-                   check=True, capture_output=True)
-    yield
-    subprocess.run(pip + ["uninstall", "-y", "-q", DIST], check=True, capture_output=True)
+    # Installed into a folder of its own, seen only by this file's commands through PYTHONPATH: an
+    # install into the shared environment would show the plugin to tests running beside these.
+    site = tmp_path_factory.mktemp("site")
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+                    "--no-index", "--target", str(site), str(d)], check=True, capture_output=True)
+    return {"PYTHONPATH": str(site)}
 
 
 @pytest.mark.slow
 def test_listed_with_its_distribution(installed):
-    out = json.loads(run_cli("plugins", "--json").stdout)
+    out = json.loads(run_cli("plugins", "--json", env=installed).stdout)
     assert out["devices"]["brace"]["distribution"] == f"{DIST} 0.0.1"
+
+
+@pytest.mark.slow
+def test_listing_it_loads_no_simulator(installed):
+    """The guide's plugin module imports codesign.interfaces at its top: listing must stay cheap."""
+    code = ("import sys; from codesign.cli import main; main(['plugins']); "
+            "print('HEAVY', [m for m in ('mujoco', 'torch', 'nevergrad') if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, **installed}).stdout
+    assert "brace" in out and out.strip().endswith("HEAVY []"), out[-300:]
 
 
 @pytest.mark.slow
 def test_simulate_uses_it(installed, tmp_path):
     run_cli("simulate", "--human", "myolegs", "--device", "brace", "--human-controller", "support",
-            "--duration", "0.3", "--out", tmp_path)
+            "--duration", "0.3", "--out", tmp_path, env=installed)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert not summary["diverged"]
     assert summary["peak_strap_force_n/brace"] > 0
@@ -108,10 +120,10 @@ def test_simulate_uses_it(installed, tmp_path):
 def test_its_own_option_reaches_the_device(installed, tmp_path):
     """--brace-mass is the plugin's option (codesign_addoption), copied into the device's options by
     codesign_configure_spec: a heavier cuff hangs harder on its straps."""
-    assert "--brace-mass" in run_cli("simulate", "--help").stdout
+    assert "--brace-mass" in run_cli("simulate", "--help", env=installed).stdout
     peaks = []
     for mass, d in ((0.3, tmp_path / "light"), (3.0, tmp_path / "heavy")):
         run_cli("simulate", "--human", "myolegs", "--device", "brace", "--human-controller", "support",
-                "--brace-mass", str(mass), "--duration", "0.3", "--out", d)
+                "--brace-mass", str(mass), "--duration", "0.3", "--out", d, env=installed)
         peaks.append(json.loads((d / "summary.json").read_text())["peak_strap_force_n/brace"])
     assert peaks[1] > peaks[0] + 5.0, peaks
