@@ -33,6 +33,7 @@ import numpy as np
 from codesign import registry
 from codesign.analysis import metrics
 from codesign.analysis.metabolics import metabolic_rate
+from codesign.analysis.statistics import paired_change
 from codesign.analysis.validate import start_time
 from codesign.cli.options import json_object
 from codesign.errors import CodesignError
@@ -119,11 +120,10 @@ def conditions(shifted):
     return rows
 
 
-def paired(trials: list[dict], base: list[dict]) -> dict:
-    ch = [100.0 * (a["net_w_kg"] / b["net_w_kg"] - 1.0) for a, b in zip(trials, base) if not (a["fell"] or b["fell"])]
-    return {"pairs": len(ch), "mean_pct": float(np.mean(ch)) if ch else float("nan"),
-            "sd_pct": float(np.std(ch, ddof=1)) if len(ch) > 1 else float("nan"),
-            "lower_in": int(sum(c < 0 for c in ch)), "per_trial_pct": ch}
+def paired(trials: list[dict], base: list[dict]) -> dict | None:
+    """Net metabolic rate against the base condition on the trials both walked."""
+    both = [(a["net_w_kg"], b["net_w_kg"]) for a, b in zip(trials, base) if not (a["fell"] or b["fell"])]
+    return paired_change(*np.array(both).T) if len(both) >= 2 else None
 
 
 def run(args) -> dict:
@@ -168,7 +168,7 @@ def table(out: dict) -> str:
     n = out["protocol"]["trials"]
     for label, r in out["conditions"].items():
         pc = r.get("paired_change")
-        change = "-" if not pc else f"{pc['mean_pct']:+.1f} ± {pc['sd_pct']:.1f} (lower in {pc['lower_in']} of {pc['pairs']})"
+        change = "-" if not pc else f"{pc['mean_pct']:+.1f} ± {pc['sd_pct']:.1f} (lower in {pc['n_lower']} of {pc['n']})"
         lag = r.get("phase_lag_pct_mean")
         pw = r.get("torque_power_mean_w_mean")
         lines.append(f"| {label} | {r['falls']}/{n} | {r['net_w_kg_mean']:.2f} | {change} | "

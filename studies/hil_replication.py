@@ -31,7 +31,7 @@ import numpy as np
 
 from codesign import registry
 from codesign.analysis import metrics
-from codesign.analysis.statistics import paired_comparison
+from codesign.analysis.statistics import paired_change
 from codesign.cli.options import json_object
 from codesign.errors import CodesignError
 from codesign.optimize.engine import run_optimization
@@ -129,20 +129,14 @@ def condition(args, controller: str, design: dict, label: str, objective, durati
     return out
 
 
-def paired_change(cond: dict, zero: dict, key: str = "metabolic_w_kg") -> dict:
+def change_vs_zero(cond: dict, zero: dict, key: str = "metabolic_w_kg") -> dict | None:
     """Per-trial change of ``key`` against zero torque on the trials both walked (the same start
-    phase and reference in both): percent changes, their mean and sd, and the paired tests of
-    :func:`codesign.analysis.statistics.paired_comparison` on the raw values."""
+    phase and reference in both): :func:`codesign.analysis.statistics.paired_change`."""
     a, b = cond.get(key, {}).get("per_trial", {}), zero.get(key, {}).get("per_trial", {})
     trials = sorted(set(a) & set(b), key=int)
     if len(trials) < 2:
-        return {"trials": len(trials)}
-    x, y = np.array([a[t] for t in trials]), np.array([b[t] for t in trials])
-    pct = 100.0 * (x / y - 1.0)
-    test = paired_comparison(x, y, n_boot=2000)
-    return {"trials": len(trials), "pct": pct.tolist(), "pct_mean": float(pct.mean()), "pct_sd": float(pct.std(ddof=1)),
-            "n_lower": int((x < y).sum()), "sign_test_p": test["sign_test_p"], "wilcoxon_p": test["wilcoxon_p"],
-            "min_attainable_p": test["min_attainable_p"]}
+        return None
+    return paired_change([a[t] for t in trials], [b[t] for t in trials])
 
 
 def profile_plot(conditions, path: Path) -> None:
@@ -195,9 +189,9 @@ def table(conditions, change, paired=None) -> str:
              f"{change['optimized']:+.1f} % (published: {PUBLISHED['metabolic_change_vs_zero_pct']:+.1f} %, "
              f"{PUBLISHED['source']})."]
     for name, p in (paired or {}).items():
-        if p.get("trials", 0) >= 2:
-            rows.append(f"Paired over the {p['trials']} trials both walked, {name}: {p['pct_mean']:+.1f} ± "
-                        f"{p['pct_sd']:.1f} % (lower on {p['n_lower']} of {p['trials']}; sign test p = "
+        if p:
+            rows.append(f"Paired over the {p['n']} trials both walked, {name}: {p['mean_pct']:+.1f} ± "
+                        f"{p['sd_pct']:.1f} % (lower on {p['n_lower']} of {p['n']}; sign test p = "
                         f"{p['sign_test_p']:.3g}, Wilcoxon p = {p['wilcoxon_p']:.3g}, smallest attainable "
                         f"{p['min_attainable_p']:.3g}).")
     return "\n".join(rows)
@@ -228,7 +222,7 @@ def main(argv=None) -> int:
         zero = conds[0].get("metabolic_w_kg", {}).get("mean", math.nan)
         change = {c["label"].split()[0]: 100.0 * (c.get("metabolic_w_kg", {}).get("mean", math.nan) / zero - 1.0)
                   for c in conds[1:]}
-        paired = {c["label"].split()[0]: paired_change(c, conds[0]) for c in conds[1:]}
+        paired = {c["label"].split()[0]: change_vs_zero(c, conds[0]) for c in conds[1:]}
         result = {"optimization": summary, "best_evaluation": best["id"], "conditions": conds,
                   "metabolic_change_vs_zero_pct": change, "paired_vs_zero": paired, "published": PUBLISHED,
                   "protocol": {**{k: getattr(args, k) for k in ("human", "budget", "cycles", "warmup", "trials",

@@ -13,7 +13,7 @@ def test_pairs_skip_trials_either_side_fell():
                              ["C_metabolic"], [("a", "b")])
     c = res["pairs"]["a vs b"]["C_metabolic"]
     assert c["n"] == 3 and c["mean_diff"] == pytest.approx(0.0)
-    assert c["mean_pct"] == pytest.approx(0.0) and c["n_a_better"] == 1
+    assert c["mean_pct"] == pytest.approx(0.0) and c["n_lower"] == 1
     assert res["conditions"]["b"]["falls"] == 1 and res["conditions"]["a"]["falls"] == 0
     assert res["conditions"]["b"]["terms"]["C_metabolic"]["mean"] == pytest.approx(10.0)   # walked trials only
 
@@ -22,5 +22,5 @@ def test_percent_change_is_relative_to_the_second_condition_per_trial():
     res = compare_conditions({"a": rows([9.0, 18.0, 27.0]), "b": rows([10.0, 20.0, 30.0])}, ["C_metabolic"], [("a", "b")])
     c = res["pairs"]["a vs b"]["C_metabolic"]
     assert c["mean_pct"] == pytest.approx(-10.0) and c["median_pct"] == pytest.approx(-10.0)
-    assert c["mean_diff"] == pytest.approx(-2.0) and c["n_a_better"] == 3
+    assert c["mean_diff"] == pytest.approx(-2.0) and c["n_lower"] == 3
 

@@ -26,7 +26,7 @@ def test_paired_change_leaves_out_falls():
     base = [{"net_w_kg": 10.0, "fell": False}, {"net_w_kg": 20.0, "fell": False}, {"net_w_kg": 10.0, "fell": False}]
     cond = [{"net_w_kg": 9.0, "fell": False}, {"net_w_kg": 30.0, "fell": True}, {"net_w_kg": 11.0, "fell": False}]
     pc = mod.paired(cond, base)
-    assert pc["pairs"] == 2 and pc["lower_in"] == 1 and pc["per_trial_pct"] == pytest.approx([-10.0, 10.0])
+    assert pc["n"] == 2 and pc["n_lower"] == 1 and pc["pct"] == pytest.approx([-10.0, 10.0])
     assert pc["mean_pct"] == pytest.approx(0.0)
 
 

@@ -41,11 +41,11 @@ def test_three_conditions_on_a_short_run(tmp_path):
         assert c["metabolic_w_kg"]["mean"] > 0 and c["fell"] == 0
         assert list(c["metabolic_w_kg"]["per_trial"]) == ["0"]
     # one trial: nothing to pair; the paired change needs two
-    assert res["paired_vs_zero"]["optimized"] == {"trials": 1}
+    assert res["paired_vs_zero"]["optimized"] is None
     zero2 = {"metabolic_w_kg": {"per_trial": {"0": 10.0, "1": 20.0, "2": 30.0}}}
     half = {"metabolic_w_kg": {"per_trial": {"0": 9.0, "1": 18.0, "3": 1.0}}}
-    p = mod.paired_change(half, zero2)
-    assert p["trials"] == 2 and p["pct"] == pytest.approx([-10.0, -10.0]) and p["n_lower"] == 2
+    p = mod.change_vs_zero(half, zero2)
+    assert p["n"] == 2 and p["pct"] == pytest.approx([-10.0, -10.0]) and p["n_lower"] == 2
     assert (out / "profiles.png").stat().st_size > 0 and "zero torque" in (out / "table.md").read_text()
     # the optimization is an ordinary run: a second call without --resume refuses, with --resume continues
     assert mod.main(args) == 2

@@ -225,3 +225,13 @@ def test_compare_writes_intervals_and_plot(tmp_path, capsys):
         assert len(v["final"]) == 2 and len(v["ci"]) == 2 and v["ci"][0] <= v["median_final_cost"] <= v["ci"][1]
     assert set(res["paired"]) == {"co_vs_structure", "co_vs_staged"}
     assert (out / "compare.png").stat().st_size > 10_000
+
+
+def test_paired_change_in_units_and_percent_of_the_second():
+    from codesign.analysis.statistics import paired_change
+    c = paired_change([9.0, 22.0, 27.0], [10.0, 20.0, 30.0])
+    assert c["n"] == 3 and c["diff"] == pytest.approx([-1.0, 2.0, -3.0]) and c["n_lower"] == 2
+    assert c["pct"] == pytest.approx([-10.0, 10.0, -10.0]) and c["mean_pct"] == pytest.approx(-10.0 / 3)
+    assert c["median_pct"] == pytest.approx(-10.0) and c["sd_pct"] == pytest.approx(np.std([-10, 10, -10], ddof=1))
+    assert c["mean_diff"] == pytest.approx(-2.0 / 3) and c["min_attainable_p"] == pytest.approx(0.25)
+    assert paired_change([1.0, 2.0], [0.0, 1.0])["pct"] is None      # no percentage of a zero

@@ -19,7 +19,7 @@ from ..progress import Progress
 from ..sim.jobs import run_jobs, setup_for
 from ..sim.setup import SetupSpec
 from . import metrics
-from .statistics import paired_comparison
+from .statistics import paired_change
 from .validate import trial_jobs
 
 
@@ -70,14 +70,7 @@ def compare_conditions(per_condition: dict[str, list[dict]], terms, pairs) -> di
             if len(xy) < 2:
                 continue
             x, y = np.array(xy).T
-            c = paired_comparison(x, y)
-            pct = paired_comparison(100 * x / y, np.full_like(y, 100.0)) if np.all(y != 0) else None
-            res[t] = {**{k: c[k] for k in ("n", "median_diff", "ci", "n_a_better", "sign_test_p",
-                                           "wilcoxon_p", "min_attainable_p")},
-                      "mean_diff": float(np.mean(x - y)),
-                      "mean_pct": None if pct is None else float(np.mean(100 * x / y - 100)),
-                      "median_pct": None if pct is None else pct["median_diff"],
-                      "ci_pct": None if pct is None else pct["ci"]}
+            res[t] = paired_change(x, y)
         out["pairs"][f"{a} vs {b}"] = res
     return out
 
@@ -113,7 +106,7 @@ def section(result: dict, labels: dict, cycles: float, warmup: float, reference:
             pct = "n/a" if c["median_pct"] is None else \
                 f"{c['median_pct']:+.2f} [{c['ci_pct'][0]:+.2f}, {c['ci_pct'][1]:+.2f}]"
             mean = "n/a" if c["mean_pct"] is None else f"{c['mean_pct']:+.2f}"
-            md.append(f"| {label} | {mean} | {pct} | {c['n_a_better']} of {c['n']} | {c['sign_test_p']:.3g} "
+            md.append(f"| {label} | {mean} | {pct} | {c['n_lower']} of {c['n']} | {c['sign_test_p']:.3g} "
                       f"(smallest possible {c['min_attainable_p']:.3g}) |")
         md.append("")
     return md

@@ -110,6 +110,25 @@ def paired_comparison(a: Sequence[float], b: Sequence[float], level: float = 0.9
             "min_attainable_p": min_attainable_p(nonzero), "diffs": d.tolist()}
 
 
+def paired_change(a: Sequence[float], b: Sequence[float], n_boot: int = 10000, seed: int = 0) -> dict:
+    """Change of ``a`` against ``b`` measured on the same trials (same start phase and reference),
+    in the quantity's unit and in % of ``b`` on each trial: n, diff and pct (per trial), mean_diff,
+    median_diff and ci (bootstrap of the median difference), mean_pct, sd_pct (sample sd), median_pct
+    and ci_pct (None where some ``b`` is 0), n_lower (trials with a < b), and the exact sign-test and
+    signed-rank p-values with the smallest p these n trials allow."""
+    x, y = np.asarray(a, float).ravel(), np.asarray(b, float).ravel()
+    c = paired_comparison(x, y, n_boot=n_boot, seed=seed)
+    pct = 100.0 * (x / y - 1.0) if np.all(y != 0) else None
+    cp = None if pct is None else bootstrap_ci(pct, np.median, 0.95, n_boot, seed)
+    return {"n": c["n"], "diff": c["diffs"], "pct": None if pct is None else pct.tolist(),
+            "mean_diff": float(np.mean(x - y)), "median_diff": c["median_diff"], "ci": c["ci"],
+            "mean_pct": None if pct is None else float(pct.mean()),
+            "sd_pct": None if pct is None or pct.size < 2 else float(pct.std(ddof=1)),
+            "median_pct": None if pct is None else float(np.median(pct)), "ci_pct": None if cp is None else list(cp),
+            "n_lower": c["n_a_better"], "sign_test_p": c["sign_test_p"], "wilcoxon_p": c["wilcoxon_p"],
+            "min_attainable_p": c["min_attainable_p"]}
+
+
 def summarize_strategies(finals: Mapping[str, Sequence[float]], reference: str = "co", level: float = 0.95,
                          n_boot: int = 10000, seed: int = 0) -> dict:
     """``finals``: strategy -> per-seed final costs, seed k at position k for every strategy.
