@@ -226,3 +226,42 @@ def test_lumbar_angles_are_torso_relative_to_pelvis():
         assert d.qpos[j.qposadr[0]] / h.joint_sign(name) == pytest.approx(0.3)
         assert 1.1 < 1 / h.joint_sign(name) < 1.9
     assert h.joint_sign("hip_flexion_r") == 1.0
+
+
+
+def test_cuff_stiffness_is_the_straps_stiffness_matrix(legs_exo):
+    """Moving a cuff by 0.5 mm against its segment changes its straps' net force by -K delta, with
+    K = sum_i k u_i u_i^T + (T_i / L_i)(I - u_i u_i^T) over its straps (spring along each strap,
+    tension turning with it).  Measured 2026-12-17 on myolegs: 1.9 N/mm along the shank, 11-13 N/mm
+    across it (docs/openexo-hardware.md compares them with measured interfaces)."""
+    m, d = legs_exo.model, mujoco.MjData(legs_exo.model)
+    legs_exo.reset(d)
+    straps = legs_exo.interface
+    ids = straps._ids(m)
+    rows = [i for i, g in enumerate(straps.groups()) if g == "shank_r"]
+    K = np.zeros((3, 3))
+    for i in rows:
+        _, _, cs, hs, *_ = straps._straps[i]
+        v = d.site_xpos[m.site(hs).id] - d.site_xpos[m.site(cs).id]
+        L, u = np.linalg.norm(v), v / np.linalg.norm(v)
+        T = straps.tensions(m, d)[i]
+        K += m.tendon_stiffness[ids[i]] * np.outer(u, u) + T / L * (np.eye(3) - np.outer(u, u))
+    root = m.body(legs_exo.prefix + "ankle_r").id
+    qa = m.jnt_qposadr[m.body_jntadr[root]]
+    tibia = m.body(legs_exo.human.segment_map["tibia_r"]).id
+    R = d.xmat[tibia].reshape(3, 3).copy()
+    q0, h = d.qpos.copy(), 5e-4
+    measured = np.zeros((3, 3))
+    for j in range(3):
+        f = []
+        for sgn in (-1.0, 1.0):
+            d.qpos[:] = q0
+            d.qpos[qa:qa + 3] += sgn * h * R[:, j]
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_tendon(m, d)
+            f.append(straps.cuff_forces(m, d)["shank_r"])
+        measured[:, j] = -(f[1] - f[0]) / (2 * h)
+    np.testing.assert_allclose(measured, K @ R, rtol=0.02, atol=20.0)     # N/m
+    local = np.diag(R.T @ K @ R) / 1000.0                                # N/mm in the tibia frame
+    axial = int(np.argmax(np.abs(R.T @ (d.xpos[tibia] - d.xpos[m.body(legs_exo.human.segment_map["calcn_r"]).id]))))
+    assert 1.0 < local[axial] < 4.0 and all(8.0 < local[k] < 16.0 for k in range(3) if k != axial), local

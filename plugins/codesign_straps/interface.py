@@ -81,6 +81,15 @@ class Straps(Interface):
     def groups(self) -> list[str]:
         return [s[0] for s in self._straps]
 
+    def cuff_forces(self, model, data) -> dict[str, np.ndarray]:
+        """Net force (world, N) the straps of each cuff exert on the device: each tension along its
+        strap, from the cuff site towards the anchor on the human (positions from ``data``)."""
+        out: dict[str, np.ndarray] = {}
+        for (name, _, cuff_site, human_site, *_), tension in zip(self._straps, self.tensions(model, data)):
+            d = data.site_xpos[model.site(human_site).id] - data.site_xpos[model.site(cuff_site).id]
+            out[name] = out.get(name, np.zeros(3)) + tension * d / max(np.linalg.norm(d), 1e-12)
+        return out
+
 
 class Welds(Interface):
     """Rigid weld per cuff (the idealised coupling most exoskeleton models use, for comparison)."""
