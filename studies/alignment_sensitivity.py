@@ -24,16 +24,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
 
 from codesign import registry
 from codesign.analysis import metrics
 from codesign.analysis.validate import start_time
-from codesign.cli.options import json_object
+from codesign.cli.options import json_object, run_study
 from codesign.errors import CodesignError
-from codesign.optimize.store import write_json_atomic
 from codesign.sim.rollout import rollout
 from codesign.sim.setup import Setup, SetupSpec
 
@@ -160,6 +158,12 @@ def parse_offsets(text: str) -> list[float]:
     return vals
 
 
+def check(args) -> None:
+    if args.trials < 1:
+        raise CodesignError("--trials must be >= 1")
+    args.offsets_mm = parse_offsets(args.offsets_mm)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True)
@@ -169,21 +173,7 @@ def main(argv=None) -> int:
     ap.add_argument("--interface-options", default=None, metavar="JSON")
     ap.add_argument("--trials", type=int, default=2)
     ap.add_argument("--offsets-mm", default="0,10,20")
-    try:
-        args = ap.parse_args(argv)
-        if args.trials < 1:
-            raise CodesignError("--trials must be >= 1")
-        args.offsets_mm = parse_offsets(args.offsets_mm)
-        out_dir = Path(args.out)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        out = run(args)
-    except CodesignError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    write_json_atomic(out_dir / "results.json", out)
-    (out_dir / "table.md").write_text(table(out))
-    print(table(out))
-    return 0
+    return run_study(ap, argv, run, table, check)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -35,10 +34,9 @@ from codesign.analysis import metrics
 from codesign.analysis.metabolics import metabolic_rate
 from codesign.analysis.statistics import paired_change
 from codesign.analysis.validate import start_time
-from codesign.cli.options import json_object
+from codesign.cli.options import json_object, run_study
 from codesign.errors import CodesignError
 from codesign.interfaces import MAJOR_JOINTS, Controller
-from codesign.optimize.store import write_json_atomic
 from codesign.sim.rollout import rollout
 from codesign.sim.setup import Setup, SetupSpec
 from codesign_openexo_control.controllers import ZhangCollins, reference_percent_gait, zhang_collins_torque
@@ -187,6 +185,12 @@ def parse_shifted(text):
     return pk, rise, fall
 
 
+def check(args) -> None:
+    if args.trials < 1 or args.cycles <= 0 or args.warmup < 0:
+        raise CodesignError("--trials must be >= 1, --cycles > 0 and --warmup >= 0")
+    args.shifted = parse_shifted(args.shifted)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True)
@@ -199,21 +203,7 @@ def main(argv=None) -> int:
     ap.add_argument("--cycles", type=float, default=2.0)
     ap.add_argument("--shifted", default="48,25,8", metavar="PEAK,RISE,FALL",
                     help="one more exo condition with this profile timing on the firmware phase ('' for none)")
-    try:
-        args = ap.parse_args(argv)
-        if args.trials < 1 or args.cycles <= 0 or args.warmup < 0:
-            raise CodesignError("--trials must be >= 1, --cycles > 0 and --warmup >= 0")
-        args.shifted = parse_shifted(args.shifted)
-        out_dir = Path(args.out)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        out = run(args)
-    except CodesignError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    write_json_atomic(out_dir / "results.json", out)
-    (out_dir / "table.md").write_text(table(out))
-    print(table(out))
-    return 0
+    return run_study(ap, argv, run, table, check)
 
 
 if __name__ == "__main__":

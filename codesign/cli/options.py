@@ -75,3 +75,24 @@ def positive(value, flag: str, kind=int):
     if value is not None and not value > 0:
         raise CodesignError(f"{flag} must be > 0, got {value}")
     return value
+
+
+def run_study(parser: argparse.ArgumentParser, argv, run, table, check=None) -> int:
+    """The ``main`` of a study script (``studies/``): parse ``argv``, ``check(args)``, create
+    ``--out`` before the work, ``run(args)``, then write its results.json and ``table(result)``
+    (``store.write_study``).  A CodesignError is one line on stderr and exit 2."""
+    import sys
+    from pathlib import Path
+
+    from ..optimize.store import write_study
+    try:
+        args = parser.parse_args(argv)
+        if check is not None:
+            check(args)
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        result = run(args)
+    except CodesignError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    write_study(Path(args.out), result, table(result))
+    return 0

@@ -59,6 +59,16 @@ def write_json_atomic(path: Path, data: Any) -> None:
     os.replace(tmp, path)
 
 
+def write_study(out_dir: Path, result: dict, table_md: str) -> None:
+    """A study script's ``results.json`` (atomically) and ``table.md`` in ``out_dir`` (created);
+    the table also goes to stdout."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out_dir / "results.json", result)
+    (out_dir / "table.md").write_text(table_md)
+    print(table_md)
+
+
 def design_of(row: dict) -> dict[str, float]:
     """The named design values of a stored evaluation (rows written before 0.2.0 call it "vector")."""
     return row["design"] if "design" in row else row["vector"]
