@@ -29,10 +29,10 @@ import numpy as np
 
 from codesign import registry
 from codesign.analysis import metrics
-from codesign.analysis.validate import start_time
+from codesign.analysis.heldout import run_trials
 from codesign.cli.options import json_object, run_study
 from codesign.errors import CodesignError
-from codesign.sim.rollout import rollout
+from codesign.sim.jobs import setup_for
 from codesign.sim.setup import Setup, SetupSpec
 
 #: the cuffs a hinge's misalignment loads (right side: the sweep moves both sides alike)
@@ -66,16 +66,13 @@ def designs(aligned: dict[str, float], offsets_mm) -> list[tuple[str, str, dict]
     return out
 
 
-def walk(setup: Setup, structure: dict, trials: int) -> dict:
-    setup.design(structure)
+def walk(spec: SetupSpec, setup: Setup, label: str, structure: dict, trials: int, workers) -> dict:
+    """The design walked on the report's held-out trials (trial i from phase i / trials), one cycle
+    each after the warmup (cut)."""
     al = setup.device.neutral_alignment(setup.comp.geometry, structure)
     per = []
-    for i in range(trials):
-        setup.use_reference(i)
-        ref = setup.references[i]
-        record, meta = rollout(setup.comp, setup.human_ctrl, setup.device_ctrl, WARMUP + float(ref.period),
-                               t0=start_time(ref, i / trials))
-        p = metrics.peak_strap_force(record, meta, warmup=WARMUP)
+    for record, meta in run_trials(spec, structure, trials, 1.0, workers, warmup=WARMUP, label=label):
+        p = metrics.peak_strap_force(record, meta)
         per.append({"fell": bool(meta["fell"] or meta["diverged"]), "peak_n": float(p["peak_n"]),
                     "per_cuff": {k: {"peak_n": float(v["peak_n"]), "mean_n": float(v["mean_n"])}
                                  for k, v in p["per_cuff"].items()}})
@@ -131,14 +128,14 @@ def run(args) -> dict:
         human=args.human, human_options=json_object(args.human_options, "--human-options"), device="openexo",
         device_controller=args.device_controller, task_options={"trials": args.trials},
         interface_options=json_object(args.interface_options, "--interface-options")))
-    setup = Setup(spec)
+    setup = setup_for(spec)
     if not hasattr(setup.device, "neutral_alignment") or "hip_module_forward" not in setup.space.names:
         raise CodesignError("this study needs the OpenExo hardware fit (hip_module_forward, shank_cuff_distance)")
     aligned = aligned_structure(setup)
     rows = []
     todo = designs(aligned, args.offsets_mm)
     for k, (label, hinge, structure) in enumerate(todo):
-        r = walk(setup, structure, args.trials)
+        r = walk(spec, setup, label, structure, args.trials, args.workers)
         rows.append({"label": label, "hinge": hinge, **r})
         print(f"[{k + 1}/{len(todo)}] {label}: peak {[round(t['peak_n'], 1) for t in r['trials']]} N"
               f"{' (fell)' if r['falls'] else ''}", file=sys.stderr, flush=True)
@@ -173,6 +170,7 @@ def main(argv=None) -> int:
     ap.add_argument("--interface-options", default=None, metavar="JSON")
     ap.add_argument("--trials", type=int, default=2)
     ap.add_argument("--offsets-mm", default="0,10,20")
+    ap.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
     return run_study(ap, argv, run, table, check)
 
 
