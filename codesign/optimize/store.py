@@ -60,10 +60,9 @@ def write_json_atomic(path: Path, data: Any) -> None:
 
 
 def write_study(out_dir: Path, result: dict, table_md: str) -> None:
-    """A study script's ``results.json`` (atomically) and ``table.md`` in ``out_dir`` (created);
-    the table also goes to stdout."""
+    """A study script's ``results.json`` (atomically) and ``table.md`` in ``out_dir``; the table also
+    goes to stdout."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out_dir / "results.json", result)
     (out_dir / "table.md").write_text(table_md)
     print(table_md)
