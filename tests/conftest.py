@@ -1,3 +1,5 @@
+import ast
+import json
 import os
 import subprocess
 import sys
@@ -26,6 +28,21 @@ def run_cli(*args, check=True, timeout=600, env=None):
     if check and proc.returncode != 0:
         raise AssertionError(f"codesign {' '.join(map(str, args))} -> {proc.returncode}\n{proc.stderr[-3000:]}")
     return proc
+
+
+#: what listing the plugins must not import
+HEAVY = ("torch", "mujoco", "nevergrad", "matplotlib", "distributed")
+
+
+def list_plugins_in_fresh_process(env=None) -> tuple[dict, list[str]]:
+    """``codesign plugins --json`` in a new interpreter: the listing, and which of :data:`HEAVY`
+    that process had imported by then."""
+    code = ("import sys; from codesign.cli import main; main(['plugins', '--json']); "
+            f"print('HEAVY', sorted(m for m in {HEAVY!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, **(env or {})}).stdout
+    cut = out.rindex("HEAVY")
+    return json.loads(out[:cut]), ast.literal_eval(out[cut + len("HEAVY"):].strip())
 
 
 def run_cli_killed_at(run_dir, rows: int, *args, timeout=300) -> int:

@@ -2,12 +2,12 @@
 the core imports no plugin, listing plugins loads no heavy dependency, and the repository describes
 the project rather than its development history."""
 import ast
-import json
 import re
 import subprocess
-import sys
 import tomllib
 from pathlib import Path
+
+from conftest import list_plugins_in_fresh_process
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ROOT / "codesign"
@@ -98,13 +98,9 @@ def test_no_import_cycles_between_core_modules():
 
 
 def test_listing_plugins_loads_no_heavy_dependency():
-    code = ("import sys; from codesign.cli import main; main(['plugins', '--json']); "
-            "print('HEAVY', sorted(m for m in ('torch', 'mujoco', 'nevergrad', 'matplotlib', 'distributed') "
-            "if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    listed = json.loads(out[:out.rindex("HEAVY")])
+    listed, heavy = list_plugins_in_fresh_process()
     assert "policy" in listed["controllers"] and "walk" in listed["tasks"]
-    assert out.strip().endswith("HEAVY []"), out[-200:]
+    assert heavy == [], heavy
 
 
 def _repo_text_files():

@@ -228,7 +228,6 @@ def test_lumbar_angles_are_torso_relative_to_pelvis():
     assert h.joint_sign("hip_flexion_r") == 1.0
 
 
-
 def test_cuff_stiffness_is_the_straps_stiffness_matrix(legs_exo):
     """Moving a cuff by 0.5 mm against its segment changes its straps' net force by -K delta, with
     K = sum_i k u_i u_i^T + (T_i / L_i)(I - u_i u_i^T) over its straps (spring along each strap,
@@ -239,12 +238,13 @@ def test_cuff_stiffness_is_the_straps_stiffness_matrix(legs_exo):
     straps = legs_exo.interface
     ids = straps._ids(m)
     rows = [i for i, g in enumerate(straps.groups()) if g == "shank_r"]
+    tension = straps.tensions(m, d)
     K = np.zeros((3, 3))
     for i in rows:
         _, _, cs, hs, *_ = straps._straps[i]
         v = d.site_xpos[m.site(hs).id] - d.site_xpos[m.site(cs).id]
         L, u = np.linalg.norm(v), v / np.linalg.norm(v)
-        T = straps.tensions(m, d)[i]
+        T = tension[i]
         K += m.tendon_stiffness[ids[i]] * np.outer(u, u) + T / L * (np.eye(3) - np.outer(u, u))
     root = m.body(legs_exo.prefix + "ankle_r").id
     qa = m.jnt_qposadr[m.body_jntadr[root]]

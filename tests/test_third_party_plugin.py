@@ -2,14 +2,13 @@
 point, contributes its own command-line option and is simulated; the core is not touched.  This is
 the README's plugin guide, followed step by step."""
 import json
-import os
 import subprocess
 import sys
 import textwrap
 
 import pytest
 
-from conftest import run_cli
+from conftest import list_plugins_in_fresh_process, run_cli
 
 DIST = "codesign-testdevice"
 
@@ -100,11 +99,8 @@ def test_listed_with_its_distribution(installed):
 @pytest.mark.slow
 def test_listing_it_loads_no_simulator(installed):
     """The guide's plugin module imports codesign.interfaces at its top: listing must stay cheap."""
-    code = ("import sys; from codesign.cli import main; main(['plugins']); "
-            "print('HEAVY', [m for m in ('mujoco', 'torch', 'nevergrad') if m in sys.modules])")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={**os.environ, **installed}).stdout
-    assert "brace" in out and out.strip().endswith("HEAVY []"), out[-300:]
+    listed, heavy = list_plugins_in_fresh_process(installed)
+    assert "brace" in listed["devices"] and heavy == [], heavy
 
 
 @pytest.mark.slow
