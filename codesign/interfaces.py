@@ -50,7 +50,11 @@ PELVIS_COORDS = ("pelvis_tx", "pelvis_ty", "pelvis_tz", "pelvis_tilt", "pelvis_l
 
 @dataclasses.dataclass(frozen=True)
 class Dimension:
-    """One named, bounded design dimension.  ``kind`` is "structure" or "control"."""
+    """One named, bounded design dimension.  ``kind`` is "structure" or "control".
+
+    ``needs``: canonical joints the dimension acts through; when the composed device pairs none of
+    them (an arm module's dimensions on a human without arms) the setup leaves the dimension out
+    of the design space, so no optimizer searches a direction that changes nothing."""
     name: str
     unit: str
     lower: float
@@ -58,6 +62,7 @@ class Dimension:
     default: float
     kind: str
     doc: str = ""
+    needs: tuple[str, ...] = ()
 
     def __post_init__(self):
         if not (self.lower <= self.default <= self.upper):

@@ -19,7 +19,7 @@ all trials and its change against the zero-torque condition; the lag of the cont
 behind the reference clock (median over the measured part, % gait); the torque's mean power.
 
     python studies/hil_diagnosis.py --out runs/hil_diagnosis [--trials 5] [--human-controller-options '{"wa": 20}']
-                                    [--device-options '{"fit": "ideal"}']
+                                    [--device-options '{"fit": "ideal"}'] [--ideal-torques 0.5,0.75 [--ideal-only]]
 
 One process, every episode recorded in memory (about 15 episodes of 2.8 s on myolegs)."""
 from __future__ import annotations
@@ -101,11 +101,17 @@ def episode(setup: Setup, trial: int, trials: int, warmup: float, cycles: float,
     return out
 
 
-def conditions(shifted):
-    """(label, device, device controller, its options, baseline label); None for the ideal torque."""
+def conditions(shifted, ideal_torques=(), ideal_only=False):
+    """(label, device, device controller, its options, baseline label); None for the ideal torque.
+    ``ideal_torques``: more peak torques (N m/kg) of the ideal condition, the generic timing;
+    ``ideal_only``: only the conditions without the exoskeleton."""
     rows = [("no device, no torque", None, None, {}, None),
-            ("ideal ankle torque (generic profile, true phase)", None, "ideal", GENERIC, "no device, no torque"),
-            ("exo, zero torque", "openexo", "zero", {}, None),
+            ("ideal ankle torque (generic profile, true phase)", None, "ideal", GENERIC, "no device, no torque")]
+    rows += [(f"ideal ankle torque {x:g} N m/kg (generic timing, true phase)", None, "ideal",
+              {**GENERIC, "torque_Nm_kg": x}, "no device, no torque") for x in ideal_torques]
+    if ideal_only:
+        return rows
+    rows += [("exo, zero torque", "openexo", "zero", {}, None),
             # the device worn, its motors off, the same ideal torque on the joints: what the device's
             # presence (mass, straps) does to the saving, apart from how it transmits torque
             ("exo worn at zero torque + ideal ankle torque", "openexo", "ideal", GENERIC, "exo, zero torque"),
@@ -128,7 +134,7 @@ def run(args) -> dict:
     hc = json_object(args.human_controller_options, "--human-controller-options")
     do = json_object(args.device_options, "--device-options")
     results: dict[str, dict] = {}
-    for label, device, dc, opts, base in conditions(args.shifted):
+    for label, device, dc, opts, base in conditions(args.shifted, args.ideal_torques, args.ideal_only):
         spec = SetupSpec(human=args.human, device=device, device_options=dict(do) if device else {},
                          device_controller=(("zero" if device else None) if dc == "ideal" else dc),
                          device_controller_options={} if dc == "ideal" else dict(opts),
@@ -156,6 +162,7 @@ def run(args) -> dict:
             res["per_muscle_change_w"] = {k: v - b0[k] for k, v in res["per_muscle_w_mean"].items()}
         results[label] = res
     return {"protocol": {"human": args.human, "trials": args.trials, "warmup_s": args.warmup, "cycles": args.cycles,
+                         "ideal_torques_Nm_kg": list(args.ideal_torques), "ideal_only": args.ideal_only,
                          "human_controller_options": hc, "device_options": do, "generic": GENERIC},
             "conditions": results}
 
@@ -185,10 +192,23 @@ def parse_shifted(text):
     return pk, rise, fall
 
 
+def parse_torques(text) -> tuple[float, ...]:
+    if not text:
+        return ()
+    try:
+        out = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise CodesignError(f"--ideal-torques must be comma-separated N m/kg, got {text!r}") from None
+    if any(not 0 < x <= 3 for x in out):
+        raise CodesignError(f"--ideal-torques must each lie in (0, 3] N m/kg, got {text!r}")
+    return out
+
+
 def check(args) -> None:
     if args.trials < 1 or args.cycles <= 0 or args.warmup < 0:
         raise CodesignError("--trials must be >= 1, --cycles > 0 and --warmup >= 0")
     args.shifted = parse_shifted(args.shifted)
+    args.ideal_torques = parse_torques(args.ideal_torques)
 
 
 def main(argv=None) -> int:
@@ -203,6 +223,9 @@ def main(argv=None) -> int:
     ap.add_argument("--cycles", type=float, default=2.0)
     ap.add_argument("--shifted", default="48,25,8", metavar="PEAK,RISE,FALL",
                     help="one more exo condition with this profile timing on the firmware phase ('' for none)")
+    ap.add_argument("--ideal-torques", default="", metavar="X,Y,...",
+                    help="more ideal-torque conditions at these peak torques (N m/kg), the generic timing")
+    ap.add_argument("--ideal-only", action="store_true", help="only the conditions without the exoskeleton")
     return run_study(ap, argv, run, table, check)
 
 

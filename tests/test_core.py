@@ -265,3 +265,32 @@ def test_cuff_stiffness_is_the_straps_stiffness_matrix(legs_exo):
     local = np.diag(R.T @ K @ R) / 1000.0                                # N/mm in the tibia frame
     axial = int(np.argmax(np.abs(R.T @ (d.xpos[tibia] - d.xpos[m.body(legs_exo.human.segment_map["calcn_r"]).id]))))
     assert 1.0 < local[axial] < 4.0 and all(8.0 < local[k] < 16.0 for k in range(3) if k != axial), local
+
+
+def test_arm_dimensions_are_left_out_on_a_human_without_arms():
+    """On myolegs the OpenExo has no arm modules: their 3 structure dimensions and the PD's 4 elbow
+    gains change nothing, so the setup leaves them out of the design space (at their defaults); a
+    design file that sets them (written for a body with arms) is accepted and ignored; a name no
+    plugin knows is still refused."""
+    from codesign import registry
+    from codesign.sim.setup import Setup, SetupSpec
+    s = Setup(registry.apply_spec_defaults(SetupSpec(human="myolegs", device="openexo", task_options={"trials": 1})))
+    arm = {"upperarm_cuff_distance", "forearm_cuff_distance", "arm_module_rotation",
+           "elbow_Kpr", "elbow_Kpy", "elbow_Kdr", "elbow_Kdy"}
+    assert set(s.inactive) == arm and not arm & set(s.space.names)
+    assert len(s.space.subset("structure")) == 6 and len(s.space.subset("control")) == 8
+    canon = {p.canonical for p in s.comp.ctx.pairs}
+    assert not any(c.startswith("elbow") for c in canon)
+    full = s.design({"upperarm_cuff_distance": 0.2, "hip_Kpr": 5.0})
+    assert "upperarm_cuff_distance" not in full and full["hip_Kpr"] == 5.0
+    with pytest.raises(CodesignError, match="unknown design dimension 'no_such'"):
+        s.design({"no_such": 1.0})
+
+
+@pytest.mark.slow
+def test_a_human_with_arms_keeps_every_dimension():
+    from codesign import registry
+    from codesign.sim.setup import Setup, SetupSpec
+    s = Setup(registry.apply_spec_defaults(SetupSpec(human="myofullbody", device="openexo", task_options={"trials": 1})))
+    assert not s.inactive and len(s.space) == 21
+    assert {"upperarm_cuff_distance", "elbow_Kpr"} <= set(s.space.names)

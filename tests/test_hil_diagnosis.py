@@ -15,10 +15,24 @@ def test_bad_input_is_a_one_line_error(tmp_path, capsys):
     mod = _study()
     for argv, words in ((["--shifted", "48,25"], "PEAK,RISE,FALL"), (["--shifted", "30,40,10"], "outside 0-100"),
                         (["--trials", "0"], "--trials"), (["--human-controller-options", "[1]"], "JSON object"),
-                        (["--device-options", "{"], "--device-options")):
+                        (["--device-options", "{"], "--device-options"),
+                        (["--ideal-torques", "0.5,x"], "comma-separated"), (["--ideal-torques", "0,0.5"], "(0, 3]")):
         assert mod.main(["--out", str(tmp_path / "x"), *argv]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and words in err[0], (argv, err)
+
+
+def test_ideal_torque_conditions_scale_the_generic_profile_only():
+    mod = _study()
+    rows = mod.conditions(None, (0.5, 0.75), ideal_only=True)
+    assert [r[1] for r in rows] == [None] * 4                     # no exoskeleton in any
+    extra = {r[3]["torque_Nm_kg"]: r for r in rows[2:]}
+    assert set(extra) == {0.5, 0.75}
+    for x, (label, _, dc, opts, base) in extra.items():
+        assert dc == "ideal" and base == "no device, no torque" and f"{x:g} N m/kg" in label
+        assert {k: v for k, v in opts.items() if k != "torque_Nm_kg"} == \
+            {k: v for k, v in mod.GENERIC.items() if k != "torque_Nm_kg"}
+    assert len(mod.conditions(None, (0.5,))) == len(mod.conditions(None)) + 1
 
 
 def test_paired_change_leaves_out_falls():

@@ -42,11 +42,17 @@ class Setup:
                                 task=self.task)
         dims = list(self.device.structure_space() if self.device else ())
         dims += list(self.device_ctrl.parameter_space() if self.device_ctrl else ())
-        self.space = DesignSpace(dims)
+        paired = {p.canonical for p in self.comp.ctx.pairs}
+        active = [d for d in dims if not d.needs or paired.intersection(d.needs)]
+        #: dimensions that act on nothing this device couples (left out of the space, at their defaults)
+        self.inactive = {d.name: d.default for d in dims if d not in active}
+        self.space = DesignSpace(active)
 
     def design(self, values: Mapping[str, float]) -> dict[str, float]:
-        """Validate and apply a (partial) named design; returns the full design."""
-        full = self.space.validate(values)
+        """Validate and apply a (partial) named design; returns the full design.  Values of inactive
+        dimensions (``self.inactive``: e.g. a design file written for a human with arms) are
+        ignored: they change nothing on this setup."""
+        full = self.space.validate({k: v for k, v in values.items() if k not in self.inactive})
         structure = {k: full[k] for k in self.space.subset("structure")}
         if structure:
             self.comp.apply_structure(structure)

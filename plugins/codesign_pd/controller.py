@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from codesign.interfaces import Controller, Dimension
+from codesign.interfaces import MAJOR_JOINTS, Controller, Dimension
 
 JOINT_TYPES = {"hip": (30.0, 3.0), "ankle": (40.0, 3.0), "elbow": (10.0, 1.0)}  # gain bounds: Kp max, Kd max
 
@@ -31,11 +31,13 @@ class DecoupledPD(Controller):
     def parameter_space(self):
         dims = []
         for jt, (kp, kd) in JOINT_TYPES.items():
+            # a joint type's gains act only where the device pairs such a joint (no elbow on myolegs)
+            needs = tuple(j for j in MAJOR_JOINTS if _type_of(j) == jt)
             # default: a weak, transparent PD (assist gains equal to stiffness gains)
-            dims += [Dimension(f"{jt}_Kpr", "N m/rad", 0.0, kp, 0.2 * kp, "control", "reference stiffness gain"),
-                     Dimension(f"{jt}_Kpy", "N m/rad", 0.0, kp, 0.2 * kp, "control", "joint stiffness gain"),
-                     Dimension(f"{jt}_Kdr", "N m s/rad", 0.0, kd, 0.2 * kd, "control", "reference damping gain"),
-                     Dimension(f"{jt}_Kdy", "N m s/rad", 0.0, kd, 0.2 * kd, "control", "joint damping gain")]
+            dims += [Dimension(f"{jt}_Kpr", "N m/rad", 0.0, kp, 0.2 * kp, "control", "reference stiffness gain", needs),
+                     Dimension(f"{jt}_Kpy", "N m/rad", 0.0, kp, 0.2 * kp, "control", "joint stiffness gain", needs),
+                     Dimension(f"{jt}_Kdr", "N m s/rad", 0.0, kd, 0.2 * kd, "control", "reference damping gain", needs),
+                     Dimension(f"{jt}_Kdy", "N m s/rad", 0.0, kd, 0.2 * kd, "control", "joint damping gain", needs)]
         return dims
 
     def set_parameters(self, values):

@@ -56,7 +56,7 @@ from codesign.interfaces import Dimension, HumanGeometry
 
 from .frames import axis_angle_quat, rotate, signed_like, unit
 from .ideal import IdealLayout, forearm_direction
-from .parts import LATERAL, RADIUS
+from .parts import ARM_JOINTS, LATERAL, RADIUS
 
 REFERENCE_HEIGHT = 1.75
 #: Winter (2009) Fig. 4.1: segment lengths and joint heights as fractions of stature
@@ -84,14 +84,15 @@ STRUCTURE = (
     Dimension("shank_cuff_distance", "m", 0.10, 0.30, round(NOMINAL["shank_strut"], 4), "structure",
               "ankle strut length: shank cuff centre above the ankle hinge (the cuff is strapped below the knee)"),
     Dimension("upperarm_cuff_distance", "m", 0.08, 0.22, NOMINAL["upperarm_cuff_below_shoulder"], "structure",
-              "upper-arm cuff centre below the shoulder; the elbow hinge hangs a fixed strut below it"),
+              "upper-arm cuff centre below the shoulder; the elbow hinge hangs a fixed strut below it", needs=ARM_JOINTS),
     Dimension("forearm_cuff_distance", "m", 0.06, 0.20, 0.13, "structure",
-              "forearm cuff centre, beyond the elbow hinge along the forearm"),
+              "forearm cuff centre, beyond the elbow hinge along the forearm", needs=ARM_JOINTS),
     Dimension("hip_module_forward", "m", -0.04, 0.04, 0.0, "structure", "hip hinge bracket on the belt, forward of nominal"),
     Dimension("hip_module_up", "m", -0.04, 0.04, 0.0, "structure", "hip hinge bracket on the belt, above nominal"),
     Dimension("hip_module_out", "m", -0.03, 0.03, 0.0, "structure", "hip hinge bracket, away from the midline"),
     Dimension("ankle_module_rotation", "rad", -0.35, 0.35, 0.0, "structure", "ankle module rotation about the shank axis"),
-    Dimension("arm_module_rotation", "rad", -0.35, 0.35, 0.0, "structure", "arm module rotation about the humerus axis"),
+    Dimension("arm_module_rotation", "rad", -0.35, 0.35, 0.0, "structure",
+              "arm module rotation about the humerus axis", needs=ARM_JOINTS),
 )
 
 # Bars are the nominal hardware: their length is that of the default design, for every design.

@@ -15,18 +15,21 @@ import numpy as np
 from codesign.interfaces import Dimension, HumanGeometry
 
 from .frames import SIDES, axis_angle_quat, quat_z_to, rotate, unit
-from .parts import LATERAL, RADIUS
+from .parts import ARM_JOINTS, LATERAL, RADIUS
 
 STRUCTURE = (
     Dimension("thigh_cuff_distance", "m", 0.10, 0.30, 0.20, "structure", "thigh cuff centre, from hip joint along the thigh"),
     Dimension("shank_cuff_distance", "m", 0.10, 0.30, 0.20, "structure", "shank cuff centre, above the ankle joint along the shank"),
-    Dimension("upperarm_cuff_distance", "m", 0.08, 0.22, 0.15, "structure", "upper-arm cuff centre, below the shoulder along the humerus"),
-    Dimension("forearm_cuff_distance", "m", 0.06, 0.20, 0.13, "structure", "forearm cuff centre, from the elbow along the forearm"),
+    Dimension("upperarm_cuff_distance", "m", 0.08, 0.22, 0.15, "structure",
+              "upper-arm cuff centre, below the shoulder along the humerus", needs=ARM_JOINTS),
+    Dimension("forearm_cuff_distance", "m", 0.06, 0.20, 0.13, "structure",
+              "forearm cuff centre, from the elbow along the forearm", needs=ARM_JOINTS),
     Dimension("hip_module_forward", "m", -0.04, 0.04, 0.0, "structure", "hip module translation, forward"),
     Dimension("hip_module_up", "m", -0.04, 0.04, 0.0, "structure", "hip module translation, up"),
     Dimension("hip_module_out", "m", -0.03, 0.03, 0.0, "structure", "hip module translation, away from the midline"),
     Dimension("ankle_module_rotation", "rad", -0.35, 0.35, 0.0, "structure", "ankle module rotation about the shank axis"),
-    Dimension("arm_module_rotation", "rad", -0.35, 0.35, 0.0, "structure", "arm module rotation about the humerus axis"),
+    Dimension("arm_module_rotation", "rad", -0.35, 0.35, 0.0, "structure",
+              "arm module rotation about the humerus axis", needs=ARM_JOINTS),
 )
 
 # Bars reach the farthest cuff position; module offsets/rotations at zero.

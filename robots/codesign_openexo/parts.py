@@ -40,3 +40,5 @@ MASS = {"belt": 1.2, "hip_motor": 0.485 + 0.15, "thigh_link": 0.20, "thigh_cuff"
         "shank_strut": 1.66, "shank_cuff": 0.12, "footplate": 0.17,
         "elbow_motor": 0.315, "upperarm_cuff": 0.12, "forearm_link": 0.10, "forearm_cuff": 0.10}
 TORQUE_LIMIT = {"hip": 18.0, "ankle": 30.0, "elbow": 9.0}
+#: the arm modules' design dimensions act only through the elbows (left out on a human without arms)
+ARM_JOINTS = ("elbow_flexion_r", "elbow_flexion_l")
