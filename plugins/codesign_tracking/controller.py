@@ -58,6 +58,9 @@ DEFAULTS: dict[str, Any] = dict(
     # the trunk's posture for leg tracking (see the README: the trunk then sagged ~7 deg forward)
     weights=dict(major=1.0, spine=5.0, other=0.01, coupled=0.0, hand=0.0, root_rot=4.0, root_z=1.0, root_xy=0.5),
     wa=1.0, wr=1.0,
+    # "uniform": wa per muscle; "volume": wa x (the muscle's F0 * L0 / the mean over muscles), an
+    # effort closer to the metabolic rate (activation and maintenance heat scale with muscle mass)
+    wa_weighting="uniform",
     force_cap=40.0, moment_cap=20.0,
     # "on": the capped balance aid above; "off": no external wrench at all (caps 0; a non-zero
     # force_cap / moment_cap is refused)
@@ -139,6 +142,8 @@ class TrackingController(Controller):
       weights             per-group tracking weights {major, spine, other, coupled, hand, root_rot,
                           root_z, root_xy}; any other key is a canonical or model joint name (its DoFs)
       wa                  activation regularisation weight (sum a^2)
+      wa_weighting        "uniform" (default) or "volume": each muscle's a^2 weighted by its volume
+                          F0 * L0 relative to the mean (large muscles cost more, as their heat does)
       wr                  balance-aid regularisation weight (sum (r_i / cap_i)^2)
       force_cap           balance-aid force cap per world axis (N): one number, or three (x, y, z)
       moment_cap          balance-aid moment cap per world axis (N m): one number, or three
@@ -177,6 +182,8 @@ class TrackingController(Controller):
                     raise CodesignError(f"tracking: aid='off' takes no {k} (got {options[k]!r}): the aid-free "
                                         "controller applies no external wrench")
             opts["force_cap"] = opts["moment_cap"] = 0.0
+        if opts["wa_weighting"] not in ("uniform", "volume"):
+            raise CodesignError(f"tracking: wa_weighting must be 'uniform' or 'volume', got {opts['wa_weighting']!r}")
         if opts["qp"] not in ("active_set", "dual"):
             raise CodesignError(f"tracking: qp must be 'active_set' or 'dual', got {opts['qp']!r}")
         opts["weights"] = {**DEFAULTS["weights"], **(options.get("weights") or {})}
@@ -238,7 +245,7 @@ class TrackingController(Controller):
         caps = np.r_[_caps(o["force_cap"], "force_cap"), _caps(o["moment_cap"], "moment_cap")]
         self.caps = caps
         # a zero cap pins that aid component at 0 (the QP fixes degenerate intervals); its weight is moot
-        self.reg = np.r_[np.full(n_a, float(o["wa"])),
+        self.reg = np.r_[float(o["wa"]) * self._activation_weights(m),
                          np.where(caps > 0, float(o["wr"]) / np.maximum(caps, 1e-9) ** 2, 1.0)]
         self.u_lo = np.r_[np.zeros(n_a), -caps]
         self.u_hi = np.r_[np.ones(n_a), caps]
@@ -382,6 +389,17 @@ class TrackingController(Controller):
                                if c in ctx.human_joints), int)
 
     # ------------------------------------------------------------------ control
+    def _activation_weights(self, m) -> np.ndarray:
+        """Per-muscle factor of ``wa`` (``wa_weighting``)."""
+        if self.options["wa_weighting"] == "uniform":
+            return np.ones(len(self.hum_act))
+        a = np.asarray(self.hum_act)
+        g, lr = m.actuator_gainprm[a], m.actuator_lengthrange[a]
+        L0 = (lr[:, 1] - lr[:, 0]) / np.maximum(g[:, 1] - g[:, 0], 1e-15)      # MuJoCo's muscle L0
+        F0 = np.where(g[:, 2] > 0, g[:, 2], g[:, 3] / np.maximum(m.actuator_acc0[a], 1e-15))
+        vol = np.maximum(F0 * L0, 1e-12)
+        return vol / vol.mean()
+
     def __call__(self, ctx: SimContext, data, t: float) -> None:
         tic = time.perf_counter()
         n_a = len(self.hum_act)
