@@ -45,7 +45,7 @@ class Setup:
         paired = {p.canonical for p in self.comp.ctx.pairs}
         active = [d for d in dims if not d.needs or paired.intersection(d.needs)]
         #: dimensions that act on nothing this device couples (left out of the space, at their defaults)
-        self.inactive = {d.name: d.default for d in dims if d not in active}
+        self.inactive = {d.name: d.default for d in dims if d.needs and not paired.intersection(d.needs)}
         self.space = DesignSpace(active)
 
     def design(self, values: Mapping[str, float]) -> dict[str, float]:

@@ -393,12 +393,12 @@ class TrackingController(Controller):
         """Per-muscle factor of ``wa`` (``wa_weighting``)."""
         if self.options["wa_weighting"] == "uniform":
             return np.ones(len(self.hum_act))
+        from codesign.analysis.metabolics import muscle_parameters   # F0 and L0 as the energy model reads them
         a = np.asarray(self.hum_act)
-        g, lr = m.actuator_gainprm[a], m.actuator_lengthrange[a]
-        L0 = (lr[:, 1] - lr[:, 0]) / np.maximum(g[:, 1] - g[:, 0], 1e-15)      # MuJoCo's muscle L0
-        F0 = np.where(g[:, 2] > 0, g[:, 2], g[:, 3] / np.maximum(m.actuator_acc0[a], 1e-15))
-        vol = np.maximum(F0 * L0, 1e-12)
-        return vol / vol.mean()
+        mass = muscle_parameters({"muscles": [m.actuator(i).name for i in a],
+                                  "muscle_gainprm": m.actuator_gainprm[a], "muscle_lengthrange": m.actuator_lengthrange[a],
+                                  "muscle_acc0": m.actuator_acc0[a]})["mass"]     # proportional to F0 L0
+        return mass / mass.mean()
 
     def __call__(self, ctx: SimContext, data, t: float) -> None:
         tic = time.perf_counter()
