@@ -91,15 +91,14 @@ def test_volume_weighted_effort_is_proportional_to_muscle_volume(legs):
     """wa_weighting 'volume': each muscle's activation penalty is wa x F0 L0 / mean(F0 L0), with
     F0 and L0 as the metabolic model reads them (its muscle mass is F0 L0 x density / sigma)."""
     from codesign.analysis.metabolics import muscle_parameters
+    from codesign.sim.rollout import muscle_meta
     m, ctx = legs.model, legs.ctx
     d = mujoco.MjData(m)
     legs.reset(d)
     c = TrackingController(wa=20.0, wa_weighting="volume")
     c.reset(ctx, d, 0.0)
     a = np.asarray(ctx.human_actuators)
-    meta = {"muscles": [m.actuator(i).name for i in a], "muscle_gainprm": m.actuator_gainprm[a].tolist(),
-            "muscle_lengthrange": m.actuator_lengthrange[a].tolist(), "muscle_acc0": m.actuator_acc0[a].tolist()}
-    mass = muscle_parameters(meta)["mass"]
+    mass = muscle_parameters(muscle_meta(m, a))["mass"]
     w = c.reg[:len(a)]
     assert w.mean() == pytest.approx(20.0) and np.allclose(w, 20.0 * mass / mass.mean())
     assert w.max() / w.min() > 10                    # the muscles differ: the weighting does something

@@ -40,6 +40,18 @@ class Push:
     duration: float
 
 
+
+def muscle_meta(m: mujoco.MjModel, muscles) -> dict:
+    """The episode meta's muscle entries for actuator ids ``muscles``: names and MuJoCo's muscle
+    parameters (gainprm: range0, range1, force, scale, lmin, lmax, vmax, fpmax, fvmax; the
+    muscle-tendon unit's lengthrange; acc0), what ``codesign.analysis.metabolics`` reads."""
+    muscles = np.asarray(muscles, int)
+    return {"muscles": [m.actuator(a).name for a in muscles],
+            "muscle_gainprm": m.actuator_gainprm[muscles, :9].tolist(),
+            "muscle_lengthrange": m.actuator_lengthrange[muscles].tolist(),
+            "muscle_acc0": m.actuator_acc0[muscles].tolist()}
+
+
 class Recorder:
     def __init__(self, comp: Composition, human_ctrl: Controller, device_ctrl: Controller | None = None):
         m, ctx, h = comp.model, comp.ctx, comp.human
@@ -201,12 +213,7 @@ class Recorder:
     def meta(self) -> dict:
         comp, m = self.comp, self.comp.model
         return {"human_joints": self.joints, "pairs": [p.canonical for p in self.pairs],
-                "muscles": [m.actuator(a).name for a in self.muscles],
-                # MuJoCo muscle parameters per muscle (gainprm: range0, range1, force, scale, lmin,
-                # lmax, vmax, fpmax, fvmax; lengthrange of the muscle-tendon unit; acc0)
-                "muscle_gainprm": m.actuator_gainprm[self.muscles, :9].tolist(),
-                "muscle_lengthrange": m.actuator_lengthrange[self.muscles].tolist(),
-                "muscle_acc0": m.actuator_acc0[self.muscles].tolist(),
+                **muscle_meta(m, self.muscles),
                 "strap_groups": comp.interface.groups() if comp.interface else [],
                 "load_joints": [n for n, *_ in self.loads],
                 "upper_load_joints": [n for n, *_ in self.upper_loads],

@@ -43,10 +43,9 @@ class Setup:
         dims = list(self.device.structure_space() if self.device else ())
         dims += list(self.device_ctrl.parameter_space() if self.device_ctrl else ())
         paired = {p.canonical for p in self.comp.ctx.pairs}
-        active = [d for d in dims if not d.needs or paired.intersection(d.needs)]
         #: dimensions that act on nothing this device couples (left out of the space, at their defaults)
         self.inactive = {d.name: d.default for d in dims if d.needs and not paired.intersection(d.needs)}
-        self.space = DesignSpace(active)
+        self.space = DesignSpace([d for d in dims if d.name not in self.inactive])
 
     def design(self, values: Mapping[str, float]) -> dict[str, float]:
         """Validate and apply a (partial) named design; returns the full design.  Values of inactive

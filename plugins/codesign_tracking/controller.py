@@ -394,10 +394,8 @@ class TrackingController(Controller):
         if self.options["wa_weighting"] == "uniform":
             return np.ones(len(self.hum_act))
         from codesign.analysis.metabolics import muscle_parameters   # F0 and L0 as the energy model reads them
-        a = np.asarray(self.hum_act)
-        mass = muscle_parameters({"muscles": [m.actuator(i).name for i in a],
-                                  "muscle_gainprm": m.actuator_gainprm[a], "muscle_lengthrange": m.actuator_lengthrange[a],
-                                  "muscle_acc0": m.actuator_acc0[a]})["mass"]     # proportional to F0 L0
+        from codesign.sim.rollout import muscle_meta
+        mass = muscle_parameters(muscle_meta(m, self.hum_act))["mass"]       # proportional to F0 L0
         return mass / mass.mean()
 
     def __call__(self, ctx: SimContext, data, t: float) -> None:
