@@ -8,10 +8,10 @@ import os
 import sys
 
 from ..errors import CodesignError
-from . import compare, plugins, report, run, simulate, synergies, train, validate
+from . import compare, fit_human, plugins, report, run, simulate, synergies, train, validate
 
 #: one module per command, in the order ``codesign --help`` lists them
-COMMANDS = (plugins, simulate, validate, run, compare, report, train, synergies)
+COMMANDS = (plugins, simulate, validate, run, compare, fit_human, report, train, synergies)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -11,7 +11,7 @@ from .. import registry
 from ..errors import CodesignError
 from .options import add_execution_args, add_setup_args, json_object, spec_from
 
-STRATEGIES = ("co", "control", "structure", "staged")     # codesign.optimize.engine.STRATEGIES (tested equal)
+STRATEGIES = ("co", "control", "structure", "staged", "human", "joint")   # codesign.optimize.engine.STRATEGIES (tested equal)
 
 
 def add_episode_args(p) -> None:

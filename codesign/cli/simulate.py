@@ -22,7 +22,7 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     # imported when the command runs: building the parser must not load MuJoCo
-    from ..analysis import metrics
+    from ..analysis import gait, metrics
     from ..design import load_params
     from ..progress import Progress
     from ..sim.rollout import rollout, save_episode
@@ -40,13 +40,17 @@ def run(args) -> int:
                            record_every=args.record_every, progress=bar.set)
     bar.close()
     meta["design"] = design
-    summary = {**metrics.summarize(record, meta), "fell": meta["fell"], "diverged": meta["diverged"],
+    # gait figures after the start (a second, or a quarter of a short episode): every controller
+    gait_warmup = min(1.0, 0.25 * float(meta["duration_s"]))
+    summary = {**metrics.summarize(record, meta), **gait.gait_summary(record, meta, gait_warmup),
+               "gait_warmup_s": gait_warmup, "fell": meta["fell"], "diverged": meta["diverged"],
                "reason": meta["reason"], "wall_s": meta["wall_s"], "realtime_factor": meta["realtime_factor"],
                "duration_s": meta["duration_s"], "setup": describe(setup), "design": design}
     out = Path(args.out)
     save_episode(out, record, meta, summary)
     keys = ("duration_s", "fell", "wall_s", "realtime_factor", "joint_rms_rad", "muscle_effort",
-            "peak_strap_force_n", "aid_force_rms_bw")
+            "peak_strap_force_n", "aid_force_rms_bw", "speed_m_s", "net_metabolic_w_per_kg",
+            "cost_of_transport_j_per_kg_m", "cadence_steps_per_min", "step_length_m", "grf_peak_bw")
     print(json.dumps({k: summary.get(k) for k in keys}, default=float))
     print(f"wrote {out / 'episode.npz'} and {out / 'summary.json'}")
     return 3 if meta["diverged"] else 0

@@ -37,9 +37,12 @@ from . import population as pop
 from .evaluate import evaluate, get_objective, get_setup
 from .store import Store, code_version, coords_of, design_of, read_config, write_json_atomic
 
-#: co searches every design dimension; control and structure only theirs (the others frozen at their
-#: defaults); staged runs structure first, then co from the best structure found (:func:`stage_plan`)
-STRATEGIES = ("co", "control", "structure", "staged")
+#: co searches every device dimension; control and structure only theirs (the others frozen at their
+#: defaults); staged runs structure first, then co from the best structure found (:func:`stage_plan`).
+#: human searches the human controller's own parameters with the device fixed (fitting a reflex
+#: walker, or its re-fit under a device); joint searches device and human together (when the
+#: designer's cost is the human's own: min over device of min over gait in one search)
+STRATEGIES = ("co", "control", "structure", "staged", "human", "joint")
 
 
 def check_config(cfg: dict) -> None:
@@ -57,6 +60,9 @@ def check_config(cfg: dict) -> None:
     w = cfg.get("workers")
     if w is not None and (not isinstance(w, int) or w <= 0):
         raise CodesignError(f"--workers must be a positive integer, got {w!r}")
+    st = cfg.get("step0")
+    if st is not None and not (isinstance(st, (int, float)) and 0 < st <= 0.5):
+        raise CodesignError(f"step0 must be within (0, 0.5] of each dimension's range, got {st!r}")
     d = cfg.get("episode", {}).get("duration")
     if d is not None and not (isinstance(d, (int, float)) and math.isfinite(d) and d > 0):
         raise CodesignError(f"episode duration must be > 0 s, got {d!r}")
@@ -73,8 +79,10 @@ def check_config(cfg: dict) -> None:
 
 
 def dims_for(space, strategy: str) -> list[str]:
-    """The dimensions a strategy searches (staged: every dimension, over its two stages)."""
+    """The dimensions a strategy searches (staged: every device dimension, over its two stages)."""
     if strategy in ("co", "staged"):
+        return [d.name for d in space.dims if d.kind != "human"]
+    if strategy == "joint":
         return list(space.names)
     return space.subset(strategy)
 
@@ -83,7 +91,7 @@ def _vec_key(u) -> tuple:
     return tuple(np.round(np.asarray(u, float), 12).tolist())
 
 
-def _make_optimizer(k: int, seed: int, workers: int, init=None):
+def _make_optimizer(k: int, seed: int, workers: int, init=None, step0: float | None = None):
     """CMA over the unit box, its mean starting at ``init`` (the default design, normalized).  Left at
     nevergrad's default, the mean started at the box centre: the gains (defaults at 0.2 of their
     ranges) were searched around 2.5x their defaults, so control-only and co started off the design
@@ -91,7 +99,7 @@ def _make_optimizer(k: int, seed: int, workers: int, init=None):
     x0 = np.full(k, 0.5) if init is None else np.clip(np.asarray(init, float), 0.0, 1.0)
     param = ng.p.Array(init=x0, lower=0.0, upper=1.0)
     param.random_state = np.random.RandomState(seed)
-    return ng.optimizers.ParametrizedCMA(scale=_cma_scale(k))(parametrization=param, budget=None,
+    return ng.optimizers.ParametrizedCMA(scale=_cma_scale(k, step0))(parametrization=param, budget=None,
                                                               num_workers=max(1, workers))
 
 
@@ -99,13 +107,14 @@ def _make_optimizer(k: int, seed: int, workers: int, init=None):
 STEP0 = 0.05
 
 
-def _cma_scale(k: int) -> float:
+def _cma_scale(k: int, step0: float | None = None) -> float:
     """nevergrad's CMA on a fully bounded Array starts at sigma = scale * m / 6 per coordinate with
     m = 0.3 below 18 dimensions and 0.15 from 18 on (nevergrad 1.0.12, optimizerlib._CMA).  Left at
     scale 1, the 21-dim co search stepped half as far per coordinate (0.025 of the range) as the
-    9-dim structure and 12-dim control searches (0.05); this keeps every strategy at ``STEP0``."""
+    9-dim structure and 12-dim control searches (0.05); this keeps every strategy at ``STEP0`` (or a
+    run's ``step0``)."""
     m = 0.3 if k < 18 else 0.15
-    return STEP0 * 6.0 / m
+    return (STEP0 if step0 is None else float(step0)) * 6.0 / m
 
 
 def _loss(loss):
@@ -247,7 +256,7 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
         if not dims_for(space, name):
             raise CodesignError(f"strategy '{cfg['strategy']}' has no design dimensions on this device"
                                 + (f" (stage '{name}')" if len(plan) > 1 else ""))
-    opt_names = list(space.names) if len(plan) > 1 else dims_for(space, plan[0][0])
+    opt_names = [n for n in space.names if any(n in dims_for(space, name) for name, _ in plan)]
     u_default = space.normalize(space.default)
     seed, budget = int(cfg["seed"]), int(cfg["budget"])
     workers = executor.n_workers
@@ -339,7 +348,8 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
                 break
             continue
         # (a finished Pareto run is replayed all the same: its front is the optimizer's)
-        opt = _make_optimizer(len(names), _stage_seed(seed, stage_no), workers, init=centre[idx])
+        opt = _make_optimizer(len(names), _stage_seed(seed, stage_no), workers, init=centre[idx],
+                              step0=cfg.get("step0"))
         if pareto:
             mo.tell_reference(opt, len(pareto["terms"]), pareto["reference"])
         if stage_no == 0:

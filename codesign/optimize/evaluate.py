@@ -62,7 +62,8 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
         per, sim = [], 0.0
         for i in range(n):
             record, meta = run_job(SetupSpec(**spec), Job(trial=i, t0=float(episode.get("t0", 0.0)),
-                                                         duration=duration, design=design))
+                                                         duration=duration, design=design,
+                                                         record_every=int(episode.get("record_every") or 5)))
             sim += float(meta["duration_s"])
             per.append(objective.terms(metrics.after_warmup(record, meta, warmup), meta))
             if meta["fell"] or meta["diverged"]:

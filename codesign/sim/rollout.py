@@ -22,6 +22,7 @@ from ..errors import CodesignError
 from ..humankit import fallen, subtree_bodies
 from ..interfaces import Controller, Pose
 
+_LIMIT_JOINT = int(mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT)
 LOAD_JOINTS = {"hip": "hip_flexion", "knee": "knee_angle", "ankle": "ankle_angle"}
 #: upper-body load joints (docs/joint-loads.md), recorded as ``upper_joint_load`` /
 #: ``upper_joint_contact_load`` (rows named by meta ``upper_load_joints``), so that ``joint_load`` keeps
@@ -98,6 +99,13 @@ class Recorder:
         self.root_body = m.jnt_bodyid[m.joint(h.root_joint).id]
         self.root_dof = int(m.jnt_dofadr[m.joint(h.root_joint).id])
         self.pelvis = m.body(h.segment_map["pelvis"]).id
+        # the head (the torso without one, else the pelvis): its acceleration is a gait-cost term
+        head = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "head")
+        self.head = head if head >= 0 else m.body(h.segment_map.get("torso", h.segment_map["pelvis"])).id
+        # joint-limit constraint rows -> recorded joint (-1: not recorded)
+        self.limit_row = np.full(m.njnt, -1, int)
+        for k, j in enumerate(self.joints):
+            self.limit_row[ctx.human_joints[j]] = k
 
     def capture(self, data, t: float, ref: Pose | None) -> None:
         m, comp = self.comp.model, self.comp
@@ -119,6 +127,8 @@ class Recorder:
         put("excitation", data.ctrl[self.muscles])
         put("aid", self.human_ctrl.aid())
         put("root_pos", data.xpos[self.pelvis])
+        put("head_pos", data.xpos[self.head])
+        put("limit_torque", self._limit_torques(data))
         # the aid acts at the root body origin: its power is aid . root_vel (= qfrc_applied . qvel there)
         d0, rot = self.root_dof, data.xmat[self.root_body].reshape(3, 3)
         put("root_vel", np.r_[data.qvel[d0:d0 + 3], rot @ data.qvel[d0 + 3:d0 + 6]])
@@ -151,6 +161,18 @@ class Recorder:
             for name, value in ctrl.extras().items():
                 self.extras.setdefault(f"{role}_{name}", {})[self.n] = np.array(value, float, copy=True)
         self.n += 1
+
+    def _limit_torques(self, data) -> np.ndarray:
+        """Per recorded joint, the torque (N m; N on a slide) its range limit applies now (>= 0)."""
+        out = np.zeros(len(self.joints))
+        ne = data.nefc
+        if ne:
+            sel = data.efc_type[:ne] == _LIMIT_JOINT
+            if sel.any():
+                rows = self.limit_row[data.efc_id[:ne][sel]]
+                ok = rows >= 0
+                np.add.at(out, rows[ok], np.abs(data.efc_force[:ne][sel][ok]))
+        return out
 
     def _grf(self, m, data) -> np.ndarray:
         out = np.zeros((2, 3))

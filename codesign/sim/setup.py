@@ -42,6 +42,9 @@ class Setup:
                                 task=self.task)
         dims = list(self.device.structure_space() if self.device else ())
         dims += list(self.device_ctrl.parameter_space() if self.device_ctrl else ())
+        # the human controller's own parameters (kind "human": a reflex walker's gains), searched only
+        # by the strategies that fit the human (codesign.optimize.engine.dims_for)
+        dims += list(self.human_ctrl.parameter_space())
         paired = {p.canonical for p in self.comp.ctx.pairs}
         #: dimensions that act on nothing this device couples (left out of the space, at their defaults)
         self.inactive = {d.name: d.default for d in dims if d.needs and not paired.intersection(d.needs)}
@@ -57,6 +60,9 @@ class Setup:
             self.comp.apply_structure(structure)
         if self.device_ctrl is not None:
             self.device_ctrl.set_parameters({k: full[k] for k in self.space.subset("control")})
+        human = self.space.subset("human")
+        if human:
+            self.human_ctrl.set_parameters({k: full[k] for k in human})
         return full
 
     def use_reference(self, index: int) -> None:

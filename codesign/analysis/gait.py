@@ -1,0 +1,112 @@
+"""Gait figures of an episode record, for every human controller: speed, cadence, step length, the
+net metabolic rate and cost of transport, the vertical GRF's two humps per stance, and sagittal
+hip / knee / ankle angles over the gait cycle against the reference (the built-in normative gait
+when the task walks it).  Pure functions of (record, meta): no simulation.
+
+Normal ranges quoted with the numbers (docs/reflex-human.md): adults at a self-selected speed walk
+1.2-1.4 m/s with a cadence of 100-120 steps/min and steps of 0.6-0.8 m (Perry & Burnfield 2010);
+vertical GRF per foot peaks at 1.0-1.3 BW twice per stance (Winter 2009)."""
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+from . import metabolics, metrics
+
+SAGITTAL = ("hip_flexion", "knee_angle", "ankle_angle")
+NORMAL = {"speed_m_s": (1.2, 1.4), "cadence_steps_per_min": (100.0, 120.0), "step_length_m": (0.6, 0.8),
+          "grf_peak_bw": (1.0, 1.3)}
+
+
+def _strikes(record, meta, k: int) -> np.ndarray:
+    if "grf" not in record or not np.size(record["grf"]):
+        return np.zeros(0, int)
+    return metrics.heel_strikes(np.asarray(record["grf"])[:, k, 2], metrics._dt(record, meta))
+
+
+def stance_humps(fz_bw: np.ndarray, strikes: np.ndarray, threshold: float = 0.05) -> list[tuple[float, float, bool]]:
+    """Per complete stance (from a strike until the force falls below ``threshold`` BW): the first
+    and second half's peaks and whether it has two humps (a dip between them at least 5 % below
+    the smaller peak)."""
+    out = []
+    for s in strikes:
+        off = np.flatnonzero(fz_bw[s:] < threshold)
+        if off.size == 0 or off[0] < 6:
+            continue
+        seg = fz_bw[s:s + off[0]]
+        h = len(seg) // 2
+        p1, p2 = float(seg[:h].max()), float(seg[h:].max())
+        i1, i2 = int(seg[:h].argmax()), h + int(seg[h:].argmax())
+        dip = float(seg[i1:i2 + 1].min()) if i2 > i1 else min(p1, p2)
+        out.append((p1, p2, dip < 0.95 * min(p1, p2)))
+    return out
+
+
+def cycle_profiles(record, meta, side: str = "r") -> dict[str, dict[str, np.ndarray]]:
+    """Sagittal angles over the gait cycle (101 points, 0 = heel strike of ``side``), simulated
+    (mean over the complete cycles) and reference (the reference's angles binned by its phase,
+    0 = its start: the normative gait starts at right heel strike).  Empty without heel strikes."""
+    k = 0 if side == "r" else 1
+    hs = _strikes(record, meta, k)
+    if len(hs) < 2 or "human_q" not in record:
+        return {}
+    joints = list(meta["human_joints"])
+    cycles = [(int(a), int(b)) for a, b in zip(hs[:-1], hs[1:])]
+    out = {}
+    for j in SAGITTAL:
+        name = f"{j}_{side}"
+        if name not in joints:
+            continue
+        i = joints.index(name)
+        sim = metrics.normalize_to_cycle(record["human_q"][:, i], cycles).mean(axis=0)
+        ref = np.full(101, np.nan)
+        if "ref_q" in record and meta.get("period"):
+            phase = metrics.reference_phase(record, meta)
+            b = np.minimum((phase * 101).astype(int), 100)
+            r = np.asarray(record["ref_q"])[:, i]
+            for n in range(101):
+                sel = b == n
+                if sel.any():
+                    ref[n] = float(np.nanmean(r[sel]))
+        out[j] = {"sim": sim, "ref": ref}
+    return out
+
+
+def gait_summary(record: Mapping[str, Any], meta: Mapping[str, Any], warmup: float = 0.0) -> dict[str, Any]:
+    """Headline gait numbers after ``warmup`` s (keys in the module docstring; NaN where a figure
+    cannot be measured, e.g. fewer than two heel strikes)."""
+    rec = metrics.after_warmup(record, meta, warmup) if warmup else record
+    out: dict[str, Any] = {}
+    try:
+        met = metabolics.metabolic_rate(rec, meta)
+        out["net_metabolic_w_per_kg"] = met["mean_w_per_kg"]["net"]
+        out["cost_of_transport_j_per_kg_m"] = met["net_cost_of_transport"]
+        out["speed_m_s"] = met["speed_m_s"]
+    except Exception:  # noqa: BLE001 - a record without muscle states (no muscles): no energy figures
+        out["speed_m_s"] = metabolics.forward_speed(rec, meta)
+    t = np.asarray(rec["t"], float)
+    strikes = [_strikes(rec, meta, k) for k in (0, 1)]
+    times = np.sort(np.concatenate([t[s] for s in strikes])) if len(t) else np.zeros(0)
+    if len(times) >= 3:
+        step_time = float(np.median(np.diff(times)))
+        out["cadence_steps_per_min"] = 60.0 / step_time
+        out["step_length_m"] = out["speed_m_s"] * step_time if math.isfinite(out["speed_m_s"]) else float("nan")
+    else:
+        out["cadence_steps_per_min"] = out["step_length_m"] = float("nan")
+    if "grf" in rec and meta.get("body_weight_n"):
+        fz = np.asarray(rec["grf"], float)[:, :, 2] / float(meta["body_weight_n"])
+        humps = [h for k in (0, 1) for h in stance_humps(fz[:, k], strikes[k])]
+        out["stances"] = len(humps)
+        out["grf_peak1_bw"] = float(np.mean([h[0] for h in humps])) if humps else float("nan")
+        out["grf_peak2_bw"] = float(np.mean([h[1] for h in humps])) if humps else float("nan")
+        out["grf_peak_bw"] = float(np.mean([max(h[0], h[1]) for h in humps])) if humps else float("nan")
+        out["grf_two_humps_fraction"] = float(np.mean([h[2] for h in humps])) if humps else float("nan")
+    prof = cycle_profiles(rec, meta)
+    for j, c in prof.items():
+        ok = np.isfinite(c["sim"]) & np.isfinite(c["ref"])
+        if ok.sum() > 10 and np.std(c["ref"][ok]) > 0 and np.std(c["sim"][ok]) > 0:
+            out[f"normative_r/{j}"] = float(np.corrcoef(c["sim"][ok], c["ref"][ok])[0, 1])
+            out[f"normative_rms_deg/{j}"] = float(np.degrees(np.sqrt(np.mean((c["sim"][ok] - c["ref"][ok]) ** 2))))
+    return out

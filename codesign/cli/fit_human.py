@@ -1,0 +1,126 @@
+"""``codesign fit-human``: fit a human motor controller's own parameters (a reflex walker's gains) by
+CMA-ES on the gait objective, with the optimizer's engine (store, resume after a kill, progress, the
+process pool or Dask).  Without a device it is the unassisted fit; with one (its design fixed at the
+default) the human re-plans under it, warm-started from ``--init``; ``--joint`` searches the
+device's design together with the gait (when the designer's cost is the human's own)."""
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import sys
+from pathlib import Path
+
+from .. import registry
+from ..errors import CodesignError
+from .options import add_execution_args, add_setup_args, json_object, spec_from
+
+
+def add_parser(sub) -> None:
+    sp = sub.add_parser("fit-human", help="fit the human controller's parameters (CMA-ES on the gait cost), resumable")
+    add_setup_args(sp, human_controller="reflex")
+    sp.set_defaults(human="myolegs", device="none")
+    sp.add_argument("--init", default=None, metavar="FILE",
+                    help="parameter file the search starts from (default: the controller's own default: "
+                         "reflex: its shipped file); 'start' for the controller's unfitted starting values")
+    sp.add_argument("--speed", type=float, default=None, help="target walking speed, m/s (reflex default 1.25)")
+    sp.add_argument("--duration", type=float, default=10.0, help="measured seconds per trial (default 10)")
+    sp.add_argument("--warmup", type=float, default=2.0,
+                    help="seconds simulated first and left out of the cost (default 2)")
+    sp.add_argument("--trials", type=int, default=1, help="reference variants (start states) per evaluation (default 1)")
+    sp.add_argument("--budget", type=int, default=None, help="evaluations, the start included (default 2000)")
+    sp.add_argument("--step", type=float, default=0.05,
+                    help="CMA's initial step per parameter, as a fraction of its range (default 0.05)")
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--joint", action="store_true",
+                    help="search the device's design together with the human's parameters")
+    sp.add_argument("--objective", default="gait", help="objective plugin (default: gait)")
+    sp.add_argument("--objective-options", default=None, metavar="JSON",
+                    help="options of the objective, e.g. '{\"speed_band\": [1.1, 1.4]}'")
+    sp.add_argument("--record-every", type=int, default=10,
+                    help="physics steps between recorded samples during the fit (default 10)")
+    add_execution_args(sp)
+    sp.add_argument("--out", default=None, help="new run directory")
+    sp.add_argument("--resume", default=None, metavar="DIR", help="continue the fit in DIR")
+    sp.add_argument("--write", default=None, metavar="FILE",
+                    help="also write the best parameters to FILE (e.g. the plugin's shipped file)")
+    sp.add_argument("--quiet", action="store_true", help="no progress output")
+    sp.set_defaults(func=run)
+
+
+def config(args) -> dict:
+    spec = spec_from(args)
+    if args.init is not None:
+        spec.human_controller_options["params"] = args.init
+    if args.speed is not None:
+        spec.human_controller_options["speed"] = args.speed
+    for flag, v in (("--duration", args.duration), ("--trials", args.trials), ("--step", args.step),
+                    ("--record-every", args.record_every)):
+        if not v > 0:
+            raise CodesignError(f"{flag} must be > 0, got {v}")
+    if args.warmup < 0:
+        raise CodesignError(f"--warmup must be >= 0, got {args.warmup}")
+    spec.task_options.setdefault("trials", args.trials)
+    if args.joint and spec.device is None:
+        raise CodesignError("--joint searches a device's design with the gait: name a --device")
+    return {"spec": dataclasses.asdict(spec), "strategy": "joint" if args.joint else "human",
+            "budget": 2000 if args.budget is None else args.budget, "workers": args.workers,
+            "scheduler": args.scheduler, "seed": args.seed, "step0": args.step,
+            "episode": {"duration": args.duration, "warmup": args.warmup, "t0": 0.0, "trials": args.trials,
+                        "record_every": args.record_every},
+            "objective": args.objective, "objective_options": json_object(args.objective_options, "--objective-options"),
+            "command": "codesign fit-human " + " ".join(sys.argv[2:] if sys.argv[1:2] == ["fit-human"] else [])}
+
+
+def run(args) -> int:
+    from ..optimize.engine import check_config, run_optimization
+    from ..optimize.store import read_config
+    if args.resume:
+        if args.out:
+            raise CodesignError("give either --resume DIR or --out DIR, not both")
+        if not (Path(args.resume) / "run.json").exists():
+            raise CodesignError(f"cannot resume {args.resume}: no run.json there")
+        summary = run_optimization(args.resume, resume=True, show_progress=not args.quiet,
+                                   overrides={"budget": args.budget, "workers": args.workers,
+                                              "scheduler": args.scheduler})
+        out = Path(args.resume)
+    else:
+        if not args.out:
+            raise CodesignError("--out DIR is required (or --resume DIR)")
+        cfg = config(args)
+        check_config(cfg)
+        summary = run_optimization(args.out, cfg, show_progress=not args.quiet)
+        out = Path(args.out)
+    written = write_parameters(out, read_config(out), args.write)
+    print(json.dumps({k: summary[k] for k in ("n_evaluations", "best_cost", "default_cost", "wall_s")}, default=float))
+    print(f"wrote {', '.join(str(w) for w in written)}")
+    return 0
+
+
+def write_parameters(out: Path, cfg: dict, extra: str | None) -> list[Path]:
+    """The best evaluation's human parameters as a parameter file (params.json in the run, and
+    ``extra``), with the run that made it."""
+    from ..optimize.store import Store, code_version
+    rows = [r for r in Store(out).read() if r["status"] == "ok"] or Store(out).read()
+    if not rows:
+        raise CodesignError(f"{out}: no evaluation stored yet")
+    best = min(rows, key=lambda r: r["total"])
+    setup_human = registry.create("controllers", cfg["spec"]["human_controller"],
+                                  **cfg["spec"]["human_controller_options"])
+    names = [d.name for d in setup_human.parameter_space()]
+    values = {k: best["design"][k] for k in names if k in best["design"]}
+    doc = {"parameters": values,
+           "provenance": {"command": cfg.get("command", "codesign fit-human"), "run": str(out),
+                          "evaluation": best["id"], "status": best["status"], "cost": best["total"],
+                          "terms": best["terms"], "evaluations": len(Store(out).read()),
+                          "human": cfg["spec"]["human"], "device": cfg["spec"]["device"],
+                          "episode": cfg["episode"], "objective": cfg["objective"],
+                          "objective_options": cfg["objective_options"],
+                          "code_version": code_version(), "date": datetime.date.today().isoformat()}}
+    if cfg["spec"]["device"] and cfg["strategy"] == "joint":
+        doc["device_design"] = {k: v for k, v in best["design"].items() if k not in names}
+    paths = [out / "params.json"] + ([Path(extra)] if extra else [])
+    for p in paths:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(doc, indent=1, default=float) + "\n")
+    return paths

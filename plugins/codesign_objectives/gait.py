@@ -1,0 +1,95 @@
+"""Objective ``gait``: the cost a walking person plausibly minimizes, for fitting a human controller
+(``codesign fit-human``; docs/reflex-human.md).
+
+    total = CoT + w_speed (speed outside the band / 0.1 m/s)^2 + w_limit * joint-limit torque
+            + w_head * max(0, head acceleration RMS - head_free)
+
+* ``CoT``: net metabolic cost of transport, J/(kg m): mean net metabolic rate of the muscles (W/kg,
+  :mod:`codesign.analysis.metabolics`, ``metabolic_model``, Umberger 2010 by default) over the mean
+  forward speed, the speed floored at ``min_speed`` so a human that stops is not rewarded;
+* the speed band ``speed_band`` (m/s) the walker must keep;
+* ``limit_torque``: the torque the joints' range limits apply, summed over the joints and averaged
+  over time, N m per kg body mass (leaning on a hyperextended knee is not free);
+* ``head_acc``: RMS of the head's acceleration (m/s^2, gravity excluded), above ``head_free``.
+
+A fall ends the episode with ``penalty``: above any walking total, lower the longer it walked."""
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+from codesign.analysis import metabolics, metrics
+from codesign.errors import CodesignError
+from codesign.interfaces import Objective
+
+TERMS = ("CoT", "speed_violation", "limit_torque", "head_acc")
+INFO = {"CoT": ("net metabolic cost of transport", "J/(kg m)"),
+        "speed_violation": ("speed outside the band", "m/s"),
+        "limit_torque": ("joint-limit torque", "N m/kg"),
+        "head_acc": ("head acceleration RMS", "m/s^2")}
+DIAGNOSTICS = {"speed": ("mean forward speed", "m/s"), "C_metabolic": ("net metabolic rate", "W/kg")}
+
+
+def head_acceleration_rms(record: Mapping[str, Any]) -> float:
+    """RMS over time of the head's acceleration (second difference of its recorded position)."""
+    if "head_pos" not in record or len(record["t"]) < 5:
+        return float("nan")
+    t = np.asarray(record["t"], float)
+    x = np.asarray(record["head_pos"], float)
+    dt = float(np.median(np.diff(t)))
+    acc = (x[2:] - 2 * x[1:-1] + x[:-2]) / dt ** 2
+    return float(np.sqrt(np.mean(np.sum(acc ** 2, axis=1))))
+
+
+class Gait(Objective):
+    name = "gait"
+
+    def __init__(self, speed_band=(1.1, 1.4), w_speed: float = 10.0, w_limit: float = 10.0,
+                 w_head: float = 0.5, head_free: float = 1.0, min_speed: float = 0.3,
+                 metabolic_model: str = "umberger2010", warmup: float = 0.0):
+        try:
+            lo, hi = (float(v) for v in speed_band)
+            self.w = {k: float(v) for k, v in (("speed", w_speed), ("limit", w_limit), ("head", w_head))}
+            self.head_free, self.min_speed, self.warmup = float(head_free), float(min_speed), float(warmup)
+        except (TypeError, ValueError):
+            raise CodesignError("gait objective: speed_band is two numbers; the weights, head_free, "
+                                "min_speed and warmup are numbers") from None
+        if not (0 < lo < hi) or min(self.w.values()) < 0 or self.min_speed <= 0:
+            raise CodesignError(f"gait objective: need 0 < speed_band low < high, weights >= 0, min_speed > 0")
+        if metabolic_model not in metabolics.MODELS:
+            raise CodesignError(f"unknown metabolic model {metabolic_model!r} (known: {', '.join(metabolics.MODELS)})")
+        self.band, self.model = (lo, hi), metabolic_model
+
+    def terms(self, record, meta) -> dict[str, float]:
+        if self.warmup:
+            record = metrics.after_warmup(record, meta, self.warmup)
+        met = metabolics.metabolic_rate(record, meta, self.model)
+        speed = met["speed_m_s"]
+        net = met["mean_w_per_kg"]["net"]
+        lo, hi = self.band
+        viol = max(lo - speed, speed - hi, 0.0) if math.isfinite(speed) else float("nan")
+        mass = metabolics.body_mass(meta)
+        lim = (float(np.mean(np.sum(record["limit_torque"], axis=1))) / mass
+               if "limit_torque" in record and len(record["limit_torque"]) else float("nan"))
+        return {"CoT": net / max(speed, self.min_speed) if math.isfinite(speed) else float("nan"),
+                "speed_violation": viol, "limit_torque": lim, "head_acc": head_acceleration_rms(record),
+                "speed": speed, "C_metabolic": net}
+
+    def total(self, terms, baseline=None) -> float:
+        t = {k: float(terms.get(k, float("nan"))) for k in TERMS}
+        if not all(math.isfinite(v) for v in t.values()):
+            return float("nan")
+        return float(t["CoT"] + self.w["speed"] * (t["speed_violation"] / 0.1) ** 2
+                     + self.w["limit"] * t["limit_torque"]
+                     + self.w["head"] * max(0.0, t["head_acc"] - self.head_free))
+
+    def penalty(self, fraction_survived: float) -> float:
+        return self.graded_penalty(100.0, len(TERMS), fraction_survived)
+
+    def term_info(self):
+        return dict(INFO)
+
+    def diagnostic_info(self):
+        return dict(DIAGNOSTICS)

@@ -1,0 +1,357 @@
+"""Human controller ``reflex``: a muscle-reflex walker after Song & Geyer (2015), written for MuJoCo.
+
+Nothing but muscles act: the controller only writes the excitations of the human's muscles (every
+leg muscle through its functional group, ``groups.py``) and applies no aid (``aid()`` is zero and
+``qfrc_applied`` / ``xfrc_applied`` are never touched).
+
+Layers, evaluated every ``period_ms`` (4 ms by default; physics keeps its own step):
+
+* sensors: per leg the foot load (normal contact force / body weight), the leg angle ``alpha``
+  (hip->ankle line from the vertical, sagittal, foot ahead > 0) and ``alpha_f`` (frontal, foot
+  outward > 0), hip/knee/ankle angles, group forces (force / summed peak isometric force); the
+  trunk's pitch and roll; the pelvis velocity.  Each signal is read through a sensory delay: hip
+  and trunk ``delays_ms[0]``, knee ``delays_ms[1]``, ankle and the supraspinal layer
+  ``delays_ms[2]`` (Song & Geyer: 5 / 10 / 20 ms), rates by a two-tick difference of delayed
+  samples.
+* supraspinal: the swing leg's placement targets (sagittal from a target speed, frontal from the
+  sideways pelvis speed and offset over the stance foot) and which leg starts its swing in double
+  support (the trailing one).
+* spinal, per leg: stance (switched on by foot load) with positive force feedback of the
+  extensors, knee-extension protection, tibialis length feedback and a load-scaled hip PD on the
+  trunk; swing (switched on by foot unloading) with knee flexion, hip PD towards the placement
+  angle, hamstring braking and the leg held for landing.
+
+Parameters: ``params.py`` (names, bounds, conventions).  Options: ``speed`` (target m/s),
+``params`` (a parameter file; default the fitted file shipped with the plugin, else the starting
+values; "start" for the starting values), ``period_ms``, ``delays_ms``.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from codesign.errors import CodesignError
+from codesign.interfaces import Controller, Pose
+
+from . import params as P
+from .groups import GROUPS, assign
+
+#: the fitted parameters shipped with the plugin (``codesign fit-human`` writes such files)
+SHIPPED = Path(__file__).with_name("data") / "myolegs_walk.json"
+#: foot load (body weights) above which a foot counts as loaded (stance), below which as unloaded
+LOAD_ON, LOAD_OFF = 0.05, 0.02
+PRE_STIM = 0.01
+G = {g: i for i, g in enumerate(GROUPS)}
+NG = len(GROUPS)
+
+
+def _stim(x: float) -> float:
+    return PRE_STIM if x < PRE_STIM else (1.0 if x > 1.0 else x)
+
+
+class ReflexController(Controller):
+    role = "human"
+    name = "reflex"
+
+    def __init__(self, params=None, speed: float = 1.25, period_ms: float = 4.0,
+                 delays_ms=(5.0, 10.0, 20.0), **unknown):
+        if unknown:
+            raise CodesignError(f"reflex controller: unknown option(s) {', '.join(sorted(unknown))} "
+                                "(known: params, speed, period_ms, delays_ms)")
+        try:
+            self.speed = float(speed)
+            self.period_ms = float(period_ms)
+            self.delays_ms = tuple(float(d) for d in delays_ms)
+        except (TypeError, ValueError):
+            raise CodesignError("reflex controller: speed, period_ms and delays_ms must be numbers") from None
+        if not (0.2 <= self.speed <= 2.5):
+            raise CodesignError(f"reflex controller: speed must be within 0.2-2.5 m/s, got {self.speed:g}")
+        if not (0.5 <= self.period_ms <= 20.0) or len(self.delays_ms) != 3 or min(self.delays_ms) < 0:
+            raise CodesignError("reflex controller: period_ms in 0.5-20 and three delays_ms >= 0 needed")
+        if params is None and SHIPPED.exists():
+            params = SHIPPED
+        if params is None or params == "start":
+            self.p, self.provenance = dict(P.START), {"source": "starting values (unfitted)"}
+        elif isinstance(params, dict):
+            self.p, self.provenance = P.check(params), {"source": "given values"}
+        else:
+            self.p, self.provenance = P.load(params)
+            self.provenance = {"file": str(params), **self.provenance}
+        self._extras: dict[str, float] = {}
+
+    # -- the Controller contract --------------------------------------------------------------
+    def parameter_space(self):
+        return P.dimensions(self.p)
+
+    def set_parameters(self, values):
+        self.p.update(P.check({k: v for k, v in values.items() if k in P.NAMES}))
+
+    def aid(self) -> np.ndarray:
+        return np.zeros(6)
+
+    def extras(self) -> dict[str, float]:
+        return dict(self._extras)
+
+    def reset(self, ctx, data, t0: float) -> None:
+        m, h = ctx.model, ctx.human
+        muscles = np.asarray(ctx.human_actuators, int)
+        self._muscles = muscles
+        idx, _left_out = assign([m.actuator(a).name for a in muscles])
+        if (idx >= 0).sum() == 0:
+            raise CodesignError(f"reflex controller: human '{h.name}' has no leg muscle it can group")
+        self._grouped = np.flatnonzero(idx >= 0)
+        self._group_idx = idx[self._grouped]
+        self._others = np.flatnonzero(idx < 0)     # e.g. a full body's trunk and arms: see posture
+        f0 = m.actuator_gainprm[muscles, 2].copy()
+        bad = f0 <= 0
+        f0[bad] = m.actuator_gainprm[muscles[bad], 3] / np.maximum(m.actuator_acc0[muscles[bad]], 1e-9)
+        # normalized group force: summed muscle force over the group's summed peak isometric force
+        W = np.zeros((2 * NG, muscles.size))
+        for k, gi in zip(self._grouped, self._group_idx):
+            W[gi, k] = 1.0
+        fsum = W @ f0
+        self._W = W / np.where(fsum > 0, fsum, 1.0)[:, None]
+        jmap = ctx.human_joints
+
+        def jid(name):
+            if name not in jmap:
+                raise CodesignError(f"reflex controller: human '{h.name}' has no joint '{name}'")
+            return jmap[name]
+        self._hip_j = np.array([jid(f"hip_flexion_{s}") for s in "rl"])
+        self._ank_j = np.array([jid(f"ankle_angle_{s}") for s in "rl"])
+        knee_j = [jid(f"knee_angle_{s}") for s in "rl"]
+        self._qadr = np.array([m.jnt_qposadr[j] for j in
+                               (*self._hip_j, *knee_j, *self._ank_j)], int)
+        self._qsign = np.array([h.joint_sign(f"{n}_{s}") for n in ("hip_flexion", "knee_angle", "ankle_angle")
+                                for s in "rl"], float)
+        seg = h.segment_map
+        self._trunk = m.body(seg.get("torso", seg["pelvis"])).id
+        self._pelvis = m.body(seg["pelvis"]).id
+        scratch = mujoco.MjData(m)
+        h.set_pose(m, scratch, h.default_pose())
+        mujoco.mj_kinematics(m, scratch)
+        self._trunk_up = scratch.xmat[self._trunk].reshape(3, 3).T @ np.array([0.0, 0.0, 1.0])
+        hips = scratch.xanchor[self._hip_j]
+        self._half_width = 0.5 * float(np.linalg.norm((hips[0] - hips[1])[:2]))
+        root = m.joint(h.root_joint)
+        self._root_dof = int(root.dofadr[0])
+        # foot side of every geom (-1: not a foot): the contact sensor
+        from codesign.humankit import subtree_bodies
+        side = np.full(m.ngeom, -1, int)
+        for k, s in enumerate("rl"):
+            bodies = list(subtree_bodies(m, m.body(seg[f"calcn_{s}"]).id))
+            side[np.isin(m.geom_bodyid, bodies)] = k
+        self._geom_side = side
+        self._elliptic = int(m.opt.cone) == int(mujoco.mjtCone.mjCONE_ELLIPTIC)
+        self._bw = float(ctx.body_weight)
+        dt = float(m.opt.timestep)
+        self._every = max(1, int(round(self.period_ms * 1e-3 / dt)))
+        self._tick_dt = self._every * dt
+        self._lag = [int(round(d * 1e-3 / self._tick_dt)) for d in self.delays_ms]
+        self._nbuf = max(self._lag) + 3
+        self._buf = np.zeros((self._nbuf, 20 + 2 * NG))
+        self._n = 0          # ticks so far
+        self._k = 0          # physics steps so far
+        self._phase = None   # set at the first tick from the state itself
+        self._stim = np.full(2 * NG, PRE_STIM)
+        self._extras = {"stance_r": float("nan"), "stance_l": float("nan"),
+                        "load_r": float("nan"), "load_l": float("nan")}
+
+    # -- sensors --------------------------------------------------------------------------------
+    def _loads(self, data) -> np.ndarray:
+        out = np.zeros(2)
+        n = data.ncon
+        if n == 0:
+            return out
+        con = data.contact
+        g = con.geom
+        side = np.maximum(self._geom_side[g[:, 0]], self._geom_side[g[:, 1]])
+        adr = con.efc_address
+        ok = (side >= 0) & (adr >= 0)
+        if not ok.any():
+            return out
+        side, adr, dim = side[ok], adr[ok], con.dim[ok]
+        f = data.efc_force
+        if self._elliptic:
+            normal = f[adr]
+        else:       # pyramidal cone: the normal force is the sum of the 2(dim-1) edge forces
+            rows = adr[:, None] + np.arange(6)[None, :]
+            mask = np.arange(6)[None, :] < np.maximum(2 * (dim[:, None] - 1), 1)
+            normal = (f[np.where(mask, rows, adr[:, None])] * mask).sum(axis=1)
+        np.add.at(out, side, normal)
+        return out / self._bw
+
+    def _sense(self, data) -> np.ndarray:
+        row = self._buf[self._n % self._nbuf]
+        hips = data.xanchor[self._hip_j]
+        ank = data.xanchor[self._ank_j]
+        right = hips[0] - hips[1]
+        right[2] = 0.0
+        right /= max(1e-9, math.hypot(right[0], right[1]))
+        fwd = np.array([-right[1], right[0], 0.0])      # up x right
+        leg = ank - hips
+        down = -leg[:, 2]
+        row[0:2] = self._loads(data)
+        row[2:4] = np.arctan2(leg @ fwd, down)
+        lat = leg @ right
+        row[4] = math.atan2(lat[0], down[0])
+        row[5] = math.atan2(-lat[1], down[1])
+        row[6:12] = data.qpos[self._qadr] / self._qsign        # hip r l, knee r l, ankle r l
+        u = data.xmat[self._trunk].reshape(3, 3) @ self._trunk_up
+        row[12] = math.atan2(u @ fwd, u[2])
+        row[13] = math.atan2(u @ right, u[2])
+        v = data.qvel[self._root_dof:self._root_dof + 3]
+        row[14] = v @ fwd
+        row[15] = v @ right
+        pel = data.xpos[self._pelvis]
+        # pelvis offset towards each side over the other (stance) foot, minus half the hip width
+        row[16] = (pel - ank[1]) @ right - self._half_width
+        row[17] = (ank[0] - pel) @ right - self._half_width
+        row[20:] = self._W @ (-data.actuator_force[self._muscles])
+        return row
+
+    def _delayed(self, lag: int) -> np.ndarray:
+        return self._buf[max(self._n - lag, 0) % self._nbuf]
+
+    def _rate(self, lag: int, sl) -> np.ndarray:
+        i = self._n - lag
+        if i < 2:
+            return np.zeros(sl.stop - sl.start)
+        a, b = self._buf[i % self._nbuf, sl], self._buf[(i - 2) % self._nbuf, sl]
+        return (a - b) / (2 * self._tick_dt)
+
+    # -- the control step -----------------------------------------------------------------------
+    def __call__(self, ctx, data, t: float) -> None:
+        k = self._k
+        self._k += 1
+        if k % self._every:
+            return
+        self._sense(data)
+        ls, lm, ll = self._lag
+        S, M, L = self._delayed(ls), self._delayed(lm), self._delayed(ll)
+        dS = self._rate(ls, slice(2, 4))            # leg angle rates
+        dK = self._rate(lm, slice(8, 10))           # knee rates
+        dT = self._rate(ls, slice(12, 14))          # trunk pitch, roll rates
+        self._n += 1
+        p = self.p
+        load = S[0:2]
+        if self._phase is None:
+            self._phase = [self._initial_phase(load[s], S[2 + s], s, L) for s in (0, 1)]
+        # supraspinal layer (long delay): placement targets
+        v_err = L[14] - self.speed
+        a_tgt = p["alpha0"] + p["c_v"] * v_err
+        v_out = (L[15], -L[15])
+        af_tgt = [p["alpha_f0"] + p["c_fv"] * v_out[s] + p["c_fd"] * L[16 + s] for s in (0, 1)]
+        contact = [self._contact(s, load[s]) for s in (0, 1)]
+        sw_init = [False, False]
+        if contact[0] and contact[1]:
+            trail = 0 if (S[2] - a_tgt) < (S[3] - a_tgt) else 1
+            sw_init[trail] = True
+        stim = self._stim
+        for s in (0, 1):
+            ph = self._update_phase(s, contact[s], S[2 + s], dS[s], M[8 + s], a_tgt, p)
+            c = 1 - s
+            st, sw = ph["st"], ph["sw"]
+            sw0 = st and sw_init[s]
+            st_st = st and not sw0
+            load_c = min(load[c], 1.0)
+            ld = min(load[s], 1.0)
+            alpha, dalpha = S[2 + s], dS[s]
+            theta = S[12] - p["theta_tgt"]
+            dtheta = dT[0]
+            roll = S[13] if s == 0 else -S[13]      # trunk leaning towards this leg's side > 0
+            droll = dT[1] if s == 0 else -dT[1]
+            knee, dknee, ankle = M[8 + s], dK[s], L[10 + s]
+            F = M[20 + s * NG:20 + (s + 1) * NG]
+            FL = L[20 + s * NG:20 + (s + 1) * NG]
+            e_a = a_tgt - alpha                      # > 0: the leg is behind its placement target
+            e_f = af_tgt[s] - S[4 + s]
+            swing_w = (load_c if sw0 else 0.0) + (1.0 if sw else 0.0)
+            keep = (1.0 if st_st else 0.0) + ((1.0 - load_c) if sw0 else 0.0)
+            hold_l = 1.0 if ph["hold_l"] else 0.0
+            # hip, sagittal: trunk PD in stance, placement PD in swing, hold before landing
+            glu3 = ld * max(p["Kp_trunk_ext"] * theta + p["Kd_trunk_ext"] * dtheta, 0.0) if st else 0.0
+            hfl3 = ld * max(-p["Kp_trunk_flx"] * theta - p["Kd_trunk_flx"] * dtheta, 0.0) if st else 0.0
+            hfl6 = swing_w * max(p["Kp_swing_hfl"] * e_a - p["Kd_swing_hfl"] * dalpha, 0.0)
+            glu6 = swing_w * max(-p["Kp_swing_glu"] * e_a + p["Kd_swing_glu"] * dalpha, 0.0)
+            hfl10 = hold_l * max(p["K_hold_hip"] * e_a, 0.0)
+            glu10 = hold_l * max(-p["K_hold_hip"] * e_a, 0.0)
+            # hip, frontal: pelvis roll in stance, frontal placement in swing
+            hab3 = ld * (p["tone_HAB"] + max(p["Kp_roll_hab"] * -roll + p["Kd_roll_hab"] * -droll, 0.0)) if st else 0.0
+            had3 = ld * max(p["Kp_roll_had"] * roll + p["Kd_roll_had"] * droll, 0.0) if st else 0.0
+            hab6 = swing_w * max(p["Kp_swing_hab"] * e_f, 0.0)
+            had6 = swing_w * max(-p["Kp_swing_had"] * e_f, 0.0)
+            # hamstrings: trunk share in stance, braking near the target in swing
+            ham9 = (1.0 if ph["stop_l"] else 0.0) * max(p["K_HAM_stop"] * (alpha - (a_tgt - p["alpha_delta"])), 0.0)
+            ham = p["r_HAM_GLU"] * glu3 + ham9
+            # knee
+            off = max(p["knee_off_st"] - knee, 0.0)  # > 0: the stance knee close to extension
+            vas = keep * (p["G_VAS"] * F[G["VAS"]] - p["K_VAS_knee"] * off) \
+                + hold_l * max(p["K_hold_vas"] * (knee - p["knee_tgt"]), 0.0)
+            rf = keep * p["G_RF"] * F[G["RF"]] \
+                + (1.0 if ph["hold_k"] else 0.0) * max(p["Kd_RF_hold"] * dknee, 0.0)
+            flex_w = (load_c if sw0 else 0.0) + (1.0 if ph["flex_k"] else 0.0)
+            bfsh = keep * p["K_BFSH_knee"] * off \
+                + flex_w * max(p["K_BFSH_flex"] * (p["knee_sw_tgt"] - knee) + p["Kd_BFSH_alpha"] * dalpha, 0.0) \
+                + max(p["G_BFSH_HAM"] * (ham9 - p["HAM0"]), 0.0) \
+                + hold_l * max(p["K_hold_bfsh"] * (p["knee_tgt"] - knee), 0.0)
+            # ankle
+            sol = p["G_SOL"] * FL[G["SOL"]] if st else 0.0
+            gas = p["G_GAS"] * FL[G["GAS"]] if st else 0.0
+            ta = max(p["K_TA"] * (p["ankle_tgt"] - ankle), 0.0) - (p["G_TA_SOL"] * sol if st else 0.0)
+            o = s * NG
+            stim[o + G["HAB"]] = _stim(PRE_STIM + hab3 + hab6)
+            stim[o + G["HAD"]] = _stim(PRE_STIM + had3 + had6)
+            hip0, ank0 = p["tone_hip"], p["tone_SOL"]
+            stim[o + G["HFL"]] = _stim(hip0 + hfl3 + hfl6 + hfl10)
+            stim[o + G["GLU"]] = _stim(hip0 + glu3 + glu6 + glu10)
+            stim[o + G["HAM"]] = _stim(hip0 + ham)
+            stim[o + G["RF"]] = _stim(PRE_STIM + rf)
+            stim[o + G["VAS"]] = _stim(p["tone_VAS"] + vas)
+            stim[o + G["BFSH"]] = _stim(PRE_STIM + bfsh)
+            stim[o + G["GAS"]] = _stim(ank0 + gas)
+            stim[o + G["SOL"]] = _stim(ank0 + sol)
+            stim[o + G["TA"]] = _stim(PRE_STIM + ta)
+        data.ctrl[self._muscles[self._grouped]] = stim[self._group_idx]
+        if self._others.size:
+            data.ctrl[self._muscles[self._others]] = PRE_STIM
+        self._extras = {"stance_r": float(self._phase[0]["st"]), "stance_l": float(self._phase[1]["st"]),
+                        "load_r": float(load[0]), "load_l": float(load[1])}
+
+    # -- phase logic ----------------------------------------------------------------------------
+    def _contact(self, s: int, load: float) -> bool:
+        was = self._phase[s]["contact"]
+        now = load > (LOAD_OFF if was else LOAD_ON)
+        self._phase[s]["contact"] = now
+        return now
+
+    def _initial_phase(self, load, alpha, s, L) -> dict:
+        st = load > LOAD_ON
+        ph = {"contact": st, "st": st, "sw": not st, "flex_k": False, "hold_k": False,
+              "stop_l": False, "hold_l": False}
+        if not st:          # a leg in the air at reset: swinging forward
+            ph["flex_k"] = alpha < self.p["alpha0"] - 0.3
+            ph["hold_k"] = not ph["flex_k"]
+        return ph
+
+    def _update_phase(self, s, contact, alpha, dalpha, knee, a_tgt, p) -> dict:
+        ph = self._phase[s]
+        if contact and not ph["st"]:                 # touch-down: stance
+            ph.update(st=True, sw=False, flex_k=False, hold_k=False, stop_l=False, hold_l=False)
+        elif not contact and ph["st"]:               # lift-off: swing, flex the knee first
+            ph.update(st=False, sw=True, flex_k=True, hold_k=False, stop_l=False, hold_l=False)
+        if ph["sw"]:
+            if ph["flex_k"]:
+                if knee > p["knee_sw_tgt"]:
+                    ph.update(flex_k=False, hold_k=True)
+            else:
+                if ph["hold_k"] and alpha > a_tgt:
+                    ph["hold_k"] = False
+                if alpha > a_tgt - p["alpha_delta"]:
+                    ph["stop_l"] = True
+                if ph["stop_l"] and dalpha < 0:      # the leg started to retract
+                    ph["hold_l"] = True
+        return ph

@@ -1,0 +1,131 @@
+"""The reflex controller's parameters: names, units, bounds and starting values; the parameter file.
+
+Sign conventions (the controller's sensors, ``controller.py``): leg angle ``alpha`` is the hip->ankle
+line from the downward vertical in the heading's sagittal plane, positive with the foot ahead of the
+hip; ``alpha_f`` the same in the frontal plane, positive with the foot outward; trunk pitch ``theta``
+positive leaning forward; knee flexion and ankle dorsiflexion positive.  Gains turn a radian, a
+rad/s or a normalized group force (force / summed peak isometric force) into a stimulation (0-1).
+
+Starting values are plausible magnitudes of Song & Geyer's (2015) circuit gains for these units, not
+a fitted set: ``codesign fit-human`` fits them (docs/reflex-human.md).  One set serves both legs."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from codesign.errors import CodesignError
+from codesign.interfaces import Dimension
+
+# name, unit, lower, start, upper, doc
+_TABLE = (
+    # supraspinal layer: targets
+    ("theta_tgt", "rad", -0.15, 0.03, 0.25, "trunk pitch target (forward lean > 0)"),
+    ("alpha0", "rad", 0.05, 0.33, 0.6, "swing-leg placement angle at the target speed"),
+    ("c_v", "rad s/m", -0.4, 0.1, 0.6, "placement change per m/s above the target speed"),
+    ("alpha_delta", "rad", 0.0, 0.08, 0.3, "leg angle before the target at which the swing is braked"),
+    ("alpha_f0", "rad", -0.1, 0.03, 0.2, "frontal placement angle (foot outward > 0)"),
+    ("c_fv", "rad s/m", -0.5, 0.2, 1.0, "frontal placement per m/s of sideways pelvis speed"),
+    ("c_fd", "rad/m", -2.0, 0.5, 4.0, "frontal placement per m of pelvis offset over the stance foot"),
+    ("knee_sw_tgt", "rad", 0.4, 1.0, 1.5, "knee flexion that ends early-swing flexion"),
+    ("knee_tgt", "rad", 0.0, 0.1, 0.5, "knee flexion held for landing"),
+    ("knee_off_st", "rad", -0.05, 0.1, 0.35, "stance knee flexion below which extension is resisted"),
+    ("ankle_tgt", "rad", -0.45, -0.05, 0.3, "ankle angle below which tibialis anterior is stretched"),
+    # tonic stimulation (Geyer & Herr 2010's pre-stimulations), added in every phase
+    ("tone_VAS", "1", 0.0, 0.09, 0.3, "vasti"),
+    ("tone_SOL", "1", 0.0, 0.02, 0.3, "soleus and gastrocnemius groups"),
+    ("tone_hip", "1", 0.0, 0.05, 0.3, "GLU, HFL and HAM"),
+    # stance: positive force feedback
+    ("G_SOL", "1", 0.0, 1.2, 4.0, "soleus group force feedback"),
+    ("G_GAS", "1", 0.0, 1.0, 4.0, "gastrocnemius force feedback"),
+    ("G_VAS", "1", 0.0, 1.5, 4.0, "vasti force feedback"),
+    ("G_RF", "1", 0.0, 0.2, 2.0, "rectus femoris force feedback"),
+    ("G_TA_SOL", "1", 0.0, 0.5, 3.0, "soleus stimulation inhibiting tibialis anterior in stance"),
+    ("K_TA", "1/rad", 0.0, 1.5, 6.0, "tibialis anterior length (ankle angle) feedback"),
+    ("K_VAS_knee", "1/rad", 0.0, 2.0, 10.0, "vasti inhibition near knee extension"),
+    ("K_BFSH_knee", "1/rad", 0.0, 2.0, 10.0, "biceps short head near knee extension"),
+    # stance: trunk balance by the hip muscles, scaled by the leg's load
+    ("Kp_trunk_ext", "1/rad", 0.0, 1.5, 8.0, "GLU/HAM on trunk forward lean"),
+    ("Kd_trunk_ext", "s/rad", 0.0, 0.2, 1.5, "GLU/HAM on trunk pitch rate"),
+    ("Kp_trunk_flx", "1/rad", 0.0, 1.5, 8.0, "HFL on trunk backward lean"),
+    ("Kd_trunk_flx", "s/rad", 0.0, 0.2, 1.5, "HFL on trunk backward pitch rate"),
+    ("r_HAM_GLU", "1", 0.0, 0.7, 2.0, "hamstrings' share of the GLU trunk stimulation"),
+    ("Kp_roll_hab", "1/rad", 0.0, 2.0, 10.0, "stance abductors on the pelvis dropping to the other side"),
+    ("Kd_roll_hab", "s/rad", 0.0, 0.2, 1.5, "stance abductors on the roll rate"),
+    ("Kp_roll_had", "1/rad", 0.0, 1.0, 10.0, "stance adductors on the pelvis rising on the other side"),
+    ("Kd_roll_had", "s/rad", 0.0, 0.1, 1.5, "stance adductors on the roll rate"),
+    ("tone_HAB", "1", 0.0, 0.05, 0.4, "tonic stance abductor stimulation, scaled by load"),
+    # swing: leg placement (hip PD on the leg angle), knee flexion, braking and landing
+    ("Kp_swing_hfl", "1/rad", 0.0, 3.0, 10.0, "HFL towards the placement angle"),
+    ("Kd_swing_hfl", "s/rad", 0.0, 0.2, 1.5, "HFL damping of the leg's swing rate"),
+    ("Kp_swing_glu", "1/rad", 0.0, 1.0, 8.0, "GLU against overshooting the placement angle"),
+    ("Kd_swing_glu", "s/rad", 0.0, 0.2, 1.5, "GLU damping of the leg's swing rate"),
+    ("Kp_swing_hab", "1/rad", 0.0, 2.0, 10.0, "HAB towards the frontal placement angle"),
+    ("Kp_swing_had", "1/rad", 0.0, 2.0, 10.0, "HAD towards the frontal placement angle"),
+    ("K_BFSH_flex", "1/rad", 0.0, 1.5, 6.0, "BFSH flexing the knee in early swing"),
+    ("Kd_BFSH_alpha", "s/rad", 0.0, 0.2, 1.5, "BFSH with the leg's forward swing rate"),
+    ("Kd_RF_hold", "s/rad", 0.0, 0.1, 1.0, "RF resisting knee flexion while the knee is held"),
+    ("K_HAM_stop", "1/rad", 0.0, 2.0, 10.0, "hamstrings braking the swing near the target"),
+    ("G_BFSH_HAM", "1", 0.0, 1.0, 3.0, "BFSH co-activation above HAM0 of hamstring stimulation"),
+    ("HAM0", "1", 0.0, 0.1, 0.5, "hamstring stimulation above which BFSH co-activates"),
+    ("K_hold_hip", "1/rad", 0.0, 1.0, 6.0, "hip PD holding the placed leg (HFL/GLU)"),
+    ("K_hold_vas", "1/rad", 0.0, 1.0, 6.0, "VAS extending the knee to its landing angle"),
+    ("K_hold_bfsh", "1/rad", 0.0, 1.0, 6.0, "BFSH flexing the knee to its landing angle"),
+)
+
+NAMES = tuple(r[0] for r in _TABLE)
+START = {r[0]: r[3] for r in _TABLE}
+
+
+def dimensions(current=None) -> list[Dimension]:
+    """The parameters as design dimensions of kind "human" (the fit's search space), their defaults
+    at ``current`` (a fit starts there) or the starting values."""
+    cur = current or START
+    return [Dimension(n, u, lo, hi, cur[n], "human", doc) for n, u, lo, s, hi, doc in _TABLE]
+
+
+def check(values, source: str = "parameters") -> dict[str, float]:
+    """Every name known, every value a finite number within its bounds; missing names keep their
+    starting values.  One-line CodesignError otherwise."""
+    if not isinstance(values, dict):
+        raise CodesignError(f"{source}: expected a JSON object of parameter values, got {type(values).__name__}")
+    unknown = sorted(set(values) - set(NAMES))
+    if unknown:
+        raise CodesignError(f"{source}: unknown reflex parameter(s) {', '.join(unknown[:5])}"
+                            f"{' ...' if len(unknown) > 5 else ''} (this controller has {len(NAMES)}: "
+                            f"{NAMES[0]}, {NAMES[1]}, ...)")
+    out = dict(START)
+    bounds = {r[0]: (r[2], r[4]) for r in _TABLE}
+    for k, v in values.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise CodesignError(f"{source}: parameter {k} must be a finite number, got {v!r}")
+        lo, hi = bounds[k]
+        if not lo <= v <= hi:
+            raise CodesignError(f"{source}: parameter {k} = {v:g} is outside its bounds [{lo:g}, {hi:g}]")
+        out[k] = float(v)
+    return out
+
+
+def load(path) -> tuple[dict[str, float], dict]:
+    """(parameters, the file's provenance block) from a parameter file: {"parameters": {...},
+    "provenance": {...}} or a bare {name: value} object, or a run's best.json ({"design": {name:
+    {"value": v}}})."""
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise CodesignError(f"reflex parameter file not found: {p}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise CodesignError(f"reflex parameter file {p} is not valid JSON ({type(exc).__name__})") from None
+    if isinstance(doc, dict) and isinstance(doc.get("design"), dict):       # a run's best.json
+        values = {k: (v.get("value") if isinstance(v, dict) else v) for k, v in doc["design"].items()}
+        values = {k: v for k, v in values.items() if k in NAMES}
+        return check(values, f"reflex parameter file {p}"), {"from_run_best": str(p)}
+    if isinstance(doc, dict) and "parameters" in doc:
+        return check(doc["parameters"], f"reflex parameter file {p}"), dict(doc.get("provenance") or {})
+    return check(doc, f"reflex parameter file {p}"), {}
+
+
+def save(path, values, provenance: dict | None = None) -> None:
+    values = check(dict(values))
+    Path(path).write_text(json.dumps({"parameters": values, "provenance": provenance or {}}, indent=1) + "\n")

@@ -1,0 +1,150 @@
+"""The reflex human controller: nothing but muscles act (read back every step), the stance/swing
+switch follows foot load, positive force feedback raises soleus excitation with its force, every
+leg muscle is driven through a group, and bad parameter files are one-line errors."""
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from codesign.errors import CodesignError
+from codesign.modeltools import subtree_bodies
+from codesign.sim.setup import Setup, SetupSpec
+from codesign_reflex import params as P
+from codesign_reflex.controller import SHIPPED, ReflexController
+from codesign_reflex.groups import GROUPS, assign
+
+from conftest import run_cli
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
+                           human_controller_options={"params": "start"}))
+
+
+def _fresh(setup, pose=None):
+    m = setup.comp.model
+    d = mujoco.MjData(m)
+    setup.comp.reset(d, pose or setup.references[0].pose(0.0))
+    ctrl = ReflexController(params="start")
+    ctrl.reset(setup.comp.ctx, d, 0.0)
+    return m, d, ctrl
+
+
+def test_every_leg_muscle_has_a_group(setup):
+    m = setup.comp.model
+    names = [m.actuator(a).name for a in setup.comp.ctx.human_actuators]
+    idx, left_out = assign(names)
+    assert left_out == [] and (idx >= 0).all()
+    # both legs, all eleven groups, each with at least one muscle
+    assert sorted(set(idx.tolist())) == list(range(2 * len(GROUPS)))
+
+
+def test_aid_is_exactly_zero_every_step(setup):
+    m, d, ctrl = _fresh(setup)
+    ctx = setup.comp.ctx
+    bodies = sorted(subtree_bodies(m, m.jnt_bodyid[m.joint(ctx.human.root_joint).id]))
+    for step in range(750):               # 1.5 s: stance, swing and the first fall if any
+        d.qfrc_applied[:] = 0.0
+        d.xfrc_applied[:] = 0.0
+        ctrl(ctx, d, step * m.opt.timestep)
+        assert not np.any(d.qfrc_applied), f"step {step}: qfrc_applied touched"
+        assert not np.any(d.xfrc_applied[bodies]), f"step {step}: xfrc_applied touched"
+        assert not np.any(ctrl.aid())
+        mujoco.mj_step(m, d)
+    # and it did drive the muscles (excitations vary, within MuJoCo's 0-1)
+    u = d.ctrl[ctx.human_actuators]
+    assert u.min() >= 0.01 - 1e-12 and u.max() <= 1.0 and np.ptp(u) > 0.05
+
+
+def test_stance_swing_switch_follows_foot_load(setup):
+    """Feet on the floor: both legs in stance; the same body lifted 0.3 m: both in swing."""
+    m, d, ctrl = _fresh(setup, setup.human.default_pose())
+    ctx = setup.comp.ctx
+    for step in range(40):
+        ctrl(ctx, d, step * m.opt.timestep)
+        mujoco.mj_step(m, d)
+    ex = ctrl.extras()
+    assert ex["load_r"] > 0.2 and ex["load_l"] > 0.2
+    assert ex["stance_r"] == 1.0 and ex["stance_l"] == 1.0
+    root = m.joint(ctx.human.root_joint)
+    d.qpos[root.qposadr[0] + 2] += 0.3
+    d.qvel[:] = 0.0
+    mujoco.mj_forward(m, d)
+    for step in range(40, 60):
+        ctrl(ctx, d, step * m.opt.timestep)
+        mujoco.mj_step(m, d)
+    ex = ctrl.extras()
+    assert ex["load_r"] == 0.0 and ex["load_l"] == 0.0
+    assert ex["stance_r"] == 0.0 and ex["stance_l"] == 0.0
+
+
+def test_positive_force_feedback_raises_soleus_excitation(setup):
+    """Standing (stance): soleus excitation grows with the soleus group's force; in the air (swing)
+    the same force does not excite it."""
+    ctx = setup.comp.ctx
+    m = setup.comp.model
+    sol = [i for i, a in enumerate(ctx.human_actuators) if m.actuator(a).name == "soleus_r"][0]
+    sol_act = m.actuator_actadr[ctx.human_actuators[sol]]
+
+    def excitation(act, lift):
+        _, d, ctrl = _fresh(setup, setup.human.default_pose())
+        ctrl.p["G_SOL"] = 1.5
+        if lift:
+            d.qpos[m.joint(ctx.human.root_joint).qposadr[0] + 2] += 0.3
+        for step in range(30):            # longer than the 20 ms ankle delay
+            d.act[sol_act] = act          # hold the soleus' activation, so its force is set
+            d.qvel[:] = 0.0
+            mujoco.mj_forward(m, d)
+            ctrl(ctx, d, step * m.opt.timestep)
+        return float(d.ctrl[ctx.human_actuators[sol]])
+    low, high = excitation(0.05, False), excitation(0.8, False)
+    assert high > low + 0.05
+    assert excitation(0.8, True) == pytest.approx(excitation(0.05, True), abs=1e-9)
+
+
+def test_parameter_file_errors(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(CodesignError, match="not valid JSON"):
+        ReflexController(params=bad)
+    unknown = tmp_path / "unknown.json"
+    unknown.write_text(json.dumps({"parameters": {"G_SOL": 1.0, "gain_of_nothing": 2.0}}))
+    with pytest.raises(CodesignError, match="unknown reflex parameter"):
+        ReflexController(params=unknown)
+    out = tmp_path / "out.json"
+    out.write_text(json.dumps({"G_SOL": 99.0}))
+    with pytest.raises(CodesignError, match="outside its bounds"):
+        ReflexController(params=out)
+    with pytest.raises(CodesignError, match="not found"):
+        ReflexController(params=tmp_path / "missing.json")
+
+
+@pytest.mark.parametrize("content", ["[1, 2", '{"parameters": {"alpha0": "far"}}'])
+def test_cli_bad_parameter_file_is_one_line_exit_2(tmp_path, content):
+    f = tmp_path / "p.json"
+    f.write_text(content)
+    proc = run_cli("simulate", "--human", "myolegs", "--device", "none", "--human-controller", "reflex",
+                   "--human-controller-options", json.dumps({"params": str(f)}), "--duration", "0.1",
+                   "--out", tmp_path / "o", check=False)
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1 and "reflex" in proc.stderr
+
+
+def test_parameter_file_round_trip(tmp_path):
+    values = dict(P.START, G_SOL=1.7)
+    P.save(tmp_path / "p.json", values, {"command": "test"})
+    loaded, prov = P.load(tmp_path / "p.json")
+    assert loaded == values and prov == {"command": "test"}
+
+
+@pytest.mark.skipif(not SHIPPED.exists(), reason="no shipped parameter file yet")
+def test_shipped_parameters_walk_five_seconds():
+    from codesign.sim.rollout import rollout
+    s = Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex"))
+    rec, meta = rollout(s.comp, s.human_ctrl, None, 5.0, record_every=10)
+    assert not meta["fell"], meta["reason"]
+    fwd = np.array(meta["forward"])
+    assert (rec["root_pos"][-1] - rec["root_pos"][0]) @ fwd > 4.0      # walked, not stood
+    assert not np.any(rec["aid"])
