@@ -46,6 +46,7 @@ LOAD_ON, LOAD_OFF = 0.05, 0.02
 PRE_STIM = 0.01
 G = {g: i for i, g in enumerate(GROUPS)}
 NG = len(GROUPS)
+_EDGES4 = np.arange(4)[None, :]
 
 
 def _stim(x: float) -> float:
@@ -105,6 +106,7 @@ class ReflexController(Controller):
         self._grouped = np.flatnonzero(idx >= 0)
         self._group_idx = idx[self._grouped]
         self._others = np.flatnonzero(idx < 0)     # e.g. a full body's trunk and arms: see posture
+        self._ctrl_grouped = muscles[self._grouped]
         f0 = m.actuator_gainprm[muscles, 2].copy()
         bad = f0 <= 0
         f0[bad] = m.actuator_gainprm[muscles[bad], 3] / np.maximum(m.actuator_acc0[muscles[bad]], 1e-9)
@@ -162,27 +164,26 @@ class ReflexController(Controller):
 
     # -- sensors --------------------------------------------------------------------------------
     def _loads(self, data) -> np.ndarray:
-        out = np.zeros(2)
-        n = data.ncon
-        if n == 0:
-            return out
+        if data.ncon == 0:
+            return np.zeros(2)
         con = data.contact
         g = con.geom
         side = np.maximum(self._geom_side[g[:, 0]], self._geom_side[g[:, 1]])
         adr = con.efc_address
         ok = (side >= 0) & (adr >= 0)
         if not ok.any():
-            return out
+            return np.zeros(2)
         side, adr, dim = side[ok], adr[ok], con.dim[ok]
         f = data.efc_force
         if self._elliptic:
             normal = f[adr]
-        else:       # pyramidal cone: the normal force is the sum of the 2(dim-1) edge forces
+        elif (dim == 3).all():      # pyramidal cone: the normal force is the sum of the 4 edge forces
+            normal = f[adr[:, None] + _EDGES4].sum(axis=1)
+        else:                       # any other contact dimension: 2 (dim - 1) edges
             rows = adr[:, None] + np.arange(6)[None, :]
             mask = np.arange(6)[None, :] < np.maximum(2 * (dim[:, None] - 1), 1)
             normal = (f[np.where(mask, rows, adr[:, None])] * mask).sum(axis=1)
-        np.add.at(out, side, normal)
-        return out / self._bw
+        return np.bincount(side, normal, minlength=2) / self._bw
 
     def _sense(self, data) -> np.ndarray:
         row = self._buf[self._n % self._nbuf]
@@ -231,10 +232,11 @@ class ReflexController(Controller):
             return
         self._sense(data)
         ls, lm, ll = self._lag
-        S, M, L = self._delayed(ls), self._delayed(lm), self._delayed(ll)
-        dS = self._rate(ls, slice(2, 4))            # leg angle rates
-        dK = self._rate(lm, slice(8, 10))           # knee rates
-        dT = self._rate(ls, slice(12, 14))          # trunk pitch, roll rates
+        # plain floats from here on: scalar arithmetic on numpy scalars is several times slower
+        S, M, L = self._delayed(ls).tolist(), self._delayed(lm).tolist(), self._delayed(ll).tolist()
+        dS = self._rate(ls, slice(2, 4)).tolist()   # leg angle rates
+        dK = self._rate(lm, slice(8, 10)).tolist()  # knee rates
+        dT = self._rate(ls, slice(12, 14)).tolist() # trunk pitch, roll rates
         self._n += 1
         p = self.p
         load = S[0:2]
@@ -250,7 +252,7 @@ class ReflexController(Controller):
         if contact[0] and contact[1]:
             trail = 0 if (S[2] - a_tgt) < (S[3] - a_tgt) else 1
             sw_init[trail] = True
-        stim = self._stim
+        stim = [PRE_STIM] * (2 * NG)
         for s in (0, 1):
             ph = self._update_phase(s, contact[s], S[2 + s], dS[s], M[8 + s], a_tgt, p)
             c = 1 - s
@@ -315,7 +317,8 @@ class ReflexController(Controller):
             stim[o + G["GAS"]] = _stim(ank0 + gas)
             stim[o + G["SOL"]] = _stim(ank0 + sol)
             stim[o + G["TA"]] = _stim(PRE_STIM + ta)
-        data.ctrl[self._muscles[self._grouped]] = stim[self._group_idx]
+        self._stim = np.array(stim)
+        data.ctrl[self._ctrl_grouped] = self._stim[self._group_idx]
         if self._others.size:
             data.ctrl[self._muscles[self._others]] = PRE_STIM
         self._extras = {"stance_r": float(self._phase[0]["st"]), "stance_l": float(self._phase[1]["st"]),
