@@ -148,3 +148,20 @@ def test_shipped_parameters_walk_five_seconds():
     fwd = np.array(meta["forward"])
     assert (rec["root_pos"][-1] - rec["root_pos"][0]) @ fwd > 4.0      # walked, not stood
     assert not np.any(rec["aid"])
+
+
+@pytest.mark.slow
+def test_fit_human_writes_a_loadable_parameter_file_and_resumes(tmp_path):
+    out = tmp_path / "fit"
+    run_cli("fit-human", "--init", "start", "--budget", "3", "--duration", "0.3", "--warmup", "0.1",
+            "--workers", "1", "--quiet", "--out", out)
+    values, prov = P.load(out / "params.json")
+    assert set(values) == set(P.NAMES)
+    assert prov["evaluations"] == 3 and prov["command"].startswith("codesign fit-human")
+    run_cli("fit-human", "--resume", out, "--budget", "5", "--workers", "1", "--quiet",
+            "--write", tmp_path / "copy.json")
+    rows = (out / "evaluations.jsonl").read_text().splitlines()
+    assert len(rows) == 5
+    assert json.loads(rows[0])["strategy"] == "human"
+    assert P.load(tmp_path / "copy.json")[1]["evaluations"] == 5
+    ReflexController(params=tmp_path / "copy.json")      # the file drives the controller

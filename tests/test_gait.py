@@ -1,0 +1,71 @@
+"""Gait figures and the gait objective on synthetic records: step length x cadence = speed, cost of
+transport x speed = net metabolic rate, two GRF humps counted, the speed band and the head's
+acceleration measured as defined."""
+import numpy as np
+import pytest
+
+from codesign.analysis import gait
+from codesign_objectives.gait import Gait, head_acceleration_rms
+
+
+def _walk(speed=1.25, step_time=0.55, T=6.0, dt=0.01, bw=700.0):
+    """Feet alternating stances of 0.65 s (right at 0, left half a stride later), each stance a
+    double-hump vertical force of 1.1 / 1.05 BW with a 0.8 BW dip; the pelvis moving at ``speed``."""
+    t = np.arange(0.0, T, dt)
+    grf = np.zeros((len(t), 2, 3))
+    stance = 0.65
+    for k in (0, 1):
+        for s0 in np.arange(0.3 + k * step_time, T, 2 * step_time):
+            x = (t - s0) / stance
+            on = (x >= 0) & (x < 1)
+            shape = np.where(x < 0.5, np.interp(x, [0, 0.25, 0.5], [0.0, 1.1, 0.8]),
+                             np.interp(x, [0.5, 0.75, 1.0], [0.8, 1.05, 0.0]))
+            grf[on, k, 2] = shape[on] * bw
+    root = np.stack([np.zeros_like(t), -speed * t, np.full_like(t, 0.93)], axis=1)
+    rec = {"t": t, "grf": grf, "root_pos": root, "head_pos": root + [0, 0, 0.6]}
+    meta = {"body_weight_n": bw, "forward": [0.0, -1.0, 0.0], "human_joints": []}
+    return rec, meta
+
+
+def test_cadence_step_length_speed_consistent():
+    rec, meta = _walk(speed=1.3, step_time=0.55)
+    g = gait.gait_summary(rec, meta)
+    assert g["speed_m_s"] == pytest.approx(1.3, rel=1e-6)
+    assert g["cadence_steps_per_min"] == pytest.approx(60 / 0.55, rel=0.02)
+    assert g["step_length_m"] * g["cadence_steps_per_min"] / 60 == pytest.approx(g["speed_m_s"], rel=1e-9)
+
+
+def test_two_humps_counted():
+    rec, meta = _walk()
+    g = gait.gait_summary(rec, meta)
+    assert g["stances"] >= 8
+    assert g["grf_two_humps_fraction"] == 1.0
+    assert g["grf_peak1_bw"] == pytest.approx(1.1, abs=0.02)
+    assert g["grf_peak2_bw"] == pytest.approx(1.05, abs=0.02)
+    flat = dict(rec, grf=np.where(rec["grf"] > 0, 700.0, 0.0))      # one plateau: no humps
+    assert gait.gait_summary(flat, meta)["grf_two_humps_fraction"] == 0.0
+
+
+def test_head_acceleration_of_a_known_motion():
+    t = np.arange(0.0, 4.0, 0.005)
+    a, w = 0.02, 2 * np.pi * 2.0                # 2 cm at 2 Hz vertical bounce
+    head = np.stack([np.zeros_like(t), np.zeros_like(t), 1.5 + a * np.sin(w * t)], axis=1)
+    expected = a * w ** 2 / np.sqrt(2)          # RMS of a sine's acceleration
+    assert head_acceleration_rms({"t": t, "head_pos": head}) == pytest.approx(expected, rel=0.01)
+
+
+def test_gait_objective_terms_and_total(monkeypatch):
+    from codesign.analysis import metabolics
+    rec, meta = _walk(speed=1.0)
+    rec["limit_torque"] = np.full((len(rec["t"]), 3), 7.5)      # 22.5 N m summed
+    meta["body_mass_kg"] = 75.0
+    monkeypatch.setattr(metabolics, "metabolic_rate", lambda r, m, model: {
+        "speed_m_s": metabolics.forward_speed(r, m), "mean_w_per_kg": {"net": 3.0}})
+    obj = Gait(speed_band=(1.1, 1.4), w_speed=10, w_limit=10, w_head=0.5, head_free=1.0)
+    terms = obj.terms(rec, meta)
+    assert terms["CoT"] == pytest.approx(3.0 / 1.0)             # net W/kg over m/s
+    assert terms["speed_violation"] == pytest.approx(0.1)
+    assert terms["limit_torque"] == pytest.approx(22.5 / 75.0)
+    total = obj.total(terms)
+    assert total == pytest.approx(3.0 + 10 * 1.0 + 10 * 0.3 + 0.5 * max(0, terms["head_acc"] - 1.0))
+    assert obj.penalty(0.9) > total and obj.penalty(0.1) > obj.penalty(0.9)
