@@ -14,6 +14,7 @@ from pathlib import Path
 from .. import registry
 from ..errors import CodesignError
 from .options import add_execution_args, add_setup_args, json_object, spec_from
+from .run import resume
 
 
 def add_parser(sub) -> None:
@@ -78,12 +79,7 @@ def run(args) -> int:
     if args.resume:
         if args.out:
             raise CodesignError("give either --resume DIR or --out DIR, not both")
-        if not (Path(args.resume) / "run.json").exists():
-            raise CodesignError(f"cannot resume {args.resume}: no run.json there")
-        summary = run_optimization(args.resume, resume=True, show_progress=not args.quiet,
-                                   overrides={"budget": args.budget, "workers": args.workers,
-                                              "scheduler": args.scheduler})
-        out = Path(args.resume)
+        summary, out = resume(args)
     else:
         if not args.out:
             raise CodesignError("--out DIR is required (or --resume DIR)")

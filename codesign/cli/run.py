@@ -123,6 +123,17 @@ def add_parser(sub) -> None:
     sp.set_defaults(func=run)
 
 
+def resume(args) -> tuple[dict, Path]:
+    """Continue the run in ``args.resume`` with the budget / workers / scheduler given; (summary, dir)."""
+    from ..optimize.engine import run_optimization
+    if not (Path(args.resume) / "run.json").exists():
+        raise CodesignError(f"cannot resume {args.resume}: no run.json there")
+    summary = run_optimization(args.resume, resume=True, show_progress=not args.quiet,
+                               overrides={"budget": args.budget, "workers": args.workers,
+                                          "scheduler": args.scheduler})
+    return summary, Path(args.resume)
+
+
 def run(args) -> int:
     from ..optimize.engine import check_config, run_optimization   # nevergrad, MuJoCo: only when run
     if args.resume:
@@ -136,12 +147,7 @@ def run(args) -> int:
         if fixed:
             raise CodesignError(f"{fixed[0]} is fixed when a run starts; --resume continues {args.resume} as it "
                                 "was started (see its run.json)")
-        if not (Path(args.resume) / "run.json").exists():
-            raise CodesignError(f"cannot resume {args.resume}: no run.json there")
-        summary = run_optimization(args.resume, resume=True, show_progress=not args.quiet,
-                                   overrides={"budget": args.budget, "workers": args.workers,
-                                              "scheduler": args.scheduler})
-        out = Path(args.resume)
+        summary, out = resume(args)
     else:
         if not args.out:
             raise CodesignError("--out DIR is required (or --resume DIR)")

@@ -1,0 +1,74 @@
+"""Progress of a ``codesign fit-human`` run: per evaluation the time walked before a fall (or the
+whole episode) and the cost, with their running bests; writes PREFIX.json and PREFIX.png.
+
+    python studies/fit_progress.py RUN_DIR --out bench/results/reflex_fit_s1_progress
+"""
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from codesign.errors import CodesignError
+from codesign.optimize.store import Store, read_config
+
+
+def progress(run: Path) -> dict:
+    rows = Store(run).read()
+    if not rows:
+        raise CodesignError(f"{run}: no evaluations stored")
+    cfg = read_config(run)
+    length = float(cfg["episode"]["duration"]) + float(cfg["episode"].get("warmup") or 0.0)
+    walked = np.array([float(r.get("survived") or 0.0) * length for r in rows])
+    cost = np.array([float(r["total"]) for r in rows])
+    best = min(rows, key=lambda r: r["total"])
+    marks = [n for n in (1, 10, 100, 250, 500, 1000, 2000, 4000, 6000, 10000) if n <= len(rows)] + [len(rows)]
+    return {"run": str(run), "command": cfg.get("command"), "evaluations": len(rows),
+            "episode_s": length, "walked_s": walked.round(3).tolist(), "cost": cost.round(4).tolist(),
+            "best_walked_s_at": {str(n): float(walked[:n].max()) for n in sorted(set(marks))},
+            "walked_all": int((np.array([r["status"] for r in rows]) == "ok").sum()),
+            "best": {"id": best["id"], "total": best["total"], "status": best["status"],
+                     "reason": best["reason"], "terms": best["terms"]},
+            "mean_wall_s_per_evaluation": float(np.nanmean([r["wall_s"] for r in rows]))}
+
+
+def plot(p: dict, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    w = np.array(p["walked_s"])
+    n = np.arange(1, len(w) + 1)
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    ax.plot(n, w, ".", ms=2, alpha=0.3, label="each evaluation")
+    ax.plot(n, np.maximum.accumulate(w), "-", lw=2, label="best so far")
+    ax.axhline(p["episode_s"], color="k", ls=":", lw=1, label=f"episode ({p['episode_s']:g} s)")
+    ax.set_xlabel("evaluation")
+    ax.set_ylabel("time walked before a fall (s)")
+    ax.set_title(f"fit-human: {p['walked_all']} of {p['evaluations']} evaluations walked the whole episode", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run")
+    ap.add_argument("--out", required=True, help="output prefix (PREFIX.json, PREFIX.png)")
+    a = ap.parse_args(argv)
+    try:
+        p = progress(Path(a.run))
+    except CodesignError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps(p, indent=1, default=float))
+    plot(p, out.with_suffix(".png"))
+    print(json.dumps({k: p[k] for k in ("evaluations", "walked_all", "best_walked_s_at")}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
