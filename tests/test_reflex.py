@@ -165,3 +165,14 @@ def test_fit_human_writes_a_loadable_parameter_file_and_resumes(tmp_path):
     assert json.loads(rows[0])["strategy"] == "human"
     assert P.load(tmp_path / "copy.json")[1]["evaluations"] == 5
     ReflexController(params=tmp_path / "copy.json")      # the file drives the controller
+
+
+def test_simulate_summary_has_gait_figures_as_strict_json(tmp_path):
+    run_cli("simulate", "--human", "myolegs", "--device", "none", "--human-controller", "reflex",
+            "--human-controller-options", '{"params": "start"}', "--duration", "0.6", "--out", tmp_path)
+    text = (tmp_path / "summary.json").read_text()
+    summary = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in summary.json"))
+    for key in ("net_metabolic_w_per_kg", "cost_of_transport_j_per_kg_m", "speed_m_s",
+                "cadence_steps_per_min", "step_length_m", "grf_peak1_bw", "grf_peak2_bw"):
+        assert key in summary
+    assert summary["net_metabolic_w_per_kg"] > 0 and summary["aid_force_rms_bw"] == 0.0

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from ..errors import CodesignError
@@ -42,7 +43,9 @@ def run(args) -> int:
     meta["design"] = design
     # gait figures after the start (a second, or a quarter of a short episode): every controller
     gait_warmup = min(1.0, 0.25 * float(meta["duration_s"]))
-    summary = {**metrics.summarize(record, meta), **gait.gait_summary(record, meta, gait_warmup),
+    figures = {k: (v if not isinstance(v, float) or math.isfinite(v) else None)      # NaN -> null
+               for k, v in gait.gait_summary(record, meta, gait_warmup).items()}
+    summary = {**metrics.summarize(record, meta), **figures,
                "gait_warmup_s": gait_warmup, "fell": meta["fell"], "diverged": meta["diverged"],
                "reason": meta["reason"], "wall_s": meta["wall_s"], "realtime_factor": meta["realtime_factor"],
                "duration_s": meta["duration_s"], "setup": describe(setup), "design": design}
