@@ -442,6 +442,13 @@ class Objective(abc.ABC):
         ``fraction_survived`` of its duration; must exceed any feasible total."""
         return 1e3
 
+    def failure_total(self, terms: Mapping[str, float], fraction_survived: float) -> float:
+        """What the optimizer is told for a failed episode, given the terms measured up to the failure
+        (possibly empty or NaN): by default :meth:`penalty`.  An objective may grade failures by more
+        than the time survived (e.g. the distance walked before a fall); it must stay above any
+        feasible total."""
+        return self.penalty(fraction_survived)
+
     def term_info(self) -> dict[str, tuple[str, str]]:
         """cost term -> (label, unit), for reports and plots: the terms ``total`` weighs."""
         return {}

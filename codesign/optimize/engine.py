@@ -158,7 +158,7 @@ def _replay(opt, rows: list[dict]) -> int:
 
 def _total(objective, res: dict, baseline: dict | None) -> float:
     if res["status"] != "ok":
-        return float(objective.penalty(res.get("survived", 0.0)))
+        return float(objective.failure_total(res.get("terms") or {}, res.get("survived", 0.0)))
     t = float(objective.total(res["terms"], baseline))
     return t if math.isfinite(t) else float(objective.penalty(0.0))
 

@@ -12,7 +12,9 @@
   over time, N m per kg body mass (leaning on a hyperextended knee is not free);
 * ``head_acc``: RMS of the head's acceleration (m/s^2, gravity excluded), above ``head_free``.
 
-A fall ends the episode with ``penalty``: above any walking total, lower the longer it walked."""
+A fall ends the episode with a cost above any walking total (``penalty``), lowered by the time
+walked and by ``w_distance`` per metre walked forward before it (``failure_total``): between walkers
+that all fall, one that makes progress beats one that shuffles in place for as long."""
 from __future__ import annotations
 
 import math
@@ -29,7 +31,10 @@ INFO = {"CoT": ("net metabolic cost of transport", "J/(kg m)"),
         "speed_violation": ("speed outside the band", "m/s"),
         "limit_torque": ("joint-limit torque", "N m/kg"),
         "head_acc": ("head acceleration RMS", "m/s^2")}
-DIAGNOSTICS = {"speed": ("mean forward speed", "m/s"), "C_metabolic": ("net metabolic rate", "W/kg")}
+DIAGNOSTICS = {"speed": ("mean forward speed", "m/s"), "C_metabolic": ("net metabolic rate", "W/kg"),
+               "distance_m": ("distance walked forward", "m")}
+#: the most distance a failed episode is credited with (m): keeps every failure above any walk
+MAX_CREDIT_M = 30.0
 
 
 def head_acceleration_rms(record: Mapping[str, Any]) -> float:
@@ -47,11 +52,12 @@ class Gait(Objective):
     name = "gait"
 
     def __init__(self, speed_band=(1.1, 1.4), w_speed: float = 10.0, w_limit: float = 10.0,
-                 w_head: float = 0.5, head_free: float = 1.0, min_speed: float = 0.3,
+                 w_head: float = 0.5, head_free: float = 1.0, min_speed: float = 0.3, w_distance: float = 10.0,
                  metabolic_model: str = "umberger2010", warmup: float = 0.0):
         try:
             lo, hi = (float(v) for v in speed_band)
-            self.w = {k: float(v) for k, v in (("speed", w_speed), ("limit", w_limit), ("head", w_head))}
+            self.w = {k: float(v) for k, v in (("speed", w_speed), ("limit", w_limit), ("head", w_head),
+                                               ("distance", w_distance))}
             self.head_free, self.min_speed, self.warmup = float(head_free), float(min_speed), float(warmup)
         except (TypeError, ValueError):
             raise CodesignError("gait objective: speed_band is two numbers; the weights, head_free, "
@@ -71,11 +77,13 @@ class Gait(Objective):
         lo, hi = self.band
         viol = max(lo - speed, speed - hi, 0.0) if math.isfinite(speed) else float("nan")
         mass = metabolics.body_mass(meta)
+        t = np.asarray(record["t"], float)
+        distance = speed * float(t[-1] - t[0]) if math.isfinite(speed) and len(t) > 1 else float("nan")
         lim = (float(np.mean(np.sum(record["limit_torque"], axis=1))) / mass
                if "limit_torque" in record and len(record["limit_torque"]) else float("nan"))
         return {"CoT": net / max(speed, self.min_speed) if math.isfinite(speed) else float("nan"),
                 "speed_violation": viol, "limit_torque": lim, "head_acc": head_acceleration_rms(record),
-                "speed": speed, "C_metabolic": net}
+                "speed": speed, "C_metabolic": net, "distance_m": distance}
 
     def total(self, terms, baseline=None) -> float:
         t = {k: float(terms.get(k, float("nan"))) for k in TERMS}
@@ -86,7 +94,17 @@ class Gait(Objective):
                      + self.w["head"] * max(0.0, t["head_acc"] - self.head_free))
 
     def penalty(self, fraction_survived: float) -> float:
-        return self.graded_penalty(100.0, len(TERMS), fraction_survived)
+        # base 3000: above any walk's total (standing still costs 10 x 11^2 = 1210 in the speed term
+        # alone, walking backwards at 0.3 m/s 1960), even after the distance credit of a failure
+        return self.graded_penalty(100.0, 30, fraction_survived)
+
+    def failure_total(self, terms, fraction_survived: float) -> float:
+        try:
+            d = float(terms.get("distance_m", float("nan")))
+        except (TypeError, ValueError):
+            d = float("nan")
+        credit = min(max(d, 0.0), MAX_CREDIT_M) if math.isfinite(d) else 0.0
+        return self.penalty(fraction_survived) - self.w["distance"] * credit
 
     def term_info(self):
         return dict(INFO)

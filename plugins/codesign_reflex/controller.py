@@ -161,6 +161,14 @@ class ReflexController(Controller):
         self._stim = np.full(2 * NG, PRE_STIM)
         self._extras = {"stance_r": float("nan"), "stance_l": float("nan"),
                         "load_r": float("nan"), "load_l": float("nan")}
+        # the initial state's muscle activations: what the reflexes ask for in it (an episode that
+        # starts mid-stride with every activation at zero drops the stance leg for ~40 ms)
+        self(ctx, data, t0)
+        self._k = 0
+        adr = m.actuator_actadr[muscles]
+        ok = adr >= 0
+        data.act[adr[ok]] = data.ctrl[muscles[ok]]
+        mujoco.mj_forward(m, data)
 
     # -- sensors --------------------------------------------------------------------------------
     def _loads(self, data) -> np.ndarray:
