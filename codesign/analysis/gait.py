@@ -89,7 +89,7 @@ def gait_summary(record: Mapping[str, Any], meta: Mapping[str, Any], warmup: flo
     t = np.asarray(rec["t"], float)
     strikes = [_strikes(rec, meta, k) for k in (0, 1)]
     times = np.sort(np.concatenate([t[s] for s in strikes])) if len(t) else np.zeros(0)
-    if len(times) >= 3:
+    if len(times) >= 2:
         step_time = float(np.median(np.diff(times)))
         out["cadence_steps_per_min"] = 60.0 / step_time
         out["step_length_m"] = out["speed_m_s"] * step_time if math.isfinite(out["speed_m_s"]) else float("nan")

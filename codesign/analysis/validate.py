@@ -15,7 +15,7 @@ from ..progress import Progress
 from ..sim.jobs import Job, run_jobs, setup_for
 from ..sim.rollout import Push
 from ..sim.setup import SetupSpec
-from . import forceplates, metrics
+from . import forceplates, gait, metrics
 
 FIGURE_JOINTS = ("hip_flexion", "knee_angle", "ankle_angle", "shoulder_elevation", "elbow_flexion")
 RECOVERY_THRESHOLD = 0.05   # rad, RMS over the major joints
@@ -59,7 +59,9 @@ def _trial_summary(record, meta, joints):
     te = metrics.tracking_error(record, meta, joints=joints)
     aid = {**metrics.aid_summary(record, meta), **metrics.aid_work(record, meta)}
     grf = metrics.grf_peaks(record, meta)
-    return {"fell": bool(meta["fell"] or meta["diverged"]), "reason": meta["reason"],
+    # gait figures after the first second (the start), for every human controller
+    figures = gait.gait_summary(record, meta, min(1.0, 0.25 * float(meta["duration_s"])))
+    return {"gait": figures, "fell": bool(meta["fell"] or meta["diverged"]), "reason": meta["reason"],
             "duration_s": meta["duration_s"], "wall_s": meta["wall_s"], "joint_rms_rad": te["rms_rad"],
             "per_joint_rms_rad": te["per_joint_rms_rad"], **{f"aid_{k}": v for k, v in aid.items()},
             **{f"grf_{k}": v for k, v in grf.items()}}
@@ -104,6 +106,7 @@ def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, wo
         "balance_aid_positive_work_per_cycle_j": float(np.mean([p["aid_positive_work_per_cycle_j"] for p in per])),
         "grf_peak_vertical_bw": np.mean([p["grf_peak_vertical_bw"] for p in per], axis=0).tolist(),
         "grf_loading_rate_bw_per_s": np.mean([p["grf_loading_rate_bw_per_s"] for p in per], axis=0).tolist(),
+        "gait": {k: v["mean"] for k, v in metrics.over_trials([p["gait"] for p in per]).items()},
         "wall_s_per_sim_s": float(sum(p["wall_s"] for p in per) / max(sim_s, 1e-9)),
         "elapsed_wall_s": wall, "per_trial": per,
         "mean_sd_over_trials": metrics.over_trials(per),

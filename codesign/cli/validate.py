@@ -60,6 +60,11 @@ def run(args) -> int:
         keys = ("trials", "fell_trials", "joint_rms_rad", "balance_aid_force_rms_bw", "balance_aid_force_peak_bw",
                 "balance_aid_forward_mean_bw", "balance_aid_power_mean_w", "grf_peak_vertical_bw", "wall_s_per_sim_s")
         print(json.dumps({k: s[k] for k in keys}, default=float))
+        g = s["gait"]
+        print("gait (mean over trials): " + ", ".join(
+            f"{k} {g[k]:.3g}" for k in ("speed_m_s", "net_metabolic_w_per_kg", "cost_of_transport_j_per_kg_m",
+                                        "cadence_steps_per_min", "step_length_m", "grf_peak1_bw", "grf_peak2_bw")
+            if isinstance(g.get(k), float)))
         print(f"wrote {out / 'summary.json'} and {out / 'tracking.png'}")
     else:
         s = validate_push(spec, args.forces, args.duration, args.trials, out, workers=args.workers,
