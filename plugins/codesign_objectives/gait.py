@@ -12,6 +12,11 @@
   over time, N m per kg body mass (leaning on a hyperextended knee is not free);
 * ``head_acc``: RMS of the head's acceleration (m/s^2, gravity excluded), above ``head_free``.
 
+``w_track`` > 0 (default 0) adds ``w_track`` x the RMS (rad) of the sagittal hip, knee and ankle angles
+from the task's reference at the same time: a curriculum for the first stage of a fit from unfitted
+gains only (it rewards the reference's kinematics); a fit that reports a gait must end with a stage
+at ``w_track`` 0 (docs/reflex-human.md).
+
 A fall ends the episode with a cost above any walking total (``penalty``), lowered by the time
 walked and by ``w_distance`` per metre walked forward before it (``failure_total``): between walkers
 that all fall, one that makes progress beats one that shuffles in place for as long."""
@@ -32,6 +37,7 @@ INFO = {"CoT": ("net metabolic cost of transport", "J/(kg m)"),
         "limit_torque": ("joint-limit torque", "N m/kg"),
         "head_acc": ("head acceleration RMS", "m/s^2")}
 DIAGNOSTICS = {"speed": ("mean forward speed", "m/s"), "C_metabolic": ("net metabolic rate", "W/kg"),
+               "track_rms": ("sagittal angles from the reference, RMS", "rad"),
                "distance_m": ("distance walked forward", "m")}
 #: the most distance a failed episode is credited with (m): keeps every failure above any walk
 MAX_CREDIT_M = 30.0
@@ -48,16 +54,30 @@ def head_acceleration_rms(record: Mapping[str, Any]) -> float:
     return float(np.sqrt(np.mean(np.sum(acc ** 2, axis=1))))
 
 
+def sagittal_rms(record: Mapping[str, Any], meta: Mapping[str, Any]) -> float:
+    """RMS (rad) over time and the sagittal hip / knee / ankle joints of the angle minus the reference."""
+    if "ref_q" not in record or "human_q" not in record or not len(record["t"]):
+        return float("nan")
+    joints = list(meta.get("human_joints", []))
+    idx = [joints.index(f"{j}_{s}") for j in ("hip_flexion", "knee_angle", "ankle_angle") for s in "rl"
+           if f"{j}_{s}" in joints]
+    if not idx:
+        return float("nan")
+    e = np.asarray(record["human_q"])[:, idx] - np.asarray(record["ref_q"])[:, idx]
+    return float(np.sqrt(np.nanmean(e ** 2)))
+
+
 class Gait(Objective):
     name = "gait"
 
     def __init__(self, speed_band=(1.1, 1.4), w_speed: float = 10.0, w_limit: float = 10.0,
                  w_head: float = 0.5, head_free: float = 1.0, min_speed: float = 0.3, w_distance: float = 10.0,
+                 w_track: float = 0.0,
                  metabolic_model: str = "umberger2010", warmup: float = 0.0):
         try:
             lo, hi = (float(v) for v in speed_band)
             self.w = {k: float(v) for k, v in (("speed", w_speed), ("limit", w_limit), ("head", w_head),
-                                               ("distance", w_distance))}
+                                               ("distance", w_distance), ("track", w_track))}
             self.head_free, self.min_speed, self.warmup = float(head_free), float(min_speed), float(warmup)
         except (TypeError, ValueError):
             raise CodesignError("gait objective: speed_band is two numbers; the weights, head_free, "
@@ -83,13 +103,13 @@ class Gait(Objective):
                if "limit_torque" in record and len(record["limit_torque"]) else float("nan"))
         return {"CoT": net / max(speed, self.min_speed) if math.isfinite(speed) else float("nan"),
                 "speed_violation": viol, "limit_torque": lim, "head_acc": head_acceleration_rms(record),
-                "speed": speed, "C_metabolic": net, "distance_m": distance}
+                "speed": speed, "C_metabolic": net, "distance_m": distance, "track_rms": sagittal_rms(record, meta)}
 
     def total(self, terms, baseline=None) -> float:
         t = {k: float(terms.get(k, float("nan"))) for k in TERMS}
         if not all(math.isfinite(v) for v in t.values()):
             return float("nan")
-        return float(t["CoT"] + self.w["speed"] * (t["speed_violation"] / 0.1) ** 2
+        return float(t["CoT"] + self.w["speed"] * (t["speed_violation"] / 0.1) ** 2 + self._track(terms)
                      + self.w["limit"] * t["limit_torque"]
                      + self.w["head"] * max(0.0, t["head_acc"] - self.head_free))
 
@@ -104,7 +124,16 @@ class Gait(Objective):
         except (TypeError, ValueError):
             d = float("nan")
         credit = min(max(d, 0.0), MAX_CREDIT_M) if math.isfinite(d) else 0.0
-        return self.penalty(fraction_survived) - self.w["distance"] * credit
+        return self.penalty(fraction_survived) - self.w["distance"] * credit + self._track(terms)
+
+    def _track(self, terms) -> float:
+        if not self.w["track"]:
+            return 0.0
+        try:
+            r = float(terms.get("track_rms", float("nan")))
+        except (TypeError, ValueError):
+            return 0.0
+        return self.w["track"] * r if math.isfinite(r) else self.w["track"] * 1.0
 
     def term_info(self):
         return dict(INFO)
