@@ -110,3 +110,93 @@ def gait_summary(record: Mapping[str, Any], meta: Mapping[str, Any], warmup: flo
             out[f"normative_r/{j}"] = float(np.corrcoef(c["sim"][ok], c["ref"][ok])[0, 1])
             out[f"normative_rms_deg/{j}"] = float(np.degrees(np.sqrt(np.mean((c["sim"][ok] - c["ref"][ok]) ** 2))))
     return out
+
+
+def excitation_cycles(record, meta, side: str = "r") -> dict[str, np.ndarray]:
+    """Mean excitation over the gait cycle (101 points from heel strike of ``side``) per muscle of
+    that side, averaged over the complete cycles: the on/off timing an EMG would show."""
+    k = 0 if side == "r" else 1
+    hs = _strikes(record, meta, k)
+    if len(hs) < 2 or "excitation" not in record:
+        return {}
+    cycles = [(int(a), int(b)) for a, b in zip(hs[:-1], hs[1:])]
+    ex = metrics.normalize_to_cycle(record["excitation"], cycles).mean(axis=0)
+    return {n: ex[:, i] for i, n in enumerate(meta["muscles"]) if n.endswith(f"_{side}")}
+
+
+#: muscles shown in the figure's excitation panel (those with published EMG timing in walking)
+EMG_MUSCLES = ("glmax1", "glmed1", "iliacus", "recfem", "vaslat", "bflh", "bfsh", "gasmed", "soleus", "tibant")
+
+
+def plot_gait(episodes, path, title: str) -> bool:
+    """Sagittal angles over the gait cycle against the reference, the vertical GRF per stance, and the
+    excitation of the main leg muscles over the cycle, from ``episodes`` [(record, meta)] (complete
+    cycles only); False when no episode had two heel strikes."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    prof = [cycle_profiles(r, m) for r, m in episodes]
+    prof = [p for p in prof if p]
+    if not prof:
+        return False
+    x = np.linspace(0, 100, 101)
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6.4))
+    for c, j in enumerate(SAGITTAL):
+        ax = axes[0, c]
+        sims = np.degrees(np.stack([p[j]["sim"] for p in prof if j in p]))
+        refs = np.degrees(np.stack([p[j]["ref"] for p in prof if j in p]))
+        ax.fill_between(x, sims.mean(0) - sims.std(0), sims.mean(0) + sims.std(0), color="C0", alpha=0.3, lw=0)
+        ax.plot(x, sims.mean(0), color="C0", label="simulated (mean ± sd over trials)")
+        ax.plot(x, np.nanmean(refs, 0), "k--", label="reference")
+        ax.set_title(f"{j.replace('_', ' ')} (right)", fontsize=9)
+        ax.set_xlabel("gait cycle (%)")
+        ax.set_ylabel("deg")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    ax = axes[1, 0]
+    for rec, meta in episodes:
+        if "grf" not in rec:
+            continue
+        fz = np.asarray(rec["grf"])[:, 0, 2] / float(meta["body_weight_n"])
+        hs = _strikes(rec, meta, 0)
+        for s in hs:
+            off = np.flatnonzero(fz[s:] < 0.05)
+            if off.size and off[0] > 5:
+                seg = fz[s:s + off[0]]
+                ax.plot(np.linspace(0, 100, len(seg)), seg, color="C1", alpha=0.3, lw=1)
+    ax.axhspan(1.0, 1.3, color="0.85", zorder=0, label="people's peaks, 1.0-1.3 BW")
+    ax.set_title("vertical GRF, right foot, each stance", fontsize=9)
+    ax.set_xlabel("stance (%)")
+    ax.set_ylabel("BW")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    ex = [excitation_cycles(r, m) for r, m in episodes]
+    ex = [e for e in ex if e]
+    ax = axes[1, 1]
+    if ex:
+        names = [n for n in EMG_MUSCLES if f"{n}_r" in ex[0]]
+        img = np.stack([np.mean([e[f"{n}_r"] for e in ex], axis=0) for n in names])
+        im = ax.imshow(img, aspect="auto", extent=(0, 100, len(names) - 0.5, -0.5), vmin=0, vmax=1, cmap="viridis")
+        ax.set_yticks(range(len(names)), names, fontsize=7)
+        fig.colorbar(im, ax=ax, fraction=0.05, label="excitation")
+    ax.set_title("excitation over the gait cycle (right)", fontsize=9)
+    ax.set_xlabel("gait cycle (%)")
+    ax = axes[1, 2]
+    summaries = [gait_summary(r, m, min(1.0, 0.25 * float(m.get("duration_s", 4.0)))) for r, m in episodes]
+    lines = []
+    for key, label in (("speed_m_s", "speed m/s"), ("cadence_steps_per_min", "cadence steps/min"),
+                       ("step_length_m", "step length m"), ("net_metabolic_w_per_kg", "net metabolic W/kg"),
+                       ("cost_of_transport_j_per_kg_m", "CoT J/(kg m)"), ("grf_peak1_bw", "GRF hump 1 BW"),
+                       ("grf_peak2_bw", "GRF hump 2 BW")):
+        v = np.array([s.get(key, np.nan) for s in summaries], float)
+        v = v[np.isfinite(v)]
+        lo_hi = NORMAL.get(key) or (NORMAL["grf_peak_bw"] if key.startswith("grf") else None)
+        ref = f"  (people {lo_hi[0]:g}-{lo_hi[1]:g})" if lo_hi else ""
+        lines.append(f"{label}: {v.mean():.3g} ± {v.std():.2g}{ref}" if v.size else f"{label}: n/a")
+    ax.text(0.02, 0.98, "\n".join(lines), va="top", fontsize=8, family="monospace", transform=ax.transAxes)
+    ax.axis("off")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True

@@ -124,6 +124,8 @@ def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, wo
         (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     profiles = [_phase_profiles(r, m) for r, m in results]
     _plot_tracking(profiles, results[0][1]["human_joints"], out / "tracking.png", summary)
+    gait.plot_gait(results, out / "gait.png", f"{spec.human} + {spec.human_controller}: {trials} trials x "
+                   f"{cycles:g} cycles, {summary['fell_trials']} fell (gait cycles from heel strikes)")
     np.savez_compressed(out / "profiles.npz", sim=np.stack([p[0] for p in profiles]),
                         ref=np.stack([p[1] for p in profiles]), joints=np.array(results[0][1]["human_joints"]))
     return summary
