@@ -23,7 +23,9 @@ Layers, evaluated every ``period_ms`` (4 ms by default; physics keeps its own st
 
 Parameters: ``params.py`` (names, bounds, conventions).  Options: ``speed`` (target m/s),
 ``params`` (a parameter file; default the fitted file shipped with the plugin, else the starting
-values; "start" for the starting values), ``period_ms``, ``delays_ms``.
+values; "start" for the starting values), ``period_ms``, ``delays_ms``, and ``fit_aid_nm`` (default
+0): a capped upright moment on the trunk for the first stages of a fit only (docs/reflex-human.md);
+at 0 nothing but muscles act.
 """
 from __future__ import annotations
 
@@ -58,10 +60,17 @@ class ReflexController(Controller):
     name = "reflex"
 
     def __init__(self, params=None, speed: float = 1.25, period_ms: float = 4.0,
-                 delays_ms=(5.0, 10.0, 20.0), **unknown):
+                 delays_ms=(5.0, 10.0, 20.0), fit_aid_nm: float = 0.0, **unknown):
         if unknown:
             raise CodesignError(f"reflex controller: unknown option(s) {', '.join(sorted(unknown))} "
-                                "(known: params, speed, period_ms, delays_ms)")
+                                "(known: params, speed, period_ms, delays_ms, fit_aid_nm)")
+        try:
+            self.fit_aid_nm = float(fit_aid_nm)
+        except (TypeError, ValueError):
+            raise CodesignError("reflex controller: fit_aid_nm must be a number") from None
+        if not (0.0 <= self.fit_aid_nm <= 100.0):
+            raise CodesignError(f"reflex controller: fit_aid_nm must be within 0-100 N m, got {self.fit_aid_nm:g}")
+        self._aid = np.zeros(6)
         try:
             self.speed = float(speed)
             self.period_ms = float(period_ms)
@@ -91,7 +100,7 @@ class ReflexController(Controller):
         self.p.update(P.check({k: v for k, v in values.items() if k in P.NAMES}))
 
     def aid(self) -> np.ndarray:
-        return np.zeros(6)
+        return self._aid.copy()
 
     def extras(self) -> dict[str, float]:
         return dict(self._extras)
@@ -140,6 +149,8 @@ class ReflexController(Controller):
         self._half_width = 0.5 * float(np.linalg.norm((hips[0] - hips[1])[:2]))
         root = m.joint(h.root_joint)
         self._root_dof = int(root.dofadr[0])
+        self._root_body = int(root.bodyid[0])
+        self._aid = np.zeros(6)
         # foot side of every geom (-1: not a foot): the contact sensor
         from codesign.humankit import subtree_bodies
         side = np.full(m.ngeom, -1, int)
@@ -233,12 +244,44 @@ class ReflexController(Controller):
         return (a - b) / (2 * self._tick_dt)
 
     # -- the control step -----------------------------------------------------------------------
+    def _upright_aid(self, data) -> None:
+        """The fitting curriculum's aid (``fit_aid_nm`` > 0 only): a moment on the trunk towards
+        upright (pitch and roll; 300 N m/rad, 30 N m s/rad), capped at ``fit_aid_nm`` and reported by
+        ``aid()``.  Early fit stages lean on it; the last stage, and every study, runs at 0."""
+        u = data.xmat[self._trunk].reshape(3, 3) @ self._trunk_up
+        err = np.cross(u, (0.0, 0.0, 1.0))                  # axis x sin(angle) towards upright
+        w = data.xmat[self._root_body].reshape(3, 3) @ data.qvel[self._root_dof + 3:self._root_dof + 6]
+        w[2] = 0.0                                           # heading is left free
+        tau = 300.0 * err - 30.0 * w
+        tau[2] = 0.0
+        n = float(np.linalg.norm(tau))
+        if n > self.fit_aid_nm:
+            tau *= self.fit_aid_nm / n
+        data.xfrc_applied[self._trunk, 3:] += tau
+        self._aid[3:] = tau
+
     def __call__(self, ctx, data, t: float) -> None:
+        if self.fit_aid_nm > 0:
+            self._upright_aid(data)
         k = self._k
         self._k += 1
         if k % self._every:
             return
         self._sense(data)
+        self._law()
+        data.ctrl[self._ctrl_grouped] = self._stim[self._group_idx]
+        if self._others.size:
+            data.ctrl[self._muscles[self._others]] = PRE_STIM
+
+    def replay(self, row) -> np.ndarray:
+        """The stimulations (22: right groups, then left) for a recorded sensor row, as one tick
+        would compute them after ``reset``: how ``fit.py`` fits the reflexes to a recorded gait."""
+        self._buf[self._n % self._nbuf] = row
+        self._law()
+        return self._stim
+
+    def _law(self) -> None:
+        """The reflex circuits on the delayed sensor rows: updates the phases and ``self._stim``."""
         ls, lm, ll = self._lag
         # plain floats from here on: scalar arithmetic on numpy scalars is several times slower
         S, M, L = self._delayed(ls).tolist(), self._delayed(lm).tolist(), self._delayed(ll).tolist()
@@ -326,9 +369,6 @@ class ReflexController(Controller):
             stim[o + G["SOL"]] = _stim(ank0 + sol)
             stim[o + G["TA"]] = _stim(PRE_STIM + ta)
         self._stim = np.array(stim)
-        data.ctrl[self._ctrl_grouped] = self._stim[self._group_idx]
-        if self._others.size:
-            data.ctrl[self._muscles[self._others]] = PRE_STIM
         self._extras = {"stance_r": float(self._phase[0]["st"]), "stance_l": float(self._phase[1]["st"]),
                         "load_r": float(load[0]), "load_l": float(load[1])}
 

@@ -30,7 +30,9 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+# LAPACK directly: scipy 1.17's cho_factor / cho_solve call the same dpotrf / dpotrs with the same
+# arguments behind ~0.1 ms of batching and checking wrappers per plan (bit-identical results)
+from scipy.linalg.lapack import dpotrf, dpotrs
 
 from codesign.humankit import subtree_bodies
 from codesign.interfaces import MAJOR_JOINTS, CodesignError, Controller, SimContext
@@ -114,7 +116,7 @@ def _quadratic_rows(p, J, qacc):
     jar = J @ qacc - p.efc_aref[:nefc]
     active = jar < 0
     active[typ == _EQUALITY] = True
-    fric = np.isin(typ, _FRICTION)
+    fric = (typ == _FRICTION[0]) | (typ == _FRICTION[1])     # np.isin costs 25 us here, this 2 us
     if fric.any():
         active[fric] = np.abs(p.efc_force[:nefc][fric]) < p.efc_frictionloss[:nefc][fric] * (1 - 1e-9)
     ell = typ == _ELLIPTIC
@@ -257,6 +259,13 @@ class TrackingController(Controller):
         self._state = np.zeros(mujoco.mj_stateSize(m, _STATE))
         self.Mfull = np.zeros((m.nv, m.nv))
         self.Rfull = np.zeros((m.nu, m.nv))
+        # the QP's input matrix B = [R' diag(g), S'], reused: only the muscle columns and the root's
+        # moment block change per plan (the rest is fixed: zeros and the world-force identity block)
+        self._B = np.zeros((m.nv, n_a + 6))
+        self._B[self.root_da:self.root_da + 3, n_a:n_a + 3] = np.eye(3)
+        ha = self.hum_act
+        contiguous = ha.size and np.array_equal(ha, np.arange(ha[0], ha[0] + ha.size))
+        self._act_rows = slice(int(ha[0]), int(ha[0]) + ha.size) if contiguous else ha   # a view, not a copy
         # muscles that cross no tracked DoF (finger intrinsics when the hand is untracked) stay out of
         # the QP: their target is the fastest decay, so they relax
         mujoco.mj_forward(m, data)
@@ -502,16 +511,17 @@ class TrackingController(Controller):
         p.act[self.actadr] = a0
         mujoco.mju_sparse2dense(self.Rfull, p.actuator_moment, p.moment_rownnz, p.moment_rowadr,
                                 p.moment_colind)
-        B = np.zeros((m.nv, n_a + 6))
-        B[:, :n_a] = self.Rfull[self.hum_act].T * g
+        B = self._B
+        np.multiply(self.Rfull[self._act_rows].T, g, out=B[:, :n_a])
         Rroot = p.xmat[self.root_body].reshape(3, 3)
         da = self.root_da
-        B[da:da + 3, n_a:n_a + 3] = np.eye(3)
         B[da + 3:da + 6, n_a + 3:] = Rroot.T      # world moment -> body-frame generalized force
-        Kc = cho_factor(K, lower=True, check_finite=False)
+        Kc, info = dpotrf(K, lower=1, clean=0)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"tracking: K = M + J'DJ is not positive definite (dpotrf info {info})")
         T = self.track
         # only the tracked rows of K^-1 B are needed: (K^-1)[T] = solve(K, I[:, T])' (K symmetric)
-        A_T = cho_solve(Kc, self._eye_T, check_finite=False).T @ B
+        A_T = dpotrs(Kc, self._eye_T, lower=1)[0].T @ B
         # desired acceleration
         qr, vr, ar, xr = self._ref.at(t)
         qfull = self._qref_full
@@ -526,19 +536,19 @@ class TrackingController(Controller):
         afull = np.zeros(m.nv)
         afull[self.hdofs] = ar
         qdes = afull + self.kp * err + self.kd * (vfull - p.qvel)
-        u0 = np.r_[a0, np.zeros(6)]
+        u0 = np.concatenate((a0, np.zeros(6)))          # per plan: concatenate, not the 4x slower np.r_
         c_T = qacc0[T] - A_T @ u0
         At = A_T * self.sqrt_w[:, None]
         bt = (qdes[T] - c_T) * self.sqrt_w
-        lo = np.r_[a_lo, self.u_lo[n_a:]]
-        hi = np.r_[a_hi, self.u_hi[n_a:]]
+        lo = np.concatenate((a_lo, self.u_lo[n_a:]))
+        hi = np.concatenate((a_hi, self.u_hi[n_a:]))
         solve = solve_box_lsq_dual if self.options["qp"] == "dual" else solve_box_lsq
         res = solve(At, bt, self.reg, lo, hi, x0=np.clip(self._u, lo, hi), warm=self._warm,
                     max_iter=int(self.options["qp_iterations"]))
         self.timing["qp_iters"] += res.iterations
         self._warm = res.warm
         if getattr(self, "_keep_debug", False):   # development: the full affine model
-            A = cho_solve(Kc, B, check_finite=False)
+            A = dpotrs(Kc, B, lower=1)[0]
             self._debug = (qacc0 - A @ u0, A, res.x, qdes)
         md = self.major_dofs
         self._extras = {"qp_iterations": np.array(res.iterations),

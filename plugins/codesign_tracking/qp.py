@@ -39,6 +39,11 @@ exact line search on psi (its derivative along a direction is piecewise linear: 
 breakpoints; a plain Armijo search needed 100+ steps) converges in a few steps (7-20 warm-started,
 33-63 cold), exactly once the right pieces are found (strong duality: x(y*) is the primal
 minimiser). Warm-started with the previous plan's y.
+
+Why no library solver (measured 2026-12-21, docs/tracking-qp-solvers.md, bench/bench_qp_replay.py):
+on the full body's recorded QPs (37 x 422) DAQP, proxsuite and quadprog took 5-87x the median time of
+the loop below, which works in the m = 37 tracked DoFs instead of on an n x n matrix; on myolegs
+(20 x 86) DAQP is on par at the median.
 """
 from __future__ import annotations
 
