@@ -48,16 +48,6 @@ class DesignSpace:
             out[name] = v
         return out
 
-    def from_vector(self, x) -> dict[str, float]:
-        x = np.asarray(x, float)
-        if x.shape != (len(self),):
-            raise CodesignError(f"design vector has {x.size} values, expected {len(self)}")
-        return self.validate(dict(zip(self.names, x.tolist())))
-
-    def to_vector(self, values: Mapping[str, float]) -> np.ndarray:
-        full = self.validate(values)
-        return np.array([full[n] for n in self.names])
-
     def normalize(self, x) -> np.ndarray:
         return (np.asarray(x, float) - self.lower) / (self.upper - self.lower)
 

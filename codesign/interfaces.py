@@ -378,9 +378,11 @@ class Controller(abc.ABC):
 
 
 class Reference(abc.ABC):
-    """A periodic reference motion in canonical coordinates."""
+    """A periodic reference motion in canonical coordinates.  ``phase``: where in its cycle the
+    reference starts, a fraction of ``period`` (trials of one file start at different phases)."""
     period: float
     name: str = "reference"
+    phase: float = 0.0
 
     @abc.abstractmethod
     def pose(self, t: float) -> Pose:

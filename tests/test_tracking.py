@@ -278,3 +278,26 @@ def test_gait_adaptation_search_runs_and_logs(tmp_path):
     best = json.loads((tmp_path / "best.json").read_text())
     assert best["cost"] == min(r["cost"] for r in rows)
     assert (tmp_path / "adapt.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_reused_buffers_leave_no_trace_across_resets(legs):
+    """The controller keeps its affine-model buffers (B, K, R) across plans and resets: a controller
+    that already ran an episode, reset on the same start, must walk bit for bit like a fresh one."""
+    m, ctx = legs.model, legs.ctx
+
+    def walk(ctrl, steps=25):
+        d = mujoco.MjData(m)
+        legs.reset(d, ctx.reference.pose(0.0))
+        ctrl.reset(ctx, d, 0.0)
+        out = []
+        for k in range(steps):
+            d.qfrc_applied[:] = 0.0
+            ctrl(ctx, d, k * m.opt.timestep)
+            mujoco.mj_step(m, d)
+            out.append(np.r_[d.qpos, d.qvel, d.act, ctrl.aid()])
+        return np.array(out)
+
+    used = TrackingController()
+    walk(used, 40)
+    assert np.array_equal(walk(used), walk(TrackingController()))

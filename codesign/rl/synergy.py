@@ -163,10 +163,6 @@ class SynergyMap:
     def identity(cls, muscles: Sequence[str]) -> "SynergyMap":
         return cls(muscles, np.arange(len(muscles)), {"method": "none"})
 
-    @property
-    def is_identity(self) -> bool:
-        return self.groups == len(self.muscles)
-
     def group_members(self) -> list[list[str]]:
         return [[self.muscles[i] for i in np.flatnonzero(self.labels == g)] for g in range(self.groups)]
 

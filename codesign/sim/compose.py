@@ -7,6 +7,7 @@ still be authored with dm_control.mjcf and handed over as XML text (see Device.b
 from __future__ import annotations
 
 import functools
+import weakref
 from typing import Mapping
 
 import mujoco
@@ -20,11 +21,15 @@ from ..modeltools import fit_weld
 _FREE = mujoco.mjtJoint.mjJNT_FREE
 
 
+#: the human compiled alone, per Human object (kept by the composition, not on the plugin's object)
+_COMPILED_ALONE: "weakref.WeakKeyDictionary[Human, object]" = weakref.WeakKeyDictionary()
+
+
 def compiled_human(human: Human):
-    cached = getattr(human, "_codesign_compiled_alone", None)
+    cached = _COMPILED_ALONE.get(human)
     if cached is None:
         cached = human.build_spec().compile()
-        human._codesign_compiled_alone = cached
+        _COMPILED_ALONE[human] = cached
     return cached
 
 
@@ -92,6 +97,7 @@ class Composition:
                 frame = spec.worldbody.add_frame(pos=pos, quat=quat)
             spec.attach(child, prefix=self.prefix, frame=frame)
             self.interface.add(spec, self.prefix, self.device.attachments(), self.human)
+        self._couplings: list[dict] = []
         if self.objects:
             self._couplings = _add_objects(spec, self.objects, self.human, self.device, self.prefix)
         try:
@@ -155,6 +161,11 @@ class Composition:
                 raise CodesignError(f"device module root '{root}' must have a free joint")
             out.append((j, m.body(self.human.segment_map[segment]).id))
         return out
+
+    @property
+    def couplings(self) -> list[dict]:
+        """The task objects' hand couplings of this model (name, coupling, ... per element)."""
+        return list(self._couplings)
 
     def reset(self, data, pose: Pose | None = None) -> None:
         """Human to ``pose`` (default: standing), device modules onto their segments, device joints

@@ -245,9 +245,9 @@ class Recorder:
                 "interface": comp.interface.name if comp.interface else None,
                 "timestep": float(m.opt.timestep),
                 **({"objects": [n for n, _ in self.objects],
-                    "couplings": [e["name"] for e in comp._couplings],
-                    "coupling_party": [e["coupling"].party for e in comp._couplings],
-                    "coupling_hand": [e["coupling"].hand for e in comp._couplings],
+                    "couplings": [e["name"] for e in comp.couplings],
+                    "coupling_party": [e["coupling"].party for e in comp.couplings],
+                    "coupling_hand": [e["coupling"].hand for e in comp.couplings],
                     "object_mass": [float(m.body_subtreemass[b]) for _, b in self.objects]}
                    if self.objects else {}),
                 **({"device_actuators": [m.actuator(a).name for a in comp.ctx.device_actuators],
@@ -307,7 +307,7 @@ def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller |
     sim = step * dt
     meta.update(status, duration_s=sim, requested_duration_s=duration, wall_s=wall,
                 realtime_factor=sim / wall if wall > 0 else None, t0=t0, record_dt=record_every * dt,
-                period=getattr(ref, "period", None), ref_phase=float(getattr(ref, "phase", 0.0)),
+                period=getattr(ref, "period", None), ref_phase=float(ref.phase) if ref is not None else 0.0,
                 pushes=[dataclasses.asdict(p) for p in pushes])
     return rec.arrays(), meta
 
@@ -317,13 +317,3 @@ def save_episode(out_dir: Path, record: dict, meta: dict, summary: dict) -> None
     np.savez_compressed(out_dir / "episode.npz", **record)
     (out_dir / "episode_meta.json").write_text(json.dumps(meta, indent=1, default=float))
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
-
-
-def load_episode(run_dir: Path) -> tuple[dict, dict]:
-    try:
-        with np.load(Path(run_dir) / "episode.npz") as z:
-            record = {k: z[k] for k in z.files}
-        meta = json.loads((Path(run_dir) / "episode_meta.json").read_text())
-    except (FileNotFoundError, ValueError, json.JSONDecodeError) as exc:
-        raise CodesignError(f"{run_dir} is not a readable episode directory ({type(exc).__name__})") from None
-    return record, meta

@@ -61,7 +61,7 @@ def hermite3(x: float, nodes, peak: float, end_slope_factor: float) -> float:
 def reference_percent_gait(ref, t, side: str):
     """Percent gait (0-100) of ``side`` at time ``t`` (s, or an array of times) on the reference
     clock: phase 0 is the right heel strike, the left one half a cycle later."""
-    tau = t / float(ref.period) + float(getattr(ref, "phase", 0.0)) - (0.0 if side == "r" else 0.5)
+    tau = t / float(ref.period) + float(ref.phase) - (0.0 if side == "r" else 0.5)
     return 100.0 * (tau % 1.0)
 
 

@@ -258,7 +258,7 @@ class FootSensors:
         self.phase = {s: GaitPhase(opts.num_steps_avg) for s in self.sides}
         if opts.warm_start and ctx.reference is not None and getattr(ctx.reference, "period", None):
             T = float(ctx.reference.period)
-            tau = t0 + float(getattr(ctx.reference, "phase", 0.0)) * T    # reference time at t0
+            tau = t0 + float(ctx.reference.phase) * T    # reference time at t0
             for s in self.sides:
                 off = 0.0 if s == "r" else 0.5
                 since = ((tau / T - off) % 1.0) * T                        # time since this side's strike

@@ -108,10 +108,3 @@ class PolicyController(Controller):
 
     def extras(self) -> dict[str, np.ndarray]:
         return {} if self._u is None else {"excitation": np.array(self._u, float)}
-
-
-def batched_excitations(policy: FrozenPolicy, observers, datas, tables, times) -> np.ndarray:
-    """One forward pass for several simulations: observations of each (observer, data, table, t)
-    stacked, excitations (N, muscles) returned."""
-    obs = np.stack([o.observe(d, tb, t) for o, d, tb, t in zip(observers, datas, tables, times)])
-    return policy.excitations(obs)

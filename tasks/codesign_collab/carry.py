@@ -46,7 +46,7 @@ class CarryReference(Reference):
 
     @classmethod
     def over(cls, gait: Reference, arms: Mapping[str, float]) -> "CarryReference":
-        return cls(gait=gait, arms=dict(arms), period=float(gait.period), phase=float(getattr(gait, "phase", 0.0)),
+        return cls(gait=gait, arms=dict(arms), period=float(gait.period), phase=float(gait.phase),
                    name=f"carry {getattr(gait, 'name', 'gait')}")
 
     def pose(self, t: float) -> Pose:

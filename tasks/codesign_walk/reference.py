@@ -115,10 +115,6 @@ class PeriodicReference(Reference):
         """Canonical joint names this reference drives (pelvis coordinates excluded)."""
         return tuple(n for n in self._names if n not in PELVIS_COORDS)
 
-    @property
-    def pelvis_coords(self) -> tuple[str, ...]:
-        return tuple(n for n in self._names if n in PELVIS_COORDS)
-
     # ------------------------------------------------------------------ evaluation
     def evaluate(self, t, deriv: int = 0) -> np.ndarray:
         """Array (len(t), n_coordinates) of values or derivatives, offsets/speed/clips applied."""
