@@ -176,3 +176,29 @@ def test_simulate_summary_has_gait_figures_as_strict_json(tmp_path):
                 "cadence_steps_per_min", "step_length_m", "grf_peak1_bw", "grf_peak2_bw"):
         assert key in summary
     assert summary["net_metabolic_w_per_kg"] > 0 and summary["aid_force_rms_bw"] == 0.0
+
+
+def test_fitting_aid_is_capped_and_reported(setup):
+    """fit_aid_nm > 0 (early fit stages only): a moment on the trunk, at most the cap, reported by
+    aid() exactly as applied; at its default 0 nothing is applied (test above)."""
+    m = setup.comp.model
+    d = mujoco.MjData(m)
+    setup.comp.reset(d, setup.references[0].pose(0.0))
+    ctrl = ReflexController(params="start", fit_aid_nm=15.0)
+    ctx = setup.comp.ctx
+    ctrl.reset(ctx, d, 0.0)
+    trunk = m.body(setup.human.segment_map.get("torso", "pelvis")).id
+    seen = 0.0
+    for step in range(300):
+        d.qfrc_applied[:] = 0.0
+        d.xfrc_applied[:] = 0.0
+        ctrl(ctx, d, step * m.opt.timestep)
+        applied = d.xfrc_applied[trunk, 3:].copy()
+        assert np.linalg.norm(applied) <= 15.0 + 1e-9
+        np.testing.assert_allclose(ctrl.aid()[3:], applied)
+        assert not np.any(ctrl.aid()[:3]) and not np.any(d.qfrc_applied)
+        seen = max(seen, float(np.linalg.norm(applied)))
+        mujoco.mj_step(m, d)
+    assert seen > 1.0
+    with pytest.raises(CodesignError, match="fit_aid_nm"):
+        ReflexController(params="start", fit_aid_nm=-1)
