@@ -224,11 +224,15 @@ def push_response(record, meta, push_start: float, push_end: float) -> dict:
 
 
 def validate_push(spec: SetupSpec, forces, duration: float, trials: int, out: Path, settle=None,
-                  after=None, workers=None, scheduler=None) -> dict:
+                  after=None, workers=None, scheduler=None, phases: int | None = None) -> dict:
     """Pelvis pushes of ``forces`` N (+ forward) for ``duration`` s, ``trials`` start phases each.
     The push comes after ``settle`` s (default 1.25 reference periods, so a whole cycle after the
     reset transient is there to compare the pelvis speed with); the episode goes on ``after`` s
-    (default 2 periods) after it ends."""
+    (default 2 periods) after it ends.
+
+    ``phases`` (a human that walks by itself, e.g. ``reflex``): every trial starts at the reference's
+    start instead, and trial i is pushed at gait phase (i mod phases) / phases, i.e. ``settle`` plus
+    that fraction of a period, on reference variant i // phases: ``phases`` x (trials / phases)."""
     if duration <= 0:
         raise CodesignError("--duration must be > 0")
     setup = setup_for(spec)
@@ -238,27 +242,34 @@ def validate_push(spec: SetupSpec, forces, duration: float, trials: int, out: Pa
     settle = 1.25 * period if settle is None else float(settle)
     after = 2.0 * period if after is None else float(after)
     jobs, keys = [], []
+    starts = []
     for f in forces:
         for i in range(trials):
             ref = refs[i % len(refs)]
-            push = Push("pelvis", tuple(float(f) * fwd), settle, duration)
-            jobs.append(Job(trial=i, t0=start_time(ref, i / trials), duration=settle + duration + after,
-                            pushes=(push,)))
+            if phases:
+                at, t0, variant = settle + (i % phases) / phases * period, 0.0, i // phases
+            else:
+                at, t0, variant = settle, start_time(ref, i / trials), i
+            push = Push("pelvis", tuple(float(f) * fwd), at, duration)
+            jobs.append(Job(trial=variant, t0=t0, duration=at + duration + after, pushes=(push,)))
             keys.append(f)
+            starts.append(at)
     bar = Progress(len(jobs), "validate push", unit="episode")
     done = []
     results = run_jobs(spec, jobs, workers, scheduler, on_done=lambda i, m: (done.append(i), bar.set(len(done))))
     bar.close()
     per_force = {}
     for f in forces:
-        rows = [(r, m) for (r, m), k in zip(results, keys) if k == f]
-        rec = [recovery_time(r, m, settle + duration) for r, m in rows]
-        resp = [push_response(r, m, settle, settle + duration) for r, m in rows]
+        rows = [(r, m, at) for (r, m), k, at in zip(results, keys, starts) if k == f]
+        rec = [recovery_time(r, m, at + duration) for r, m, at in rows]
+        resp = [push_response(r, m, at, at + duration) for r, m, at in rows]
+        rows = [(r, m) for r, m, _ in rows]
         falls = sum(bool(m["fell"] or m["diverged"]) for _, m in rows)
         aids = []
         for r, m in rows:
             t = r["t"] - m["t0"]
-            w = (t >= settle) & (t <= settle + duration + 0.5)
+            at = float(m["pushes"][0]["start"]) if m.get("pushes") else settle
+            w = (t >= at) & (t <= at + duration + 0.5)
             a = np.linalg.norm(r["aid"][w, :3], axis=1) if w.any() else np.zeros(1)
             aids.append((np.sqrt(np.mean(a ** 2)), a.max()))
         ok = [x for x in rec if np.isfinite(x)]
@@ -277,6 +288,7 @@ def validate_push(spec: SetupSpec, forces, duration: float, trials: int, out: Pa
                              "speed_recovery_s": [x["speed_recovery_s"] for x in resp]}
     bw = setup.comp.ctx.body_weight
     summary = {"human": spec.human, "human_controller": spec.human_controller, "duration_s": duration,
+               "phases": phases,
                "settle_s": settle, "threshold_rad": RECOVERY_THRESHOLD, "body_weight_n": bw,
                "direction": "positive = forward", "per_force": per_force,
                "after_s": after, "speed_tolerance": SPEED_TOLERANCE,

@@ -39,6 +39,9 @@ def add_parser(sub) -> None:
             vp.add_argument("--forces", type=_forces, default=_forces("-200,-150,-100,-50,50,100,150,200"),
                             help="comma-separated push forces, N (+ forward)")
             vp.add_argument("--duration", type=float, default=0.2, help="push duration, s")
+            vp.add_argument("--phases", type=int, default=None,
+                            help="for a human that walks by itself (reflex): all trials start at the reference's "
+                                 "start and trial i is pushed at gait phase (i mod PHASES) / PHASES")
         vp.set_defaults(func=run)
 
 
@@ -67,7 +70,9 @@ def run(args) -> int:
             if isinstance(g.get(k), float)))
         print(f"wrote {out / 'summary.json'} and {out / 'tracking.png'}")
     else:
-        s = validate_push(spec, args.forces, args.duration, args.trials, out, workers=args.workers,
+        if args.phases is not None and not 1 <= args.phases <= args.trials:
+            raise CodesignError("--phases must be within 1 and --trials")
+        s = validate_push(spec, args.forces, args.duration, args.trials, out, phases=args.phases, workers=args.workers,
                           scheduler=args.scheduler)
         for f, r in s["per_force"].items():
             print(f"{float(f):+7.0f} N: joints recovered in {_s(r['recovery_mean_s'])} "
