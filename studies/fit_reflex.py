@@ -19,11 +19,14 @@ from pathlib import Path
 
 #: name, aid cap (N m), budget, measured s, trials, CMA step, objective options
 STAGES = (
-    ("a80", 80.0, 1500, 6.0, 1, 0.10, {"w_distance": 50, "w_track": 100}),
-    ("a40", 40.0, 1000, 6.0, 1, 0.05, {"w_distance": 50, "w_track": 100}),
-    ("a20", 20.0, 1000, 8.0, 1, 0.05, {"w_distance": 50, "w_track": 50}),
-    ("a10", 10.0, 1000, 8.0, 1, 0.05, {"w_distance": 50}),
-    ("a0", 0.0, 2000, 10.0, 2, 0.05, {"w_distance": 50}),
+    ("a80", 80.0, 1300, 6.0, 1, 0.10, {"w_distance": 50, "w_track": 100}),
+    ("a40", 40.0, 800, 6.0, 1, 0.05, {"w_distance": 50, "w_track": 100}),
+    ("a32", 32.0, 700, 6.0, 1, 0.05, {"w_distance": 50, "w_track": 100}),
+    ("a25", 25.0, 700, 6.0, 1, 0.05, {"w_distance": 50, "w_track": 100}),
+    ("a18", 18.0, 700, 8.0, 1, 0.05, {"w_distance": 50, "w_track": 50}),
+    ("a12", 12.0, 700, 8.0, 1, 0.05, {"w_distance": 50, "w_track": 50}),
+    ("a6", 6.0, 700, 8.0, 1, 0.05, {"w_distance": 50}),
+    ("a0", 0.0, 1000, 10.0, 1, 0.05, {"w_distance": 50}),
 )
 
 
