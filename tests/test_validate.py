@@ -102,3 +102,19 @@ def test_start_phases_spread_evenly_whatever_the_reference_phase():
         refs = [SimpleNamespace(period=T, phase=(i / n if shifted else 0.0)) for i in range(n)]
         phases = [round(((start_time(r, i / n) / T + r.phase) % 1.0) * n, 9) % n for i, r in enumerate(refs)]
         assert phases == pytest.approx(list(range(n)))
+
+
+
+@pytest.mark.slow
+def test_validate_push_phases_start_together_and_push_at_spread_phases(tmp_path):
+    """--phases: every trial starts at the reference's start; trial i's push comes (i mod phases) /
+    phases of a period after the settle time."""
+    from codesign.analysis.validate import validate_push
+    from codesign.sim.setup import SetupSpec
+    spec = SetupSpec(human="myolegs", device=None, task="walk", human_controller="support")
+    s = validate_push(spec, [60.0], 0.1, 2, tmp_path, settle=1.2, after=0.2, workers=1, phases=2)
+    r = s["per_force"]["60.0"]
+    period = s["period_s"]
+    assert r["trials"] == 2 and r["push_start_s"] == pytest.approx([1.2, 1.2 + period / 2])
+    assert r["start_t0_s"] == [0.0, 0.0]
+    assert (tmp_path / "push_recovery.png").exists()

@@ -285,10 +285,12 @@ def validate_push(spec: SetupSpec, forces, duration: float, trials: int, out: Pa
                              "pre_push_speed_mps": float(np.mean([x["pre_push_speed_mps"] for x in resp])),
                              "speed_recovered_trials": int(sum(np.isfinite(x["speed_recovery_s"]) for x in resp)),
                              "speed_recovery_mean_s": _nanmean([x["speed_recovery_s"] for x in resp]),
-                             "speed_recovery_s": [x["speed_recovery_s"] for x in resp]}
+                             "speed_recovery_s": [x["speed_recovery_s"] for x in resp],
+                             "push_start_s": [float(m["pushes"][0]["start"]) for _, m in rows],
+                             "start_t0_s": [float(m["t0"]) for _, m in rows]}
     bw = setup.comp.ctx.body_weight
     summary = {"human": spec.human, "human_controller": spec.human_controller, "duration_s": duration,
-               "phases": phases,
+               "phases": phases, "period_s": period,
                "settle_s": settle, "threshold_rad": RECOVERY_THRESHOLD, "body_weight_n": bw,
                "direction": "positive = forward", "per_force": per_force,
                "after_s": after, "speed_tolerance": SPEED_TOLERANCE,
