@@ -69,3 +69,38 @@ def test_gait_objective_terms_and_total(monkeypatch):
     total = obj.total(terms)
     assert total == pytest.approx(3.0 + 10 * 1.0 + 10 * 0.3 + 0.5 * max(0, terms["head_acc"] - 1.0))
     assert obj.penalty(0.9) > total and obj.penalty(0.1) > obj.penalty(0.9)
+
+
+def test_limit_torque_carries_a_torque_that_pushes_a_joint_into_its_limit():
+    """A hanging leg's knee pushed into hyperextension by a known torque, static: the recorded
+    limit torque is that torque less what the muscles' passive tension already resists (qfrc_actuator
+    at zero activation), within the coupled knee DoFs' share (about 1.5 N m)."""
+    import mujoco
+    from codesign.sim.rollout import Recorder
+    from codesign.sim.setup import Setup, SetupSpec
+    s = Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="support"))
+    m = s.comp.model
+    d = mujoco.MjData(m)
+    s.comp.reset(d, s.human.default_pose())
+    root = m.joint("root")
+    qa, da = root.qposadr[0], root.dofadr[0]
+    d.qpos[qa + 2] += 0.5                     # in the air: no contact
+    q0 = d.qpos[qa:qa + 7].copy()
+    kd = m.joint("knee_angle_r").dofadr[0]
+    rec = Recorder(s.comp, s.human_ctrl)
+    ki = rec.joints.index("knee_angle_r")
+    tau = 30.0
+    for _ in range(600):                      # settle against the limit, the pelvis held in place
+        d.qpos[qa:qa + 7] = q0
+        d.qvel[da:da + 6] = 0.0
+        d.ctrl[:] = 0.0
+        d.act[:] = 0.0
+        d.qfrc_applied[:] = 0.0
+        d.qfrc_applied[kd] = -tau
+        mujoco.mj_step(m, d)
+    mujoco.mj_forward(m, d)
+    limit = rec._limit_torques(d)
+    assert limit[ki] == pytest.approx(tau - d.qfrc_actuator[kd], abs=2.0)
+    assert limit[ki] > 0.5 * tau
+    others = np.delete(limit, ki)
+    assert np.all(others >= 0.0)
