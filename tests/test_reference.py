@@ -376,12 +376,8 @@ def test_walk_task_and_its_option_come_from_the_plugin():
 
 def test_myolegs_feet_touch_floor():
     """With the real default human (when its plugin is importable): feet within 2 cm of the floor."""
-    try:
-        from codesign_myosim import plugin as myo
-        factory = myo.codesign_humans()["myolegs"]
-        human = factory()
-    except Exception as exc:  # plugin not written yet, or lacks myolegs
-        pytest.skip(f"codesign_myosim myolegs not available ({type(exc).__name__}: {exc})")
+    from codesign_myosim import plugin as myo          # a required, built-in plugin: no skip
+    human = registry.resolve(myo.codesign_humans()["myolegs"])()
     refs = [normative_reference(0)]
     if SHARED_TRIAL.is_file():
         refs.append(opensim.fit_file(SHARED_TRIAL))
@@ -561,10 +557,7 @@ def test_file_default_falls_back_where_the_stance_is_inconsistent(tmp_path, monk
     retarget travels more than MAX_BACKWARD_TRAVEL gets FILE_ADAPTATION_FULL, and says so."""
     from codesign_walk import task as walk_task
     from codesign_walk.normative import FILE_ADAPTATION, FILE_ADAPTATION_FULL
-    try:
-        human = registry.create("humans", "myolegs")
-    except Exception as exc:
-        pytest.skip(f"myolegs not available ({type(exc).__name__}: {exc})")
+    human = registry.create("humans", "myolegs")          # a required, built-in plugin: no skip
     builtin = WalkTask(trials=1).references(human)[0]
     assert walk_task.backward_travel(builtin, human) == 0.0
     f = tmp_path / "walk.mot"
