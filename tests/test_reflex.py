@@ -202,3 +202,36 @@ def test_fitting_aid_is_capped_and_reported(setup):
     assert seen > 1.0
     with pytest.raises(CodesignError, match="fit_aid_nm"):
         ReflexController(params="start", fit_aid_nm=-1)
+
+
+@pytest.mark.slow
+def test_posture_reflex_holds_a_full_body_trunk_up():
+    """myofullbody, the pelvis held in the air for 1 s: the stretch reflexes of the 336 muscles
+    outside the legs keep the head within 10 cm of its standing height above the pelvis; with them
+    off (tone only) the trunk folds over."""
+    s = Setup(SetupSpec(human="myofullbody", device=None, task="walk", human_controller="reflex",
+                        human_controller_options={"params": "start"}))
+    m, ctx = s.comp.model, s.comp.ctx
+    pelvis, head = m.body(s.human.segment_map["pelvis"]).id, m.body("head").id
+    root = m.joint(s.human.root_joint)
+    qa, da = root.qposadr[0], root.dofadr[0]
+
+    def head_over_pelvis(posture):
+        c = ReflexController(params="start", posture=posture)
+        d = mujoco.MjData(m)
+        s.comp.reset(d, s.human.default_pose())
+        standing = d.xpos[head, 2] - d.xpos[pelvis, 2]
+        q0 = d.qpos[qa:qa + 7].copy()
+        q0[2] += 0.3
+        c.reset(ctx, d, 0.0)
+        assert c._others.size > 300
+        for k in range(500):
+            d.qpos[qa:qa + 7] = q0
+            d.qvel[da:da + 6] = 0.0
+            c(ctx, d, k * m.opt.timestep)
+            mujoco.mj_step(m, d)
+        return standing, d.xpos[head, 2] - d.xpos[pelvis, 2]
+    standing, held = head_over_pelvis(None)
+    _, folded = head_over_pelvis({"tone": 0.01, "k_length": 0.0, "k_velocity": 0.0})
+    assert held > standing - 0.10
+    assert folded < standing - 0.25

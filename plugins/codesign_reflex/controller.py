@@ -23,9 +23,10 @@ Layers, evaluated every ``period_ms`` (4 ms by default; physics keeps its own st
 
 Parameters: ``params.py`` (names, bounds, conventions).  Options: ``speed`` (target m/s),
 ``params`` (a parameter file; default the fitted file shipped with the plugin, else the starting
-values; "start" for the starting values), ``period_ms``, ``delays_ms``, and ``fit_aid_nm`` (default
-0): a capped upright moment on the trunk for the first stages of a fit only (docs/reflex-human.md);
-at 0 nothing but muscles act.
+values; "start" for the starting values), ``period_ms``, ``delays_ms``, ``posture`` (the gains of
+the stretch reflexes that hold a full body's trunk and arms: ``POSTURE``), and ``fit_aid_nm``
+(default 0): a capped upright moment on the trunk for the first stages of a fit only
+(docs/reflex-human.md); at 0 nothing but muscles act.
 """
 from __future__ import annotations
 
@@ -46,6 +47,10 @@ SHIPPED = Path(__file__).with_name("data") / "myolegs_walk.json"
 #: foot load (body weights) above which a foot counts as loaded (stance), below which as unloaded
 LOAD_ON, LOAD_OFF = 0.05, 0.02
 PRE_STIM = 0.01
+#: the posture reflex of the muscles outside the legs (a full body's trunk and arms): a stretch
+#: reflex on each muscle's length and lengthening speed, both in optimal fibre lengths (L0, L0/s),
+#: from its length in the standing pose, on a tonic stimulation
+POSTURE = {"tone": 0.02, "k_length": 4.0, "k_velocity": 0.3}
 G = {g: i for i, g in enumerate(GROUPS)}
 NG = len(GROUPS)
 _EDGES4 = np.arange(4)[None, :]
@@ -60,10 +65,20 @@ class ReflexController(Controller):
     name = "reflex"
 
     def __init__(self, params=None, speed: float = 1.25, period_ms: float = 4.0,
-                 delays_ms=(5.0, 10.0, 20.0), fit_aid_nm: float = 0.0, **unknown):
+                 delays_ms=(5.0, 10.0, 20.0), fit_aid_nm: float = 0.0, posture=None, **unknown):
         if unknown:
             raise CodesignError(f"reflex controller: unknown option(s) {', '.join(sorted(unknown))} "
-                                "(known: params, speed, period_ms, delays_ms, fit_aid_nm)")
+                                "(known: params, speed, period_ms, delays_ms, fit_aid_nm, posture)")
+        self.posture = dict(POSTURE)
+        if posture is not None:
+            if not isinstance(posture, dict) or set(posture) - set(POSTURE):
+                raise CodesignError(f"reflex controller: posture must map {', '.join(POSTURE)} to numbers")
+            try:
+                self.posture.update({k: float(v) for k, v in posture.items()})
+            except (TypeError, ValueError):
+                raise CodesignError("reflex controller: posture values must be numbers") from None
+            if min(self.posture.values()) < 0:
+                raise CodesignError("reflex controller: posture values must be >= 0")
         try:
             self.fit_aid_nm = float(fit_aid_nm)
         except (TypeError, ValueError):
@@ -145,6 +160,14 @@ class ReflexController(Controller):
         h.set_pose(m, scratch, h.default_pose())
         mujoco.mj_kinematics(m, scratch)
         self._trunk_up = scratch.xmat[self._trunk].reshape(3, 3).T @ np.array([0.0, 0.0, 1.0])
+        # the posture reflex's reference: each non-leg muscle's length standing (the muscles are
+        # rigid-tendon MuJoCo muscles: L0 from their length range and normalized range)
+        self._others_act = muscles[self._others]
+        mujoco.mj_forward(m, scratch)
+        self._others_len0 = scratch.actuator_length[self._others_act].copy()
+        lr = m.actuator_lengthrange[self._others_act]
+        rng = m.actuator_gainprm[self._others_act, 1] - m.actuator_gainprm[self._others_act, 0]
+        self._others_L0 = np.maximum((lr[:, 1] - lr[:, 0]) / np.where(rng > 0, rng, 1.0), 1e-3)
         hips = scratch.xanchor[self._hip_j]
         self._half_width = 0.5 * float(np.linalg.norm((hips[0] - hips[1])[:2]))
         root = m.joint(h.root_joint)
@@ -271,7 +294,17 @@ class ReflexController(Controller):
         self._law()
         data.ctrl[self._ctrl_grouped] = self._stim[self._group_idx]
         if self._others.size:
-            data.ctrl[self._muscles[self._others]] = PRE_STIM
+            self._posture(data)
+
+    def _posture(self, data) -> None:
+        """Stretch reflexes hold the trunk and arms near the standing pose: a muscle lengthened past
+        its standing length, or lengthening, is excited in proportion (short-delay spinal loop)."""
+        a = self._others_act
+        stretch = (data.actuator_length[a] - self._others_len0) / self._others_L0
+        speed = data.actuator_velocity[a] / self._others_L0
+        p = self.posture
+        u = p["tone"] + p["k_length"] * np.maximum(stretch, 0.0) + p["k_velocity"] * np.maximum(speed, 0.0)
+        data.ctrl[a] = np.clip(u, PRE_STIM, 1.0)
 
     def replay(self, row) -> np.ndarray:
         """The stimulations (22: right groups, then left) for a recorded sensor row, as one tick
