@@ -235,3 +235,16 @@ def test_posture_reflex_holds_a_full_body_trunk_up():
     _, folded = head_over_pelvis({"tone": 0.01, "k_length": 0.0, "k_velocity": 0.0})
     assert held > standing - 0.10
     assert folded < standing - 0.25
+
+
+@pytest.mark.slow
+def test_imitation_start_lowers_the_excitation_error_it_reports(tmp_path):
+    """codesign_reflex.imitate: the fitted gains replay the recorded gait's group excitations
+    closer than the starting values (the loss it reports is recomputed here)."""
+    from codesign_reflex import imitate
+    rows, target, reflex, ctx, scratch, _ = imitate.record("myolegs", 0.4)
+    assert rows.shape[0] == target.shape[0] == 100 and target.shape[1] == 2 * len(GROUPS)
+    values, start, best = imitate.fit(rows, target, reflex, ctx, scratch, budget=12, seed=1)
+    assert best <= start
+    assert imitate.replay_loss(reflex, ctx, scratch, rows, target, values) == pytest.approx(best)
+    assert imitate.replay_loss(reflex, ctx, scratch, rows, target, dict(P.START)) == pytest.approx(start)

@@ -35,9 +35,11 @@ def record(human: str = "myolegs", seconds: float = 6.0, controller: str = "trac
     s.comp.reset(d, s.references[0].pose(t0))
     ctrl.reset(ctx, d, t0)
     reflex = ReflexController(params="start")
-    scratch = mujoco.MjData(m)
+    scratch = mujoco.MjData(m)                # the first state, kept as it is for the replays
     s.comp.reset(scratch, s.references[0].pose(t0))
-    reflex.reset(ctx, scratch, t0)
+    work = mujoco.MjData(m)
+    mujoco.mj_copyData(work, m, scratch)
+    reflex.reset(ctx, work, t0)
     # F0-weighted mean excitation per group: the target the group's one stimulation should match
     f0 = m.actuator_gainprm[ctx.human_actuators, 2]
     W = reflex._W * f0[None, :]
@@ -55,8 +57,13 @@ def record(human: str = "myolegs", seconds: float = 6.0, controller: str = "trac
 
 
 def replay_loss(reflex, ctx, scratch, rows, target, values) -> float:
+    """Mean squared difference of the replayed stimulations from the target excitations.  ``scratch``
+    is the episode's first state, left untouched: each replay resets on a copy of it (a reset writes
+    the initial activations), so the loss of given values is always the same."""
+    work = mujoco.MjData(ctx.model)
+    mujoco.mj_copyData(work, ctx.model, scratch)
     reflex.p = dict(values)
-    reflex.reset(ctx, scratch, 0.0)
+    reflex.reset(ctx, work, 0.0)
     out = np.empty_like(target)
     for i, row in enumerate(rows):
         out[i] = reflex.replay(row)
