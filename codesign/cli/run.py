@@ -9,9 +9,9 @@ from pathlib import Path
 
 from .. import registry
 from ..errors import CodesignError
+from ..optimize.strategies import STRATEGIES
 from .options import add_execution_args, add_setup_args, json_object, spec_from
 
-STRATEGIES = ("co", "control", "structure", "staged", "human", "joint")   # codesign.optimize.engine.STRATEGIES (tested equal)
 
 
 def add_episode_args(p) -> None:

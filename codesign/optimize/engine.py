@@ -36,13 +36,7 @@ from . import pareto as mo
 from . import population as pop
 from .evaluate import evaluate, get_objective, get_setup
 from .store import Store, code_version, coords_of, design_of, read_config, write_json_atomic
-
-#: co searches every device dimension; control and structure only theirs (the others frozen at their
-#: defaults); staged runs structure first, then co from the best structure found (:func:`stage_plan`).
-#: human searches the human controller's own parameters with the device fixed (fitting a reflex
-#: walker, or its re-fit under a device); joint searches device and human together (when the
-#: designer's cost is the human's own: min over device of min over gait in one search)
-STRATEGIES = ("co", "control", "structure", "staged", "human", "joint")
+from .strategies import STRATEGIES
 
 
 def check_config(cfg: dict) -> None:
