@@ -26,16 +26,28 @@ def _strikes(record, meta, k: int) -> np.ndarray:
     return metrics.heel_strikes(np.asarray(record["grf"])[:, k, 2], metrics._dt(record, meta))
 
 
-def stance_humps(fz_bw: np.ndarray, strikes: np.ndarray, threshold: float = 0.05) -> list[tuple[float, float, bool]]:
-    """Per complete stance (from a strike until the force falls below ``threshold`` BW): the first
-    and second half's peaks and whether it has two humps (a dip between them at least 5 % below
-    the smaller peak)."""
+def _cycles(record, meta, side: str) -> list[tuple[int, int]]:
+    """Heel strike to heel strike of ``side``; none without two strikes (no fallback to the
+    reference's period: a human that walks by itself keeps its own cadence)."""
+    return metrics.gait_cycles(record, meta, side, period=0.0)
+
+
+def stances(fz_bw: np.ndarray, strikes: np.ndarray, threshold: float = 0.05) -> list[np.ndarray]:
+    """The vertical force (BW) of each complete stance: from a strike until it falls below
+    ``threshold``, at least six samples."""
     out = []
     for s in strikes:
         off = np.flatnonzero(fz_bw[s:] < threshold)
-        if off.size == 0 or off[0] < 6:
-            continue
-        seg = fz_bw[s:s + off[0]]
+        if off.size and off[0] >= 6:
+            out.append(fz_bw[s:s + off[0]])
+    return out
+
+
+def stance_humps(fz_bw: np.ndarray, strikes: np.ndarray, threshold: float = 0.05) -> list[tuple[float, float, bool]]:
+    """Per complete stance (:func:`stances`): the first and second half's peaks and whether it has
+    two humps (a dip between them at least 5 % below the smaller peak)."""
+    out = []
+    for seg in stances(fz_bw, strikes, threshold):
         h = len(seg) // 2
         p1, p2 = float(seg[:h].max()), float(seg[h:].max())
         i1, i2 = int(seg[:h].argmax()), h + int(seg[h:].argmax())
@@ -48,12 +60,10 @@ def cycle_profiles(record, meta, side: str = "r") -> dict[str, dict[str, np.ndar
     """Sagittal angles over the gait cycle (101 points, 0 = heel strike of ``side``), simulated
     (mean over the complete cycles) and reference (the reference's angles binned by its phase,
     0 = its start: the normative gait starts at right heel strike).  Empty without heel strikes."""
-    k = 0 if side == "r" else 1
-    hs = _strikes(record, meta, k)
-    if len(hs) < 2 or "human_q" not in record:
+    cycles = _cycles(record, meta, side)
+    if not cycles or "human_q" not in record:
         return {}
     joints = list(meta["human_joints"])
-    cycles = [(int(a), int(b)) for a, b in zip(hs[:-1], hs[1:])]
     out = {}
     for j in SAGITTAL:
         name = f"{j}_{side}"
@@ -115,11 +125,9 @@ def gait_summary(record: Mapping[str, Any], meta: Mapping[str, Any], warmup: flo
 def excitation_cycles(record, meta, side: str = "r") -> dict[str, np.ndarray]:
     """Mean excitation over the gait cycle (101 points from heel strike of ``side``) per muscle of
     that side, averaged over the complete cycles: the on/off timing an EMG would show."""
-    k = 0 if side == "r" else 1
-    hs = _strikes(record, meta, k)
-    if len(hs) < 2 or "excitation" not in record:
+    cycles = _cycles(record, meta, side)
+    if not cycles or "excitation" not in record:
         return {}
-    cycles = [(int(a), int(b)) for a, b in zip(hs[:-1], hs[1:])]
     ex = metrics.normalize_to_cycle(record["excitation"], cycles).mean(axis=0)
     return {n: ex[:, i] for i, n in enumerate(meta["muscles"]) if n.endswith(f"_{side}")}
 
@@ -158,12 +166,8 @@ def plot_gait(episodes, path, title: str) -> bool:
         if "grf" not in rec:
             continue
         fz = np.asarray(rec["grf"])[:, 0, 2] / float(meta["body_weight_n"])
-        hs = _strikes(rec, meta, 0)
-        for s in hs:
-            off = np.flatnonzero(fz[s:] < 0.05)
-            if off.size and off[0] > 5:
-                seg = fz[s:s + off[0]]
-                ax.plot(np.linspace(0, 100, len(seg)), seg, color="C1", alpha=0.3, lw=1)
+        for seg in stances(fz, _strikes(rec, meta, 0)):
+            ax.plot(np.linspace(0, 100, len(seg)), seg, color="C1", alpha=0.3, lw=1)
     ax.axhspan(1.0, 1.3, color="0.85", zorder=0, label="people's peaks, 1.0-1.3 BW")
     ax.set_title("vertical GRF, right foot, each stance", fontsize=9)
     ax.set_xlabel("stance (%)")

@@ -242,7 +242,6 @@ def validate_push(spec: SetupSpec, forces, duration: float, trials: int, out: Pa
     settle = 1.25 * period if settle is None else float(settle)
     after = 2.0 * period if after is None else float(after)
     jobs, keys = [], []
-    starts = []
     for f in forces:
         for i in range(trials):
             ref = refs[i % len(refs)]
@@ -253,22 +252,20 @@ def validate_push(spec: SetupSpec, forces, duration: float, trials: int, out: Pa
             push = Push("pelvis", tuple(float(f) * fwd), at, duration)
             jobs.append(Job(trial=variant, t0=t0, duration=at + duration + after, pushes=(push,)))
             keys.append(f)
-            starts.append(at)
     bar = Progress(len(jobs), "validate push", unit="episode")
     done = []
     results = run_jobs(spec, jobs, workers, scheduler, on_done=lambda i, m: (done.append(i), bar.set(len(done))))
     bar.close()
     per_force = {}
     for f in forces:
-        rows = [(r, m, at) for (r, m), k, at in zip(results, keys, starts) if k == f]
-        rec = [recovery_time(r, m, at + duration) for r, m, at in rows]
-        resp = [push_response(r, m, at, at + duration) for r, m, at in rows]
-        rows = [(r, m) for r, m, _ in rows]
+        rows = [(r, m) for (r, m), k in zip(results, keys) if k == f]
+        starts = [float(m["pushes"][0]["start"]) for _, m in rows]     # when each trial was pushed
+        rec = [recovery_time(r, m, at + duration) for (r, m), at in zip(rows, starts)]
+        resp = [push_response(r, m, at, at + duration) for (r, m), at in zip(rows, starts)]
         falls = sum(bool(m["fell"] or m["diverged"]) for _, m in rows)
         aids = []
-        for r, m in rows:
+        for (r, m), at in zip(rows, starts):
             t = r["t"] - m["t0"]
-            at = float(m["pushes"][0]["start"]) if m.get("pushes") else settle
             w = (t >= at) & (t <= at + duration + 0.5)
             a = np.linalg.norm(r["aid"][w, :3], axis=1) if w.any() else np.zeros(1)
             aids.append((np.sqrt(np.mean(a ** 2)), a.max()))
@@ -286,7 +283,7 @@ def validate_push(spec: SetupSpec, forces, duration: float, trials: int, out: Pa
                              "speed_recovered_trials": int(sum(np.isfinite(x["speed_recovery_s"]) for x in resp)),
                              "speed_recovery_mean_s": _nanmean([x["speed_recovery_s"] for x in resp]),
                              "speed_recovery_s": [x["speed_recovery_s"] for x in resp],
-                             "push_start_s": [float(m["pushes"][0]["start"]) for _, m in rows],
+                             "push_start_s": starts,
                              "start_t0_s": [float(m["t0"]) for _, m in rows]}
     bw = setup.comp.ctx.body_weight
     summary = {"human": spec.human, "human_controller": spec.human_controller, "duration_s": duration,

@@ -97,10 +97,10 @@ def write_parameters(out: Path, cfg: dict, extra: str | None) -> list[Path]:
     """The best evaluation's human parameters as a parameter file (params.json in the run, and
     ``extra``), with the run that made it."""
     from ..optimize.store import Store, code_version
-    rows = [r for r in Store(out).read() if r["status"] == "ok"] or Store(out).read()
-    if not rows:
+    stored = Store(out).read()
+    if not stored:
         raise CodesignError(f"{out}: no evaluation stored yet")
-    best = min(rows, key=lambda r: r["total"])
+    best = min([r for r in stored if r["status"] == "ok"] or stored, key=lambda r: r["total"])
     setup_human = registry.create("controllers", cfg["spec"]["human_controller"],
                                   **cfg["spec"]["human_controller_options"])
     names = [d.name for d in setup_human.parameter_space()]
@@ -108,7 +108,7 @@ def write_parameters(out: Path, cfg: dict, extra: str | None) -> list[Path]:
     doc = {"parameters": values,
            "provenance": {"command": cfg.get("command", "codesign fit-human"), "run": str(out),
                           "evaluation": best["id"], "status": best["status"], "cost": best["total"],
-                          "terms": best["terms"], "evaluations": len(Store(out).read()),
+                          "terms": best["terms"], "evaluations": len(stored),
                           "human": cfg["spec"]["human"], "device": cfg["spec"]["device"],
                           "episode": cfg["episode"], "objective": cfg["objective"],
                           "objective_options": cfg["objective_options"],

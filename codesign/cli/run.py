@@ -13,7 +13,6 @@ from ..optimize.strategies import STRATEGIES
 from .options import add_execution_args, add_setup_args, json_object, spec_from
 
 
-
 def add_episode_args(p) -> None:
     """Options of the evaluation episodes and the objective (run and compare)."""
     p.add_argument("--cycles", type=float, default=None, help="gait cycles per episode (default: task's duration)")

@@ -36,7 +36,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from codesign.analysis.metabolics import muscle_parameters
 from codesign.errors import CodesignError
+from codesign.humankit import subtree_bodies
+from codesign.sim.rollout import muscle_meta
 from codesign.interfaces import Controller, Pose
 
 from . import params as P
@@ -131,9 +134,9 @@ class ReflexController(Controller):
         self._group_idx = idx[self._grouped]
         self._others = np.flatnonzero(idx < 0)     # e.g. a full body's trunk and arms: see posture
         self._ctrl_grouped = muscles[self._grouped]
-        f0 = m.actuator_gainprm[muscles, 2].copy()
-        bad = f0 <= 0
-        f0[bad] = m.actuator_gainprm[muscles[bad], 3] / np.maximum(m.actuator_acc0[muscles[bad]], 1e-9)
+        # F0 and L0 as the energy model reads them (one formula for the project)
+        fibre = muscle_parameters(muscle_meta(m, muscles))
+        f0 = fibre["F0"]
         # normalized group force: summed muscle force over the group's summed peak isometric force
         W = np.zeros((2 * NG, muscles.size))
         for k, gi in zip(self._grouped, self._group_idx):
@@ -160,14 +163,11 @@ class ReflexController(Controller):
         h.set_pose(m, scratch, h.default_pose())
         mujoco.mj_kinematics(m, scratch)
         self._trunk_up = scratch.xmat[self._trunk].reshape(3, 3).T @ np.array([0.0, 0.0, 1.0])
-        # the posture reflex's reference: each non-leg muscle's length standing (the muscles are
-        # rigid-tendon MuJoCo muscles: L0 from their length range and normalized range)
+        # the posture reflex's reference: each non-leg muscle's length standing
         self._others_act = muscles[self._others]
         mujoco.mj_forward(m, scratch)
         self._others_len0 = scratch.actuator_length[self._others_act].copy()
-        lr = m.actuator_lengthrange[self._others_act]
-        rng = m.actuator_gainprm[self._others_act, 1] - m.actuator_gainprm[self._others_act, 0]
-        self._others_L0 = np.maximum((lr[:, 1] - lr[:, 0]) / np.where(rng > 0, rng, 1.0), 1e-3)
+        self._others_L0 = fibre["L0"][self._others]
         hips = scratch.xanchor[self._hip_j]
         self._half_width = 0.5 * float(np.linalg.norm((hips[0] - hips[1])[:2]))
         root = m.joint(h.root_joint)
@@ -175,7 +175,6 @@ class ReflexController(Controller):
         self._root_body = int(root.bodyid[0])
         self._aid = np.zeros(6)
         # foot side of every geom (-1: not a foot): the contact sensor
-        from codesign.humankit import subtree_bodies
         side = np.full(m.ngeom, -1, int)
         for k, s in enumerate("rl"):
             bodies = list(subtree_bodies(m, m.body(seg[f"calcn_{s}"]).id))
@@ -325,7 +324,7 @@ class ReflexController(Controller):
         p = self.p
         load = S[0:2]
         if self._phase is None:
-            self._phase = [self._initial_phase(load[s], S[2 + s], s, L) for s in (0, 1)]
+            self._phase = [self._initial_phase(load[s], S[2 + s]) for s in (0, 1)]
         # supraspinal layer (long delay): placement targets
         v_err = L[14] - self.speed
         a_tgt = p["alpha0"] + p["c_v"] * v_err
@@ -412,7 +411,7 @@ class ReflexController(Controller):
         self._phase[s]["contact"] = now
         return now
 
-    def _initial_phase(self, load, alpha, s, L) -> dict:
+    def _initial_phase(self, load, alpha) -> dict:
         st = load > LOAD_ON
         ph = {"contact": st, "st": st, "sw": not st, "flex_k": False, "hold_k": False,
               "stop_l": False, "hold_l": False}

@@ -78,6 +78,7 @@ def fit(rows, target, reflex, ctx, scratch, budget: int = 3000, seed: int = 0, p
     x0 = (np.array([d.default for d in dims]) - lo) / (hi - lo)
     param = ng.p.Array(init=x0, lower=0.0, upper=1.0)
     param.random_state = np.random.RandomState(seed)
+    # initial step 0.1 of each range: nevergrad starts CMA at scale * 0.15 / 6 on >= 18 bounded dims
     opt = ng.optimizers.ParametrizedCMA(scale=0.1 * 6 / 0.15)(parametrization=param, budget=budget)
     names = [d.name for d in dims]
 
