@@ -12,7 +12,7 @@ from conftest import list_plugins_in_fresh_process
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ROOT / "codesign"
 #: layers of the core, lowest first; a module may import its own layer or lower ones only
-LAYERS = {"contracts": 0, "sim": 1, "analysis": 2, "optimize": 2, "rl": 2, "cli": 3}
+LAYERS = {"contracts": 0, "sim": 1, "analysis": 2, "rl": 2, "optimize": 3, "reports": 4, "cli": 5}
 
 
 def _layer(module: str) -> str:

@@ -142,7 +142,7 @@ def test_resumed_front_equals_uninterrupted(killed_and_reference):
 
 @pytest.mark.slow
 def test_report_plots_and_lists_the_front(killed_and_reference):
-    from codesign.analysis.report import make_report
+    from codesign.reports.report import make_report
     d, _, _ = killed_and_reference
     numbers = make_report(d, d / "rep", trials=1, cycles=0.3, workers=1, render=False)
     doc = json.loads((d / "pareto.json").read_text())

@@ -146,7 +146,7 @@ def test_a_worker_keeps_every_body_built(runs):
 
 @pytest.mark.slow
 def test_report_lists_each_body(runs):
-    from codesign.analysis.report import make_report
+    from codesign.reports.report import make_report
     numbers = make_report(runs / "mean", runs / "rep", trials=1, cycles=0.3, workers=1, render=False)
     md = (runs / "rep" / "report.md").read_text()
     assert "## Population" in md

@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from codesign.analysis.report import min_so_far
+from codesign.reports.report import min_so_far
 from codesign.optimize.store import read_jsonl
 from conftest import run_cli
 
@@ -105,7 +105,7 @@ def test_alignment_trials_start_at_validates_phases():
 
 def test_task_episodes_simulate_the_warmup_and_cut_it(monkeypatch):
     """Task figures see what the run's evaluations measured: warmup + episode simulated, warmup cut."""
-    from codesign.analysis import report
+    from codesign.reports import report
     seen = []
 
     def fake_run_jobs(spec, jobs, workers=None, scheduler=None):

@@ -28,7 +28,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..analysis.report import make_report   # loads MuJoCo and matplotlib: only when run
+    from ..reports.report import make_report   # loads MuJoCo and matplotlib: only when run
     numbers = make_report(args.run_dir, args.out, compare_dir=args.compare, tracking_dir=args.tracking,
                           push_dir=args.push, trials=args.trials, cycles=args.cycles, workers=args.workers,
                           render=not args.no_render, scheduler=args.scheduler,

@@ -33,8 +33,8 @@ from ..optimize.store import design_of, read_evaluations
 from ..sim.jobs import Job, keep_setups, run_jobs, setup_for
 from ..sim.rollout import rollout
 from ..sim.setup import SetupSpec
-from . import heldout, metrics
-from .heldout import run_trials
+from ..analysis import heldout, metrics
+from ..analysis.heldout import run_trials
 
 PAIR_TYPES = ("hip", "ankle", "elbow")
 
