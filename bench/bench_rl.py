@@ -25,7 +25,7 @@ def measure(human_name, envs, steps, hidden, iterations, device, synergies):
     m = compiled_human(h)
     muscles = [m.actuator(a).name for a in range(m.nu)]
     syn = compute_synergies(h, synergies, references=refs, samples=200) if synergies else SynergyMap.identity(muscles)
-    env = MuscleWalkEnv(h, refs, envs, synergy=syn, cfg=EnvConfig(), device=device)
+    env = MuscleWalkEnv(h, refs, envs, synergy=syn, cfg=EnvConfig(), torch_device=device)
     cfg = runner_cfg(TrainConfig(hidden=hidden, num_steps_per_env=steps, save_interval=10 ** 9))
     with contextlib.redirect_stdout(io.StringIO()):
         runner = OnPolicyRunner(env, cfg, log_dir=None, device=device)

@@ -137,3 +137,13 @@ def test_nothing_points_outside_the_repository():
         hits += [f"{rel}:{i + 1}" for i, line in enumerate(p.read_text(errors="ignore").splitlines())
                  if "../shared" in line or "shared/notes" in line]
     assert not hits, hits
+
+
+def test_one_physics_step_path_in_the_core():
+    """Only ``sim/stepper.py`` calls ``mj_step`` in the core: rollout and the RL env step through it."""
+    calls = []
+    for path in CORE.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "mj_step":
+                calls.append(str(path.relative_to(ROOT)))
+    assert calls == ["codesign/sim/stepper.py"], calls

@@ -177,3 +177,43 @@ def test_policy_is_the_evaluator_of_codesign_run(trained, tmp_path):
     rows = [json.loads(line) for line in (tmp_path / "run" / "evaluations.jsonl").read_text().splitlines()]
     assert len(rows) == 3 and all(r["status"] in ("ok", "fell") for r in rows)
     assert len({r["worker"] for r in rows}) >= 1
+
+
+class _ConstantTorque:
+    """A device controller writing one command to every device actuator, counting its calls."""
+    role, name = "device", "constant"
+
+    def __init__(self):
+        self.calls = 0
+
+    def reset(self, ctx, data, t0):
+        self.calls = 0
+
+    def __call__(self, ctx, data, t):
+        self.calls += 1
+        data.ctrl[ctx.device_actuators] = 0.3
+
+
+def test_env_wears_a_device_and_pushes_through_the_one_step_path(legs):
+    """The RL environment steps through ``sim.stepper.Stepper`` (as ``rollout`` does): a worn device's
+    controller runs every physics step and its command reaches the device, the policy's excitation
+    is held over the control step, and a push acts on the pelvis or torso with its configured size."""
+    from codesign.rl.env import EnvConfig, MuscleWalkEnv
+    from codesign.sim.stepper import Stepper
+    h, refs = legs
+    cfg = EnvConfig(push_prob=1.0, push_force=100.0, push_min_fraction=0.5, push_duration=(0.1, 0.1))
+    env = MuscleWalkEnv(h, refs[:1], 2, cfg=cfg, seed=1, robot=registry.create("devices", "openexo"),
+                        interface=registry.create("interfaces", "straps"), robot_controller=_ConstantTorque)
+    ctx = env.ctx
+    assert len(ctx.device_actuators) > 0 and all(isinstance(s, Stepper) for s in env.steppers)
+    a = np.full((2, env.num_actions), 0.2)        # excitation (0.2 + 1) / 2 = 0.6
+    env.step_numpy(a)
+    for i, d in enumerate(env.datas):
+        assert env.robot_ctrls[i].calls == cfg.frame_skip
+        np.testing.assert_allclose(d.ctrl[ctx.device_actuators], 0.3)
+        np.testing.assert_allclose(d.ctrl[env.observer.muscles], 0.6)
+        pushed = np.linalg.norm(d.xfrc_applied[env.observer.push_bodies, :3], axis=1)
+        assert 50.0 - 1e-9 <= pushed.max() <= 100.0 + 1e-9, pushed
+    # without a device the same env builds and the device controller factory is refused alone
+    with pytest.raises(CodesignError):
+        MuscleWalkEnv(h, refs[:1], 1, robot_controller=_ConstantTorque)

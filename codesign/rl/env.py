@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import mujoco
 import numpy as np
@@ -38,6 +38,7 @@ from tensordict import TensorDict
 from ..errors import CodesignError
 from ..interfaces import MAJOR_JOINTS, Pose, SimContext
 from ..sim.compose import Composition, compiled_human
+from ..sim.stepper import Stepper
 from .synergy import SynergyMap
 
 _SCALAR = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
@@ -257,8 +258,41 @@ class Observer:
         return float(r), terms, terminated
 
 
-def _diverged(data) -> bool:
-    return data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.isfinite(data.qacc).all()
+class HeldExcitation:
+    """Before-step hook: the policy's excitation, held over the control step."""
+
+    def __init__(self, muscles: np.ndarray):
+        self.muscles = muscles
+        self.u = np.zeros(len(muscles))
+
+    def __call__(self, ctx, data, t: float) -> None:
+        data.ctrl[self.muscles] = self.u
+
+
+class RandomPushes:
+    """Before-step hook: random transient pushes (``EnvConfig.push_*``).  ``draw`` at each control
+    step may start one on the pelvis or torso; it lasts a whole number of physics steps."""
+
+    def __init__(self, cfg: "EnvConfig", bodies: Sequence[int], timestep: float, rng: np.random.Generator):
+        self.cfg, self.bodies, self.timestep, self.rng = cfg, list(bodies), timestep, rng
+        self.left, self.body, self.vec = 0, 0, np.zeros(3)
+
+    def clear(self) -> None:
+        self.left = 0
+
+    def draw(self) -> None:
+        c = self.cfg
+        if self.left <= 0 and c.push_prob > 0 and bool(self.rng.random() < c.push_prob):
+            ang = self.rng.uniform(0, 2 * np.pi)
+            mag = c.push_force * self.rng.uniform(c.push_min_fraction, 1.0)
+            self.vec = mag * np.array([np.cos(ang), np.sin(ang), 0.0])
+            self.body = self.bodies[int(self.rng.integers(len(self.bodies)))]
+            self.left = int(round(self.rng.uniform(*c.push_duration) / self.timestep))
+
+    def __call__(self, ctx, data, t: float) -> None:
+        if self.left > 0:
+            data.xfrc_applied[self.body, :3] = self.vec
+            self.left -= 1
 
 
 class MuscleWalkEnv(VecEnv):
@@ -270,13 +304,19 @@ class MuscleWalkEnv(VecEnv):
     ``(global_step, return, length)``."""
 
     def __init__(self, human, references: Sequence, num_envs: int, synergy=None, cfg: EnvConfig | None = None,
-                 device: str = "cpu", seed: int = 0):
+                 torch_device: str = "cpu", seed: int = 0, robot=None, interface=None,
+                 robot_controller: Callable[[], Any] | None = None, structure: dict | None = None):
+        """``robot`` / ``interface``: a device plugin worn through an interface plugin (as ``Setup``
+        composes them); ``robot_controller``: a factory of the device's controller, one instance per
+        copy (controllers keep state), called every physics step before the muscles' excitation."""
         if not references:
             raise CodesignError("the environment needs at least one reference motion")
+        if robot_controller is not None and robot is None:
+            raise CodesignError("a device controller needs a device (robot=...)")
         self.torch = torch
         self.cfg = cfg or EnvConfig()
         self.human, self.references = human, list(references)
-        self.comp = Composition(human, reference=self.references[0])
+        self.comp = Composition(human, robot, interface, structure=structure, reference=self.references[0])
         self.model = self.comp.model
         self.ctx = self.comp.ctx
         self.observer = Observer(self.ctx, self.cfg)
@@ -288,17 +328,23 @@ class MuscleWalkEnv(VecEnv):
         self.num_actions = int(self.synergy.groups)
         self.dt = self.model.opt.timestep * self.cfg.frame_skip
         self.max_episode_length = int(round(self.cfg.episode_s / self.dt))
-        self.device = device
+        self.device = torch_device
         self.seed = int(seed)
         self.rng = np.random.default_rng(seed)
         self.datas = [mujoco.MjData(self.model) for _ in range(self.num_envs)]
+        # one step path per copy (codesign.sim.stepper): pushes, the device's controller, the muscles
+        muscles = self.observer.muscles
+        self.held = [HeldExcitation(muscles) for _ in range(self.num_envs)]
+        self.pushes = [RandomPushes(self.cfg, self.observer.push_bodies, self.model.opt.timestep, self.rng)
+                       for _ in range(self.num_envs)]
+        self.robot_ctrls = [robot_controller() if robot_controller is not None else None
+                            for _ in range(self.num_envs)]
+        self.steppers = [Stepper(self.comp, [self.pushes[i], self.robot_ctrls[i], self.held[i]])
+                         for i in range(self.num_envs)]
         self.ref_idx = np.zeros(self.num_envs, int)
         self.t = np.zeros(self.num_envs)
         self._ep_len = np.zeros(self.num_envs, int)
         self.ep_return = np.zeros(self.num_envs)
-        self.push_left = np.zeros(self.num_envs, int)
-        self.push_body = np.zeros(self.num_envs, int)
-        self.push_vec = np.zeros((self.num_envs, 3))
         self.global_step = 0
         self.episode_stats: list[tuple[int, float, int]] = []
         self._obs = np.zeros((self.num_envs, self.observer.obs_dim), np.float32)
@@ -329,10 +375,12 @@ class MuscleWalkEnv(VecEnv):
         vels = {n: v + self.rng.normal(0.0, c.velocity_noise) for n, v in pose.joint_velocities.items()}
         self.comp.reset(d, Pose(joints=joints, pelvis=pose.pelvis, joint_velocities=vels,
                                 pelvis_velocities=pose.pelvis_velocities))
+        if self.robot_ctrls[i] is not None:
+            self.robot_ctrls[i].reset(self.ctx, d, t0)
         self.ref_idx[i], self.t[i] = k, t0
         self._ep_len[i] = 0
         self.ep_return[i] = 0.0
-        self.push_left[i] = 0
+        self.pushes[i].clear()
         self._obs[i] = self.observer.observe(d, self.tables[k], t0)
 
     def reset(self):
@@ -345,18 +393,6 @@ class MuscleWalkEnv(VecEnv):
         return TensorDict({"policy": obs}, batch_size=[self.num_envs], device=self.device)
 
     # -- stepping -------------------------------------------------------------------------------
-    def _maybe_push(self, i: int, d) -> None:
-        c = self.cfg
-        if self.push_left[i] <= 0 and c.push_prob > 0 and self.obs_rng_push(c.push_prob):
-            ang = self.rng.uniform(0, 2 * np.pi)
-            mag = c.push_force * self.rng.uniform(c.push_min_fraction, 1.0)
-            self.push_vec[i] = mag * np.array([np.cos(ang), np.sin(ang), 0.0])
-            self.push_body[i] = self.observer.push_bodies[int(self.rng.integers(len(self.observer.push_bodies)))]
-            self.push_left[i] = int(round(self.rng.uniform(*c.push_duration) / self.model.opt.timestep))
-
-    def obs_rng_push(self, p: float) -> bool:
-        return bool(self.rng.random() < p)
-
     def step_numpy(self, actions: np.ndarray):
         """Step every env with (N, num_actions) actions; numpy (obs, rewards, dones, timeouts, terms)."""
         m, c = self.model, self.cfg
@@ -365,25 +401,20 @@ class MuscleWalkEnv(VecEnv):
         dones = np.zeros(self.num_envs, bool)
         timeouts = np.zeros(self.num_envs, bool)
         term_sums: dict[str, float] = {}
-        muscles = self.observer.muscles
+        dt = m.opt.timestep
         for i, d in enumerate(self.datas):
             u = u_all[i]
-            d.ctrl[muscles] = u
-            self._maybe_push(i, d)
-            diverged = False
-            for _ in range(c.frame_skip):
-                d.xfrc_applied[:] = 0.0
-                if self.push_left[i] > 0:
-                    d.xfrc_applied[self.push_body[i], :3] = self.push_vec[i]
-                    self.push_left[i] -= 1
-                mujoco.mj_step(m, d)
-                if _diverged(d):
-                    diverged = True
+            self.held[i].u = u
+            self.pushes[i].draw()
+            bad = False
+            for k in range(c.frame_skip):
+                if self.steppers[i].step(d, self.t[i] + k * dt):
+                    bad = True
                     break
             self.t[i] += self.dt
             self._ep_len[i] += 1
             table = self.tables[self.ref_idx[i]]
-            if diverged:
+            if bad:
                 r, terms, term = 0.0, {}, True
             else:
                 r, terms, term = self.observer.reward(d, table, self.t[i], u)

@@ -212,7 +212,7 @@ def train(human: str = "myolegs", task: str = "walk", out="runs/policy", envs: i
         syn = SynergyMap.from_json(resume_meta["synergy"])
     else:
         syn = _resolve_synergy(h, refs, synergies, seed, out, muscles)
-    env = MuscleWalkEnv(h, refs, envs, synergy=syn, cfg=ec, device=device, seed=seed)
+    env = MuscleWalkEnv(h, refs, envs, synergy=syn, cfg=ec, torch_device=device, seed=seed)
     cfg = runner_cfg(tc)
     sink = io.StringIO() if quiet else None
     redirect = contextlib.redirect_stdout(sink) if quiet else contextlib.nullcontext()
@@ -237,7 +237,7 @@ def train(human: str = "myolegs", task: str = "walk", out="runs/policy", envs: i
         start_it = runner.current_learning_iteration
         if resume_meta is None:
             warm_up_normalizers(runner, env, tc.num_steps_per_env)
-        eval_env = MuscleWalkEnv(h, refs, eval_envs, synergy=syn, cfg=ec, device=device, seed=seed + 1000) \
+        eval_env = MuscleWalkEnv(h, refs, eval_envs, synergy=syn, cfg=ec, torch_device=device, seed=seed + 1000) \
             if eval_envs else None
         before = evaluate(eval_env, runner.get_inference_policy(device)) if eval_env else None
         runner.alg.train_mode()

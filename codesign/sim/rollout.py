@@ -1,4 +1,5 @@
-"""The one loop that steps physics, and the recorder of everything the paper measures.
+"""The episode loop (its physics step is ``stepper.Stepper``'s, the one step path), and the recorder
+of everything the paper measures.
 
 Per recorded step (every ``record_every`` physics steps): human joint angles/velocities and the
 reference, device joint angles/velocities/torques, muscle activations and forces, strap tensions,
@@ -18,6 +19,7 @@ import mujoco
 import numpy as np
 
 from .compose import Composition, coupling_forces
+from .stepper import Stepper
 from ..errors import CodesignError
 from ..humankit import fallen, subtree_bodies
 from ..interfaces import Controller, Pose
@@ -271,7 +273,7 @@ def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller |
     if device_ctrl is not None:
         device_ctrl.reset(ctx, data, t0)
     rec = Recorder(comp, human_ctrl, device_ctrl)
-    push_bodies = [(p, m.body(comp.human.segment_map[p.segment]).id) for p in pushes]
+    stepper = Stepper.for_episode(comp, human_ctrl, device_ctrl, pushes, t0)
     dt = m.opt.timestep
     n = int(round(duration / dt))
     status = {"fell": False, "diverged": False, "reason": ""}
@@ -280,18 +282,7 @@ def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller |
     step = 0
     for step in range(1, n + 1):
         t = t0 + (step - 1) * dt
-        data.qfrc_applied[:] = 0.0
-        data.xfrc_applied[:] = 0.0
-        for p, b in push_bodies:
-            if p.start <= t - t0 < p.start + p.duration:
-                data.xfrc_applied[b, :3] = p.force
-        # the device acts first: a human controller that predicts the next state (tracking) then
-        # sees this step's device torque, as the body feels it
-        if device_ctrl is not None:
-            device_ctrl(ctx, data, t)
-        human_ctrl(ctx, data, t)
-        mujoco.mj_step(m, data)
-        if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.isfinite(data.qacc).all():
+        if stepper.step(data, t):
             status.update(diverged=True, reason=f"simulation diverged at t={t - t0:.3f} s (bad qacc)")
             break
         if step % record_every == 0:

@@ -28,6 +28,7 @@ NG = len(GROUPS)
 def record(human: str = "myolegs", seconds: float = 6.0, controller: str = "tracking", t0: float = 0.0):
     """(sensor rows, target group excitations, reflex controller, ctx, scratch data) of one episode."""
     from codesign.sim.setup import Setup, SetupSpec
+    from codesign.sim.stepper import Stepper
     s = Setup(SetupSpec(human=human, device=None, task="walk", human_controller=controller,
                         task_options={"trials": 1}))
     m, ctx, ctrl = s.comp.model, s.comp.ctx, s.human_ctrl
@@ -46,13 +47,16 @@ def record(human: str = "myolegs", seconds: float = 6.0, controller: str = "trac
     W = W / np.maximum(W.sum(axis=1, keepdims=True), 1e-12)
     rows, target = [], []
     n = int(round(seconds / m.opt.timestep))
+    count = [0]
+
+    def sample(ctx_, data, t):         # after the controller wrote this step's excitations
+        if count[0] % reflex._every == 0:
+            rows.append(reflex._sense(data).copy())
+            target.append(W @ data.ctrl[ctx.human_actuators])
+        count[0] += 1
+    stepper = Stepper(s.comp, [ctrl, sample])
     for k in range(n):
-        d.qfrc_applied[:] = 0.0
-        ctrl(ctx, d, t0 + k * m.opt.timestep)
-        if k % reflex._every == 0:
-            rows.append(reflex._sense(d).copy())
-            target.append(W @ d.ctrl[ctx.human_actuators])
-        mujoco.mj_step(m, d)
+        stepper.step(d, t0 + k * m.opt.timestep)
     return np.array(rows), np.array(target), reflex, ctx, scratch, s
 
 
