@@ -10,7 +10,9 @@ matching contract in :mod:`codesign.interfaces`.
 
 Two more hooks let a plugin contribute command-line options to the setup commands (``simulate``,
 ``validate``, ``run``, ``compare``), as pytest's ``pytest_addoption`` does, and one lets a plugin
-fill in the options it has validated for a combination of plugins (``codesign_spec_defaults``).  A hook name that is
+fill in the options it has validated for a combination of plugins (``codesign_spec_defaults``).
+``codesign_defaults`` names the plugins a command uses when the user names none, so the core itself
+names no plugin.  A hook name that is
 not declared here is refused when plugins load (pluggy's ``check_pending``), so a misspelt hook
 fails loudly instead of being ignored.
 """
@@ -71,3 +73,14 @@ def codesign_spec_defaults(spec):
     spec's option dicts, never overwriting a given value (an explicit ``None`` counts as given).
     The setup commands call it on every new setup, after :func:`codesign_configure_spec`; a resumed
     run keeps the options stored in its run.json.  Python callers: ``registry.apply_spec_defaults``."""
+
+
+@hookspec
+def codesign_defaults(command):
+    """The plugins ``command`` uses when the user names none: a dict with any of the keys ``human``,
+    ``device`` (``None``: no device), ``interface``, ``task``, ``human_controller`` and
+    ``objective``.  ``command`` is a command's name (``"simulate"``, ``"fit-human"``, ...) or
+    ``"*"`` for a setup built without one (a Python ``SetupSpec()``).  Per key the first answer wins,
+    in pluggy's call order (the plugin registered last answers first), so an installed plugin can
+    change a default; the built-in walking study (``codesign_walk``) gives the platform's.
+    Python callers: ``registry.defaults``."""

@@ -412,8 +412,10 @@ class Task(abc.ABC):
         return 0.0
 
     def default_objective(self) -> str:
-        """The objective plugin ``codesign run`` / ``compare`` use for this task when none is named."""
-        return "human_centric"
+        """The objective plugin ``codesign run`` / ``compare`` use for this task when none is named:
+        by default the one the installed plugins name (hook ``codesign_defaults``)."""
+        from . import registry
+        return registry.default("objective")
 
     def objects(self, human: Human, geometry: "HumanGeometry") -> Sequence[TaskObject]:
         """Rigid objects of the task (a box to carry...) with their hand couplings; default none."""

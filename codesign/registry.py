@@ -80,6 +80,32 @@ def names(kind: str) -> list[str]:
     return sorted(catalogue()[kind])
 
 
+#: the roles ``codesign_defaults`` names a plugin for
+DEFAULT_ROLES = ("human", "device", "interface", "task", "human_controller", "objective")
+
+
+def defaults(command: str = "*") -> dict:
+    """The plugin each role uses in ``command`` when none is named (hook ``codesign_defaults``; per
+    key the first answer wins).  A role no plugin names is a one-line CodesignError when asked for."""
+    out: dict = {}
+    for answer in plugin_manager().hook.codesign_defaults(command=command):
+        for k, v in (answer or {}).items():
+            if k not in DEFAULT_ROLES:
+                raise CodesignError(f"codesign_defaults: unknown role {k!r} (known: {', '.join(DEFAULT_ROLES)})")
+            out.setdefault(k, v)
+    return out
+
+
+def default(role: str, command: str = "*"):
+    """The default plugin of one role (see :func:`defaults`)."""
+    d = defaults(command)
+    if role not in d:
+        raise CodesignError(f"no installed plugin names a default {role.replace('_', ' ')}"
+                            f"{'' if command == '*' else f' for {command}'}; name one "
+                            f"(--{role.replace('_', '-')})")
+    return d[role]
+
+
 def apply_spec_defaults(spec):
     """Let every plugin fill in the options it has validated for ``spec``'s combination
     (hook ``codesign_spec_defaults``; only options not given).  Returns ``spec``, changed in place."""

@@ -147,3 +147,40 @@ def test_one_physics_step_path_in_the_core():
             if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "mj_step":
                 calls.append(str(path.relative_to(ROOT)))
     assert calls == ["codesign/sim/stepper.py"], calls
+
+
+def test_core_names_no_plugin():
+    """No plugin's name is a string in the core: defaults come from the plugins (hook
+    ``codesign_defaults``).  Allowed: words that are also a plugin's name but mean something else."""
+    from codesign import registry
+    names = {n for kind in registry.catalogue().values() for n in kind}
+    allowed = {("codesign/interfaces.py", "straps"), ("codesign/sim/compose.py", "straps"),   # Coupling.kind
+               ("codesign/sim/compose.py", "weld"),                                          # equality kind
+               ("codesign/cli/validate.py", "tracking"), ("codesign/reports/report.py", "tracking"),
+               ("codesign/cli/validate.py", "gait"), ("codesign/analysis/validate.py", "gait"),  # summary keys
+               ("codesign/reports/report.py", "support"),                                   # a report section
+               ("codesign/rl/env.py", "policy"), ("codesign/rl/train.py", "policy")}       # rsl-rl's obs group
+    found = set()
+    for path in CORE.rglob("*.py"):
+        rel = str(path.relative_to(ROOT))
+        tree = ast.parse(path.read_text())
+        docs = {id(n.body[0].value) for n in ast.walk(tree)
+                if isinstance(n, (ast.Module, ast.FunctionDef, ast.ClassDef, ast.AsyncFunctionDef))
+                and n.body and isinstance(n.body[0], ast.Expr) and isinstance(n.body[0].value, ast.Constant)}
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docs \
+                    and node.value in names and (rel, node.value) not in allowed:
+                found.add((rel, node.value))
+    assert not found, sorted(found)
+
+
+def test_defaults_come_from_the_plugins():
+    from codesign import registry
+    from codesign.sim.spec import SetupSpec
+    d = registry.defaults()
+    s = SetupSpec()
+    assert (s.human, s.device, s.interface, s.task, s.human_controller) == \
+        (d["human"], d["device"], d["interface"], d["task"], d["human_controller"])
+    assert SetupSpec(device=None).device is None                 # None stays "no device"
+    for role in registry.DEFAULT_ROLES:
+        assert role in d

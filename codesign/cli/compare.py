@@ -18,7 +18,7 @@ REFERENCE = "co"
 
 def add_parser(sub) -> None:
     sp = sub.add_parser("compare", help="run the strategies for several seeds and compare them statistically")
-    add_setup_args(sp)
+    add_setup_args(sp, "compare")
     add_episode_args(sp)
     sp.add_argument("--seeds", type=int, default=5, help="seeds per strategy (default 5)")
     sp.add_argument("--seed", type=int, default=0, help="first seed (default 0)")

@@ -19,8 +19,7 @@ from .run import resume
 
 def add_parser(sub) -> None:
     sp = sub.add_parser("fit-human", help="fit the human controller's parameters (CMA-ES on the gait cost), resumable")
-    add_setup_args(sp, human_controller="reflex")
-    sp.set_defaults(human="myolegs", device="none")
+    add_setup_args(sp, "fit-human")
     sp.add_argument("--init", default=None, metavar="FILE",
                     help="parameter file the search starts from (default: the controller's own default: "
                          "reflex: its shipped file); 'start' for the controller's unfitted starting values")
@@ -35,7 +34,8 @@ def add_parser(sub) -> None:
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--joint", action="store_true",
                     help="search the device's design together with the human's parameters")
-    sp.add_argument("--objective", default="gait", help="objective plugin (default: gait)")
+    objective = registry.defaults("fit-human").get("objective")
+    sp.add_argument("--objective", default=objective, help=f"objective plugin (default: {objective})")
     sp.add_argument("--objective-options", default=None, metavar="JSON",
                     help="options of the objective, e.g. '{\"speed_band\": [1.1, 1.4]}'")
     sp.add_argument("--record-every", type=int, default=10,

@@ -23,21 +23,25 @@ def json_object(text, flag: str) -> dict:
     return value
 
 
-def add_setup_args(p: argparse.ArgumentParser, human_controller: str = "tracking") -> None:
-    """The core's setup options, then every installed plugin's own options."""
-    p.add_argument("--human", default="myofullbody", help="human plugin (default: myofullbody)")
+def add_setup_args(p: argparse.ArgumentParser, command: str) -> None:
+    """The core's setup options, then every installed plugin's own options.  The defaults are the
+    plugins the installed plugins name for ``command`` (hook ``codesign_defaults``)."""
+    d = registry.defaults(command)
+    dev = d.get("device") or "none"
+    p.add_argument("--human", default=d.get("human"), help=f"human plugin (default: {d.get('human')})")
     p.add_argument("--human-options", default=None, metavar="JSON", help="options of the human as a JSON object")
-    p.add_argument("--device", default="openexo", help="device plugin, or 'none' (default: openexo)")
+    p.add_argument("--device", default=dev, help=f"device plugin, or 'none' (default: {dev})")
     p.add_argument("--device-options", default=None, metavar="JSON", help="options of the device as a JSON object")
-    p.add_argument("--interface", default="straps", help="human-device interface plugin (default: straps)")
+    p.add_argument("--interface", default=d.get("interface"),
+                   help=f"human-device interface plugin (default: {d.get('interface')})")
     p.add_argument("--interface-options", default=None, metavar="JSON",
                    help="options of the interface as a JSON object")
-    p.add_argument("--task", default="walk", help="task plugin (default: walk)")
+    p.add_argument("--task", default=d.get("task"), help=f"task plugin (default: {d.get('task')})")
     p.add_argument("--task-options", default=None, metavar="JSON",
                    help="options of the task as a JSON object, e.g. '{\"adaptation\": {}}' (walk: a file as "
                         "recorded, without the body's posture offsets; see tasks/codesign_walk/README.md)")
-    p.add_argument("--human-controller", default=human_controller,
-                   help=f"human motor controller plugin (default: {human_controller})")
+    p.add_argument("--human-controller", default=d.get("human_controller"),
+                   help=f"human motor controller plugin (default: {d.get('human_controller')})")
     p.add_argument("--human-controller-options", default=None, metavar="JSON",
                    help="options of the human controller as a JSON object, e.g. "
                         "'{\"force_cap\": 60, \"weights\": {\"root_xy\": 0}}' (tracking: see its README)")
@@ -56,6 +60,10 @@ def add_execution_args(p: argparse.ArgumentParser) -> None:
 def spec_from(args, defaults: bool = True) -> SetupSpec:
     """The setup the parsed options describe; ``defaults``: then the plugins' validated defaults
     (``registry.apply_spec_defaults``; a caller that changes the human afterwards applies them itself)."""
+    for role in ("human", "interface", "task", "human_controller"):
+        if getattr(args, role) is None:
+            raise CodesignError(f"no installed plugin names a default {role.replace('_', ' ')}; "
+                                f"name one with --{role.replace('_', '-')}")
     spec = SetupSpec(human=args.human, device=None if args.device in (None, "none") else args.device,
                      interface=args.interface, task=args.task, human_controller=args.human_controller,
                      device_controller=args.device_controller,

@@ -23,10 +23,10 @@ def add_episode_args(p) -> None:
     p.add_argument("--trials", type=int, default=1, help="reference variants averaged per evaluation (default 1)")
     p.add_argument("--budget", type=int, default=300, help="number of evaluations, default design included (300)")
     add_execution_args(p)
-    p.add_argument("--objective", default=None, help="objective plugin (default: the task's, human_centric for walk)")
-    p.add_argument("--weights", default=None, help="objective weights (human_centric: kinematic,effort,interaction[,support]; default 1,1,1,1)")
+    p.add_argument("--objective", default=None, help="objective plugin (default: the task's)")
+    p.add_argument("--weights", default=None, help="objective weights, comma-separated (the objective's own, see its README)")
     p.add_argument("--objective-options", default=None, metavar="JSON",
-                   help="options of the objective as a JSON object, e.g. '{\"metabolic_weight\": 1}' (human_centric)")
+                   help="options of the objective as a JSON object, e.g. '{\"metabolic_weight\": 1}'")
     p.add_argument("--humans", default=None, metavar="FILE",
                    help="population co-design: a JSON list of bodies, each {\"human\": NAME, \"human_options\": "
                         "{...}[, \"label\": TEXT]}; every design is evaluated on each (replaces --human)")
@@ -105,7 +105,7 @@ def _pareto(args) -> dict | None:
 
 def add_parser(sub) -> None:
     sp = sub.add_parser("run", help="optimize a design (CMA-ES), resumable")
-    add_setup_args(sp)
+    add_setup_args(sp, "run")
     add_episode_args(sp)
     sp.set_defaults(budget=None)
     sp.add_argument("--strategy", default="co", help="co (all dims), control, structure, or staged (structure, then co from its best) (default: co)")

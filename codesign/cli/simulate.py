@@ -11,7 +11,7 @@ from .options import add_setup_args, spec_from
 
 def add_parser(sub) -> None:
     sp = sub.add_parser("simulate", help="run one episode and record it")
-    add_setup_args(sp)
+    add_setup_args(sp, "simulate")
     sp.add_argument("--params", default=None, help="design JSON {name: value} (or a best.json)")
     sp.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the task's)")
     sp.add_argument("--t0", type=float, default=0.0, help="start phase: reference time, s")

@@ -10,10 +10,11 @@ from .options import json_object
 
 def add_parser(sub) -> None:
     sp = sub.add_parser("synergies", help="compute muscle synergy groups (random passive motion + k-medoids)")
-    sp.add_argument("--human", default="myolegs")
+    d = registry.defaults("synergies")
+    sp.add_argument("--human", default=d.get("human"), help=f"human plugin (default: {d.get('human')})")
     sp.add_argument("--human-options", default=None, metavar="JSON",
                     help="options of the human as a JSON object (ms_human_700: '{\"path\": DIR}')")
-    sp.add_argument("--task", default="walk", help="task whose references set the joint ranges ('none': joint ranges)")
+    sp.add_argument("--task", default=d.get("task"), help="task whose references set the joint ranges ('none': joint ranges)")
     sp.add_argument("--trials", type=int, default=10)
     sp.add_argument("--groups", type=int, required=True, help="number of groups K")
     sp.add_argument("--samples", type=int, default=600, help="random passive poses")

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 
+from .. import registry
 from ..errors import CodesignError
 from .options import json_object
 
@@ -32,10 +33,11 @@ def _hidden_arg(text: str) -> tuple[int, ...]:
 
 def add_parser(sub) -> None:
     sp = sub.add_parser("train", help="train a human motor policy with rsl-rl PPO (muscle synergies)")
-    sp.add_argument("--human", default="myolegs", help="human plugin (myolegs, myofullbody, ...)")
+    d = registry.defaults("train")
+    sp.add_argument("--human", default=d.get("human"), help=f"human plugin (default: {d.get('human')})")
     sp.add_argument("--human-options", default=None, metavar="JSON",
                     help="options of the human as a JSON object (ms_human_700: '{\"path\": DIR}')")
-    sp.add_argument("--task", default="walk", help="task plugin providing the reference motions")
+    sp.add_argument("--task", default=d.get("task"), help="task plugin providing the reference motions")
     sp.add_argument("--trials", type=int, default=10, help="reference variants (default 10)")
     sp.add_argument("--envs", type=int, default=64, help="parallel environments (default 64)")
     sp.add_argument("--iterations", type=int, default=1000, help="PPO iterations (default 1000)")

@@ -25,8 +25,7 @@ def add_parser(sub) -> None:
     for kind, helptext in (("tracking", "joint tracking over trials with different initial phases"),
                            ("push", "recovery from impulsive forward/backward pelvis pushes")):
         vp = vsub.add_parser(kind, help=helptext)
-        add_setup_args(vp)
-        vp.set_defaults(device="none")
+        add_setup_args(vp, "validate")
         vp.add_argument("--trials", type=int, default=10, help="trials (different start phases/references)")
         add_execution_args(vp)
         vp.add_argument("--out", required=True, help="output directory")

@@ -29,6 +29,7 @@ from pathlib import Path
 import nevergrad as ng
 import numpy as np
 
+from .. import registry
 from ..errors import CodesignError
 from ..progress import Progress
 from ..sim.executors import make_executor, one_line
@@ -68,7 +69,7 @@ def check_config(cfg: dict) -> None:
         if cfg.get("strategy") == "staged":
             raise CodesignError("--pareto cannot be combined with --strategy staged (its second stage starts "
                                 "from the single best design of the first); use co, control or structure")
-        name = cfg.get("objective", "human_centric")
+        name = cfg["objective"]
         mo.resolve(cfg["pareto"], get_objective(name, cfg.get("objective_options")), name)
 
 
@@ -180,7 +181,8 @@ def run_optimization(out_dir, config: dict | None = None, *, resume: bool = Fals
             raise CodesignError(f"{out_dir} already holds a run; use --resume {out_dir} to continue it "
                                 "or choose another --out")
         cfg = dict(config)
-    cfg.setdefault("objective", "human_centric")
+    if not cfg.get("objective"):          # a run.json written before runs stored it
+        cfg["objective"] = registry.default("objective")
     cfg.setdefault("objective_options", {})
     cfg.setdefault("seed", 0)
     check_config(cfg)

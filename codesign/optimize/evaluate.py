@@ -53,7 +53,7 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
     try:
         jobs.keep_setups(int(episode.get("bodies") or 1))
         setup = get_setup(spec)
-        objective = get_objective(episode.get("objective", "human_centric"), episode.get("objective_options"))
+        objective = get_objective(episode.get("objective") or registry.default("objective"), episode.get("objective_options"))
         warmup = float(episode.get("warmup") or 0.0)
         duration = float(episode["duration"]) + warmup
         n = len(setup.references)

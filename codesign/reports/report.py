@@ -65,7 +65,7 @@ def min_so_far(totals) -> np.ndarray:
 # -- Fig. 6 top -------------------------------------------------------------------------------
 def _objective(run_config: dict):
     try:
-        return registry.create("objectives", run_config.get("objective", "human_centric"),
+        return registry.create("objectives", run_config.get("objective") or registry.default("objective"),
                                **(run_config.get("objective_options") or {}))
     except CodesignError:
         return None               # the objective's plugin is not installed here: names only

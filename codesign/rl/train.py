@@ -175,12 +175,15 @@ def evaluate(env: MuscleWalkEnv, act, max_steps: int | None = None) -> dict:
     return {"mean_return": float(ret.mean()), "mean_length": float(length.mean()), "episodes": int(n)}
 
 
-def train(human: str = "myolegs", task: str = "walk", out="runs/policy", envs: int = 64, iterations: int = 100,
+def train(human: str | None = None, task: str | None = None, out="runs/policy", envs: int = 64, iterations: int = 100,
           device: str = "cpu", resume=None, synergies: Any = "auto", seed: int = 0,
           train_cfg: TrainConfig | None = None, env_cfg: EnvConfig | None = None, trials: int = 10,
           quiet: bool = False, human_options: dict | None = None, eval_envs: int = 0,
           task_options: dict | None = None) -> dict:
-    """Train (or resume) a policy; returns a summary with per-iteration episode statistics."""
+    """Train (or resume) a policy; returns a summary with per-iteration episode statistics.  ``human``
+    and ``task`` default to the plugins named for ``train`` (``registry.defaults``)."""
+    human = human or registry.default("human", "train")
+    task = task or registry.default("task", "train")
 
     device = check_device(device)
     if envs < 1 or iterations < 1:

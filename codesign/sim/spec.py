@@ -4,15 +4,20 @@ from __future__ import annotations
 
 import dataclasses
 
+#: a role left to the installed plugins' default (``registry.defaults``); ``device=None`` is no device
+DEFAULT = "<default>"
+_ROLES = ("human", "device", "interface", "task", "human_controller")
+
 
 @dataclasses.dataclass
 class SetupSpec:
-    """Plain, picklable description of a setup (ships to worker processes / Dask workers)."""
-    human: str = "myofullbody"
-    device: str | None = "openexo"
-    interface: str = "straps"
-    task: str = "walk"
-    human_controller: str = "tracking"
+    """Plain, picklable description of a setup (ships to worker processes / Dask workers).  A role
+    not given takes the plugin the installed plugins name for it (hook ``codesign_defaults``)."""
+    human: str = DEFAULT
+    device: str | None = DEFAULT
+    interface: str = DEFAULT
+    task: str = DEFAULT
+    human_controller: str = DEFAULT
     device_controller: str | None = None      # None: the device's default controller
     human_options: dict = dataclasses.field(default_factory=dict)
     device_options: dict = dataclasses.field(default_factory=dict)
@@ -20,3 +25,10 @@ class SetupSpec:
     interface_options: dict = dataclasses.field(default_factory=dict)
     human_controller_options: dict = dataclasses.field(default_factory=dict)
     device_controller_options: dict = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self):
+        if any(getattr(self, r) == DEFAULT for r in _ROLES):
+            from .. import registry
+            for r in _ROLES:
+                if getattr(self, r) == DEFAULT:
+                    setattr(self, r, registry.default(r))
