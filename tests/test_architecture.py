@@ -12,7 +12,7 @@ from conftest import list_plugins_in_fresh_process
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ROOT / "codesign"
 #: layers of the core, lowest first; a module may import its own layer or lower ones only
-LAYERS = {"contracts": 0, "sim": 1, "analysis": 2, "rl": 2, "optimize": 3, "reports": 4, "cli": 5}
+LAYERS = {"contracts": 0, "sim": 1, "analysis": 2, "rl": 2, "optimize": 3, "reports": 4, "cli": 5, "api": 5}
 
 
 def _layer(module: str) -> str:
@@ -184,3 +184,31 @@ def test_defaults_come_from_the_plugins():
     assert SetupSpec(device=None).device is None                 # None stays "no device"
     for role in registry.DEFAULT_ROLES:
         assert role in d
+
+
+#: what a plugin may import from the core (codesign/api/__init__.py's docstring)
+PLUGIN_API = {"codesign", "codesign.interfaces", "codesign.errors", "codesign.humankit", "codesign.modeltools",
+              "codesign.progress", "codesign.registry", "codesign.api"}
+
+
+def test_plugins_use_only_the_plugin_api():
+    """Built-in plugins import the contracts, the kits and ``codesign.api``, never the core's
+    internals; the core does not import ``codesign.api`` (it is for plugins)."""
+    from codesign import api
+    bad = []
+    for folder in ("humans", "robots", "tasks", "plugins"):
+        for path in (ROOT / folder).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                mods = []
+                if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    mods = [node.module]
+                elif isinstance(node, ast.Import):
+                    mods = [a.name for a in node.names]
+                for mod in mods:
+                    if mod.split(".")[0] == "codesign" and mod not in PLUGIN_API:
+                        bad.append((str(path.relative_to(ROOT)), mod))
+                if isinstance(node, ast.ImportFrom) and node.module == "codesign.api":
+                    for a in node.names:
+                        assert hasattr(api, a.name), (path, a.name)       # every name it asks for exists
+    assert not bad, bad
+    assert not [m for m, imps in _core_graph().items() if m != "codesign.api" and "codesign.api" in imps]

@@ -27,7 +27,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from codesign.analysis import metabolics, metrics
+from codesign.api import metabolics, metrics
 from codesign.errors import CodesignError
 from codesign.interfaces import Objective
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
-from codesign.analysis import metabolics, metrics
+from codesign.api import metabolics, metrics
 from codesign.errors import CodesignError
 from codesign.interfaces import Objective
 

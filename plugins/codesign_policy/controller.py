@@ -18,9 +18,7 @@ from tensordict import TensorDict
 
 from codesign.errors import CodesignError
 from codesign.interfaces import Controller, SimContext
-from codesign.rl.env import EnvConfig, Observer, excitation
-from codesign.rl.synergy import SynergyMap
-from codesign.rl.train import check_device, latest_checkpoint, read_meta
+from codesign.api import EnvConfig, Observer, SynergyMap, check_device, excitation, latest_checkpoint, read_meta
 
 
 class FrozenPolicy:

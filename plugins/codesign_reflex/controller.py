@@ -36,10 +36,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from codesign.analysis.metabolics import muscle_parameters
 from codesign.errors import CodesignError
 from codesign.humankit import subtree_bodies
-from codesign.sim.rollout import muscle_meta
+from codesign.api import muscle_fibres
 from codesign.interfaces import Controller, Pose
 
 from . import params as P
@@ -135,7 +134,7 @@ class ReflexController(Controller):
         self._others = np.flatnonzero(idx < 0)     # e.g. a full body's trunk and arms: see posture
         self._ctrl_grouped = muscles[self._grouped]
         # F0 and L0 as the energy model reads them (one formula for the project)
-        fibre = muscle_parameters(muscle_meta(m, muscles))
+        fibre = muscle_fibres(m, muscles)
         f0 = fibre["F0"]
         # normalized group force: summed muscle force over the group's summed peak isometric force
         W = np.zeros((2 * NG, muscles.size))
@@ -143,6 +142,9 @@ class ReflexController(Controller):
             W[gi, k] = 1.0
         fsum = W @ f0
         self._W = W / np.where(fsum > 0, fsum, 1.0)[:, None]
+        # normalized group fibre length: the F0-weighted mean of (length - tendon) / L0
+        self._Wl = (W * f0[None, :]) / np.where(fsum > 0, fsum, 1.0)[:, None]
+        self._LT, self._L0 = fibre["LT"], fibre["L0"]
         jmap = ctx.human_joints
 
         def jid(name):
@@ -187,7 +189,7 @@ class ReflexController(Controller):
         self._tick_dt = self._every * dt
         self._lag = [int(round(d * 1e-3 / self._tick_dt)) for d in self.delays_ms]
         self._nbuf = max(self._lag) + 3
-        self._buf = np.zeros((self._nbuf, 20 + 2 * NG))
+        self._buf = np.zeros((self._nbuf, 20 + 4 * NG))
         self._n = 0          # ticks so far
         self._k = 0          # physics steps so far
         self._phase = None   # set at the first tick from the state itself
@@ -252,7 +254,8 @@ class ReflexController(Controller):
         # pelvis offset towards each side over the other (stance) foot, minus half the hip width
         row[16] = (pel - ank[1]) @ right - self._half_width
         row[17] = (ank[0] - pel) @ right - self._half_width
-        row[20:] = self._W @ (-data.actuator_force[self._muscles])
+        row[20:20 + 2 * NG] = self._W @ (-data.actuator_force[self._muscles])
+        row[20 + 2 * NG:] = self._Wl @ ((data.actuator_length[self._muscles] - self._LT) / self._L0)
         return row
 
     def _delayed(self, lag: int) -> np.ndarray:
@@ -352,6 +355,8 @@ class ReflexController(Controller):
             knee, dknee, ankle = M[8 + s], dK[s], L[10 + s]
             F = M[20 + s * NG:20 + (s + 1) * NG]
             FL = L[20 + s * NG:20 + (s + 1) * NG]
+            LL = L[20 + (2 + s) * NG:20 + (3 + s) * NG]     # group fibre lengths (L0), long delay
+            LM = M[20 + (2 + s) * NG:20 + (3 + s) * NG]     # the same, knee delay
             e_a = a_tgt - alpha                      # > 0: the leg is behind its placement target
             e_f = af_tgt[s] - S[4 + s]
             swing_w = (load_c if sw0 else 0.0) + (1.0 if sw else 0.0)
@@ -374,7 +379,8 @@ class ReflexController(Controller):
             ham = p["r_HAM_GLU"] * glu3 + ham9
             # knee
             off = max(p["knee_off_st"] - knee, 0.0)  # > 0: the stance knee close to extension
-            vas = keep * (p["G_VAS"] * F[G["VAS"]] - p["K_VAS_knee"] * off) \
+            vas = keep * (p["G_VAS"] * F[G["VAS"]] - p["K_VAS_knee"] * off
+                          + p["K_VAS_L"] * max(LM[G["VAS"]] - p["L_VAS0"], 0.0)) \
                 + hold_l * max(p["K_hold_vas"] * (knee - p["knee_tgt"]), 0.0)
             rf = keep * p["G_RF"] * F[G["RF"]] \
                 + (1.0 if ph["hold_k"] else 0.0) * max(p["Kd_RF_hold"] * dknee, 0.0)
@@ -384,8 +390,14 @@ class ReflexController(Controller):
                 + max(p["G_BFSH_HAM"] * (ham9 - p["HAM0"]), 0.0) \
                 + hold_l * max(p["K_hold_bfsh"] * (p["knee_tgt"] - knee), 0.0)
             # ankle
-            sol = p["G_SOL"] * FL[G["SOL"]] if st else 0.0
-            gas = p["G_GAS"] * FL[G["GAS"]] if st else 0.0
+            # stance plantarflexors: positive force feedback plus a stretch (length) reflex, which
+            # gives the ankle a stable stance equilibrium where force feedback alone runs away
+            # and push-off driven by the leg angle: excited once the stance leg is behind ``alpha_push``
+            push = max(p["alpha_push"] - alpha, 0.0)
+            sol = p["G_SOL"] * FL[G["SOL"]] + p["K_SOL_L"] * max(LL[G["SOL"]] - p["L_SOL0"], 0.0) \
+                + p["K_SOL_push"] * push if st else 0.0
+            gas = p["G_GAS"] * FL[G["GAS"]] + p["K_GAS_L"] * max(LL[G["GAS"]] - p["L_GAS0"], 0.0) \
+                + p["K_GAS_push"] * push if st else 0.0
             ta = max(p["K_TA"] * (p["ankle_tgt"] - ankle), 0.0) - (p["G_TA_SOL"] * sol if st else 0.0)
             o = s * NG
             stim[o + G["HAB"]] = _stim(PRE_STIM + hab3 + hab6)

@@ -27,8 +27,7 @@ NG = len(GROUPS)
 
 def record(human: str = "myolegs", seconds: float = 6.0, controller: str = "tracking", t0: float = 0.0):
     """(sensor rows, target group excitations, reflex controller, ctx, scratch data) of one episode."""
-    from codesign.sim.setup import Setup, SetupSpec
-    from codesign.sim.stepper import Stepper
+    from codesign.api import Setup, SetupSpec, Stepper
     s = Setup(SetupSpec(human=human, device=None, task="walk", human_controller=controller,
                         task_options={"trials": 1}))
     m, ctx, ctrl = s.comp.model, s.comp.ctx, s.human_ctrl

@@ -402,9 +402,8 @@ class TrackingController(Controller):
         """Per-muscle factor of ``wa`` (``wa_weighting``)."""
         if self.options["wa_weighting"] == "uniform":
             return np.ones(len(self.hum_act))
-        from codesign.analysis.metabolics import muscle_parameters   # F0 and L0 as the energy model reads them
-        from codesign.sim.rollout import muscle_meta
-        mass = muscle_parameters(muscle_meta(m, self.hum_act))["mass"]       # proportional to F0 L0
+        from codesign.api import muscle_fibres   # F0 and L0 as the energy model reads them
+        mass = muscle_fibres(m, self.hum_act)["mass"]       # proportional to F0 L0
         return mass / mass.mean()
 
     def __call__(self, ctx: SimContext, data, t: float) -> None:

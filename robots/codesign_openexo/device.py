@@ -61,7 +61,7 @@ class OpenExo(Device):
     def neutral_alignment(self, geometry: HumanGeometry, structure: Mapping[str, float] | None = None) -> dict:
         """Canonical joint -> (axis distance m, axis angle rad) between each device hinge and its
         human joint at the neutral pose, as the report's alignment metric measures them."""
-        from codesign.analysis.metrics import line_distance_angle
+        from codesign.api import line_distance_angle
         self.arms = self._has_arms(geometry)
         hinges = self.layout(geometry, structure or {}).hinge
         out = {}

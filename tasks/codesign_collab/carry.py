@@ -116,7 +116,7 @@ class CoCarry(CollabTask):
     def hands_at_start(self, human: Human) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """World positions of the hands at reference time 0 (the first variant) and their mean
         velocity (finite difference over 1 ms), on the human compiled alone."""
-        from codesign.sim.compose import compiled_human
+        from codesign.api import compiled_human
         ref = (self._refs or self.references(human))[0]
         m = compiled_human(human)
         d = mujoco.MjData(m)

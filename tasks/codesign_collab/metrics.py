@@ -9,7 +9,7 @@ from typing import Mapping
 
 import numpy as np
 
-from codesign.analysis import metrics
+from codesign.api import metrics
 
 #: the box counts as dropped once its centre is this far below its start (m) or tilts this much (deg)
 DROP_LIMIT_M = 0.15

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
-from codesign.analysis import metrics
+from codesign.api import metrics
 from codesign.errors import CodesignError
 from codesign.interfaces import Objective
 

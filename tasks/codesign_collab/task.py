@@ -171,7 +171,7 @@ class CoHold(CollabTask):
 
     def hand_positions(self, human: Human) -> dict[str, np.ndarray]:
         """World positions of the human's hands in the holding posture (the human compiled alone)."""
-        from codesign.sim.compose import compiled_human
+        from codesign.api import compiled_human
         m = compiled_human(human)
         d = mujoco.MjData(m)
         human.set_pose(m, d, self.posture(human))

@@ -29,14 +29,10 @@ import matplotlib
 import nevergrad as ng
 import numpy as np
 
-from codesign.analysis import metrics
-from codesign.analysis.validate import start_time
+from codesign.api import (Job, SetupSpec, append_jsonl, make_executor, map_ordered, metrics, read_jsonl,
+                          run_job, setup_for, start_time)
 from codesign.interfaces import MAJOR_JOINTS
-from codesign.optimize.store import append_jsonl, read_jsonl
 from codesign.progress import Progress
-from codesign.sim.executors import make_executor, map_ordered
-from codesign.sim.jobs import Job, run_job, setup_for
-from codesign.sim.spec import SetupSpec
 
 from .normative import IDENTITY
 
