@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from codesign import cli
+from codesign.errors import CodesignError
 from codesign.optimize.engine import run_optimization
 from codesign.optimize.evaluate import evaluate
 from codesign.sim.spec import SetupSpec
@@ -196,3 +197,24 @@ def test_cma_step_is_the_same_for_every_strategy_size():
         opt = _make_optimizer(k, seed=1, workers=1, init=np.full(k, 0.5))
         asks = np.array([opt.ask().value for _ in range(80)])
         assert asks.std(0).mean() == pytest.approx(STEP0, rel=0.2), (k, asks.std(0).mean())
+
+
+def test_run_config_typed_round_trip_and_one_line_errors():
+    """run.json reads into RunConfig and writes back unchanged (fixed entries kept); bad entries are
+    one-line errors from the one check."""
+    from codesign.optimize.config import DEFAULT_BUDGET, RunConfig
+    stored = {"spec": {"human": "myolegs"}, "strategy": "staged", "budget": 24, "workers": 2, "scheduler": None,
+              "seed": 3, "episode": {"duration": 1.0, "cycles": None, "warmup": 0.25, "t0": 0.0, "trials": 2},
+              "objective": "human_centric", "objective_options": {"metabolic_weight": 1}, "stage1_budget": 12,
+              "code_version": "x", "design_names": ["a"], "optimized": ["a"]}
+    rc = RunConfig.from_dict(stored)
+    assert rc.episode.warmup == 0.25 and rc.stage1_budget == 12 and rc.fixed["code_version"] == "x"
+    assert rc.to_dict() == stored
+    assert RunConfig(spec={}).budget == DEFAULT_BUDGET
+    for bad, msg in (({"budget": 0}, "--budget"), ({"strategy": "nope"}, "unknown strategy"),
+                     ({"episode": {"duration": -1}}, "duration"), ({"episode": {"warmup": -1}}, "--warmup"),
+                     ({"episode": {"speed": 1}}, "unknown episode entry"), ({"step0": 0.9}, "step0"),
+                     ({"strategy": "co", "stage1_budget": 3}, "staged strategy only"),
+                     ({"workers": 0}, "--workers")):
+        with pytest.raises(CodesignError, match=msg):
+            RunConfig.from_dict({**stored, **bad})

@@ -80,9 +80,17 @@ def test_summarize_strategies_and_table():
     assert "95% CI" in table and "co vs control" in table and "0.0625" in table
 
 
-def test_strategies_tuples_agree():
-    from codesign.cli.run import STRATEGIES
-    assert STRATEGIES == engine.STRATEGIES and "staged" in STRATEGIES
+def test_strategies_tuple_is_written_once():
+    """One STRATEGIES tuple (optimize/strategies.py): nothing else in the core assigns one."""
+    import ast
+    from pathlib import Path
+
+    from codesign.optimize.strategies import STRATEGIES
+    assert "staged" in STRATEGIES and "human" in STRATEGIES
+    core = Path(engine.__file__).resolve().parents[1]
+    defs = [str(p.relative_to(core)) for p in core.rglob("*.py") for n in ast.walk(ast.parse(p.read_text()))
+            if isinstance(n, ast.Assign) and any(getattr(t, "id", None) == "STRATEGIES" for t in n.targets)]
+    assert defs == ["optimize/strategies.py"], defs
 
 
 # -- the staged strategy, with a stand-in simulation ------------------------------------------------

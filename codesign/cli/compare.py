@@ -7,7 +7,8 @@ from pathlib import Path
 
 from ..errors import CodesignError
 from .options import add_setup_args
-from .run import STRATEGIES, add_episode_args, config
+from ..optimize.strategies import STRATEGIES
+from .run import add_episode_args, config
 
 #: compared when --strategies is not given: co against the two single-domain searches; staged
 #: (structure, then co from its best) is the fourth, opt-in: --strategies co,control,structure,staged

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from .. import registry
+from ..optimize.config import FIT_HUMAN_BUDGET
 from ..errors import CodesignError
 from .options import add_execution_args, add_setup_args, json_object, spec_from
 from .run import resume
@@ -28,7 +29,7 @@ def add_parser(sub) -> None:
     sp.add_argument("--warmup", type=float, default=2.0,
                     help="seconds simulated first and left out of the cost (default 2)")
     sp.add_argument("--trials", type=int, default=1, help="reference variants (start states) per evaluation (default 1)")
-    sp.add_argument("--budget", type=int, default=None, help="evaluations, the start included (default 2000)")
+    sp.add_argument("--budget", type=int, default=None, help=f"evaluations, the start included (default {FIT_HUMAN_BUDGET})")
     sp.add_argument("--step", type=float, default=0.05,
                     help="CMA's initial step per parameter, as a fraction of its range (default 0.05)")
     sp.add_argument("--seed", type=int, default=0)
@@ -65,7 +66,7 @@ def config(args) -> dict:
     if args.joint and spec.device is None:
         raise CodesignError("--joint searches a device's design with the gait: name a --device")
     return {"spec": dataclasses.asdict(spec), "strategy": "joint" if args.joint else "human",
-            "budget": 2000 if args.budget is None else args.budget, "workers": args.workers,
+            "budget": FIT_HUMAN_BUDGET if args.budget is None else args.budget, "workers": args.workers,
             "scheduler": args.scheduler, "seed": args.seed, "step0": args.step,
             "episode": {"duration": args.duration, "warmup": args.warmup, "t0": 0.0, "trials": args.trials,
                         "record_every": args.record_every},

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from .. import registry
 from ..errors import CodesignError
-from ..optimize.strategies import STRATEGIES
+from ..optimize.config import DEFAULT_BUDGET
 from .options import add_execution_args, add_setup_args, json_object, spec_from
 
 
@@ -21,7 +21,8 @@ def add_episode_args(p) -> None:
                    help="s simulated before each episode's measured part and left out of the objective "
                         "(default: the task's; walk: a quarter gait cycle)")
     p.add_argument("--trials", type=int, default=1, help="reference variants averaged per evaluation (default 1)")
-    p.add_argument("--budget", type=int, default=300, help="number of evaluations, default design included (300)")
+    p.add_argument("--budget", type=int, default=DEFAULT_BUDGET,
+                   help=f"number of evaluations, default design included ({DEFAULT_BUDGET})")
     add_execution_args(p)
     p.add_argument("--objective", default=None, help="objective plugin (default: the task's)")
     p.add_argument("--weights", default=None, help="objective weights, comma-separated (the objective's own, see its README)")
@@ -47,10 +48,6 @@ def config(args, strategy: str, seed: int) -> dict:
         if args.trials <= 0:
             raise CodesignError("--trials must be > 0")
         spec.task_options["trials"] = args.trials
-    if args.duration is not None and args.duration <= 0:
-        raise CodesignError("--duration must be > 0")
-    if args.cycles is not None and args.cycles <= 0:
-        raise CodesignError("--cycles must be > 0")
     opts = json_object(getattr(args, "objective_options", None), "--objective-options")
     if args.weights:
         if "weights" in opts:
@@ -150,9 +147,7 @@ def run(args) -> int:
     else:
         if not args.out:
             raise CodesignError("--out DIR is required (or --resume DIR)")
-        if args.strategy not in STRATEGIES:
-            raise CodesignError(f"unknown strategy '{args.strategy}' (known: {', '.join(STRATEGIES)})")
-        args.budget = 300 if args.budget is None else args.budget
+        args.budget = DEFAULT_BUDGET if args.budget is None else args.budget
         cfg = config(args, args.strategy, args.seed)
         check_config(cfg)
         summary = run_optimization(args.out, cfg, show_progress=not args.quiet)

@@ -35,42 +35,20 @@ from ..progress import Progress
 from ..sim.executors import make_executor, one_line
 from . import pareto as mo
 from . import population as pop
+from .config import RunConfig
 from .evaluate import evaluate, get_objective, get_setup
 from .store import Store, code_version, coords_of, design_of, read_config, write_json_atomic
-from .strategies import STRATEGIES
 
 
-def check_config(cfg: dict) -> None:
-    if cfg.get("strategy") not in STRATEGIES:
-        raise CodesignError(f"unknown strategy '{cfg.get('strategy')}' (known: {', '.join(STRATEGIES)})")
-    b = cfg.get("budget")
-    if not isinstance(b, int) or isinstance(b, bool) or b <= 0:
-        raise CodesignError(f"--budget must be a positive integer, got {b!r}")
-    s1 = cfg.get("stage1_budget")
-    if s1 is not None:
-        if cfg.get("strategy") != "staged":
-            raise CodesignError("stage1_budget applies to the staged strategy only")
-        if not isinstance(s1, int) or isinstance(s1, bool) or s1 <= 0:
-            raise CodesignError(f"stage1_budget must be a positive integer, got {s1!r}")
-    w = cfg.get("workers")
-    if w is not None and (not isinstance(w, int) or w <= 0):
-        raise CodesignError(f"--workers must be a positive integer, got {w!r}")
-    st = cfg.get("step0")
-    if st is not None and not (isinstance(st, (int, float)) and 0 < st <= 0.5):
-        raise CodesignError(f"step0 must be within (0, 0.5] of each dimension's range, got {st!r}")
-    d = cfg.get("episode", {}).get("duration")
-    if d is not None and not (isinstance(d, (int, float)) and math.isfinite(d) and d > 0):
-        raise CodesignError(f"episode duration must be > 0 s, got {d!r}")
-    w = cfg.get("episode", {}).get("warmup")
-    if w is not None and not (isinstance(w, (int, float)) and math.isfinite(w) and w >= 0):
-        raise CodesignError(f"--warmup must be >= 0 s, got {w!r}")
-    pop.check_population(cfg.get("population"))
-    if cfg.get("pareto") is not None:
-        if cfg.get("strategy") == "staged":
-            raise CodesignError("--pareto cannot be combined with --strategy staged (its second stage starts "
-                                "from the single best design of the first); use co, control or structure")
-        name = cfg["objective"]
-        mo.resolve(cfg["pareto"], get_objective(name, cfg.get("objective_options")), name)
+def check_config(cfg) -> RunConfig:
+    """The configuration typed and checked (:class:`RunConfig`), then what needs the plugins: the
+    population's bodies and the Pareto terms against the objective."""
+    rc = cfg if isinstance(cfg, RunConfig) else RunConfig.from_dict(cfg)
+    pop.check_population(rc.population)
+    if rc.pareto is not None:
+        name = rc.objective or registry.default("objective")
+        mo.resolve(rc.pareto, get_objective(name, rc.objective_options), name)
+    return rc
 
 
 def dims_for(space, strategy: str) -> list[str]:
@@ -158,16 +136,15 @@ def _total(objective, res: dict, baseline: dict | None) -> float:
     return t if math.isfinite(t) else float(objective.penalty(0.0))
 
 
-def run_optimization(out_dir, config: dict | None = None, *, resume: bool = False,
+def run_optimization(out_dir, config: RunConfig | dict | None = None, *, resume: bool = False,
                      overrides: dict | None = None, show_progress: bool = True,
                      stream=None) -> dict:
     """Run (or resume) one optimization into ``out_dir``; returns the summary dict.
 
-    ``config``: spec (SetupSpec as dict), strategy, budget, workers, scheduler, seed, episode
-    (duration, t0, trials), objective, objective_options, and optionally pareto ({"terms": [...],
-    "reference": r}, :mod:`codesign.optimize.pareto`) and population ({"humans": [...], "combine":
-    "mean" | "worst"}, :mod:`codesign.optimize.population`).  With ``resume`` the config is read from
-    out_dir/run.json and ``overrides`` (budget, workers, scheduler) replace its entries."""
+    ``config``: a :class:`RunConfig` (:mod:`codesign.optimize.config`) or its run.json dict; pareto
+    is :mod:`codesign.optimize.pareto`'s, population :mod:`codesign.optimize.population`'s.  With
+    ``resume`` the config is read from out_dir/run.json and ``overrides`` (budget, workers,
+    scheduler) replace its entries."""
     out_dir = Path(out_dir)
     if resume:
         cfg = read_config(out_dir)
@@ -180,12 +157,10 @@ def run_optimization(out_dir, config: dict | None = None, *, resume: bool = Fals
         if (out_dir / "run.json").exists() or (out_dir / "evaluations.jsonl").exists():
             raise CodesignError(f"{out_dir} already holds a run; use --resume {out_dir} to continue it "
                                 "or choose another --out")
-        cfg = dict(config)
+        cfg = config.to_dict() if isinstance(config, RunConfig) else dict(config)
     if not cfg.get("objective"):          # a run.json written before runs stored it
         cfg["objective"] = registry.default("objective")
-    cfg.setdefault("objective_options", {})
-    cfg.setdefault("seed", 0)
-    check_config(cfg)
+    cfg = check_config(cfg).to_dict()
     executor = make_executor(cfg.get("workers"), cfg.get("scheduler"))   # fails fast on a bad scheduler
     try:
         return _run(out_dir, cfg, executor, resume, show_progress, stream)

@@ -1,0 +1,134 @@
+"""The run configuration (run.json), typed: what one optimization is, checked in one place.
+
+``RunConfig.from_dict`` reads run.json (or a command's options) into typed fields and checks them;
+``to_dict`` writes it back in run.json's layout, so runs stored before this type existed resume as
+they were.  Entries a run adds when it starts (``code_version``, ``design_names``, ``optimized``,
+``stages``) and any other key are kept in ``fixed``, untouched."""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+from ..errors import CodesignError
+from .strategies import STRATEGIES
+
+#: evaluations of ``codesign run`` / ``compare`` when no --budget is given (the default design included)
+DEFAULT_BUDGET = 300
+#: evaluations of ``codesign fit-human`` when no --budget is given (the start included)
+FIT_HUMAN_BUDGET = 2000
+
+
+def _positive_int(v, what: str) -> None:
+    if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
+        raise CodesignError(f"{what} must be a positive integer, got {v!r}")
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+@dataclasses.dataclass
+class EpisodeConfig:
+    """One evaluation's episodes: ``duration`` measured seconds per trial (None: ``cycles`` gait
+    cycles, else the task's default), after ``warmup`` simulated seconds left out of the cost (None:
+    the task's), from reference time ``t0``, over ``trials`` reference variants."""
+    duration: float | None = None
+    cycles: float | None = None
+    warmup: float | None = None
+    t0: float = 0.0
+    trials: int | None = 1
+    record_every: int | None = None
+
+    def check(self) -> None:
+        d, c, w = self.duration, self.cycles, self.warmup
+        if d is not None and not (_number(d) and d > 0):
+            raise CodesignError(f"episode duration must be > 0 s, got {d!r}")
+        if c is not None and not (_number(c) and c > 0):
+            raise CodesignError(f"--cycles must be > 0, got {c!r}")
+        if w is not None and not (_number(w) and w >= 0):
+            raise CodesignError(f"--warmup must be >= 0 s, got {w!r}")
+        if self.trials is not None:
+            _positive_int(self.trials, "--trials")
+        if self.record_every is not None:
+            _positive_int(self.record_every, "--record-every")
+
+
+_EPISODE_KEYS = ("duration", "cycles", "warmup", "t0", "trials", "record_every")
+
+
+@dataclasses.dataclass
+class RunConfig:
+    """One optimization: the setup (``spec``, a SetupSpec as a dict), the search (``strategy``,
+    ``budget``, ``seed``, ``step0``, ``stage1_budget``), the execution (``workers``, ``scheduler``),
+    the episodes, the objective, and the optional ``pareto`` / ``population`` variants."""
+    spec: dict
+    strategy: str = "co"
+    budget: int = DEFAULT_BUDGET
+    workers: int | None = None
+    scheduler: str | None = None
+    seed: int = 0
+    episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
+    objective: str | None = None
+    objective_options: dict = dataclasses.field(default_factory=dict)
+    step0: float | None = None
+    stage1_budget: int | None = None
+    pareto: dict | None = None
+    population: dict | None = None
+    command: str | None = None
+    #: entries fixed when the run started, and any other key of run.json, kept as they are
+    fixed: dict = dataclasses.field(default_factory=dict)
+
+    _OPTIONAL = ("step0", "stage1_budget", "pareto", "population", "command")
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "RunConfig":
+        if not isinstance(d, dict) or not isinstance(d.get("spec"), dict):
+            raise CodesignError("run configuration: expected an object with a 'spec' (the setup)")
+        known = {f.name for f in dataclasses.fields(cls)} - {"fixed", "episode"}
+        ep = d.get("episode") or {}
+        extra_ep = sorted(set(ep) - set(_EPISODE_KEYS))
+        if extra_ep:
+            raise CodesignError(f"run configuration: unknown episode entr{'y' if len(extra_ep) == 1 else 'ies'} "
+                                f"{', '.join(extra_ep)} (known: {', '.join(_EPISODE_KEYS)})")
+        kw = {k: d[k] for k in known if k in d}
+        kw["objective_options"] = dict(kw.get("objective_options") or {})
+        cfg = cls(**kw, episode=EpisodeConfig(**ep),
+                  fixed={k: v for k, v in d.items() if k not in known and k != "episode"})
+        cfg.check()
+        return cfg
+
+    def to_dict(self) -> dict:
+        """run.json's layout: the optional entries only when set, the episode as an object."""
+        out: dict[str, Any] = {"spec": self.spec, "strategy": self.strategy, "budget": self.budget,
+                               "workers": self.workers, "scheduler": self.scheduler, "seed": self.seed,
+                               "episode": dataclasses.asdict(self.episode), "objective": self.objective,
+                               "objective_options": self.objective_options}
+        if out["episode"]["record_every"] is None:
+            del out["episode"]["record_every"]
+        for k in self._OPTIONAL:
+            if getattr(self, k) is not None:
+                out[k] = getattr(self, k)
+        out.update(self.fixed)
+        return out
+
+    def check(self) -> None:
+        """Every entry valid (one-line CodesignError otherwise); the plugins named are checked when the
+        setup is built."""
+        if self.strategy not in STRATEGIES:
+            raise CodesignError(f"unknown strategy '{self.strategy}' (known: {', '.join(STRATEGIES)})")
+        _positive_int(self.budget, "--budget")
+        if self.stage1_budget is not None:
+            if self.strategy != "staged":
+                raise CodesignError("stage1_budget applies to the staged strategy only")
+            _positive_int(self.stage1_budget, "stage1_budget")
+        if self.workers is not None:
+            _positive_int(self.workers, "--workers")
+        if self.step0 is not None and not (_number(self.step0) and 0 < self.step0 <= 0.5):
+            raise CodesignError(f"step0 must be within (0, 0.5] of each dimension's range, got {self.step0!r}")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool):
+            raise CodesignError(f"--seed must be an integer, got {self.seed!r}")
+        self.episode.check()
+        if self.pareto is not None and self.strategy == "staged":
+            raise CodesignError("--pareto cannot be combined with --strategy staged (its second stage starts "
+                                "from the single best design of the first); use co, control or structure")
