@@ -1,6 +1,7 @@
 """Metrics on an episode record: pure numpy, no simulation, no plugin imports.
 
-A *record* is a mapping of arrays (written by :mod:`codesign.sim.rollout`; T = recorded steps): ``t`` (T,) s,
+A *record* is a mapping of arrays (written by :mod:`codesign.sim.rollout`; declared with shapes and units
+in :mod:`codesign.sim.record`; T = recorded steps): ``t`` (T,) s,
 ``human_q/human_qd/ref_q/ref_qd`` (T, J), ``device_q/device_qd/device_torque`` (T, P),
 ``axis_*/anchor_*`` (T, P, 3), ``act``/``muscle_force`` (T, M), ``strap_tension`` (T, S),
 ``grf`` (T, 2, 3) [right, left], ``aid`` (T, 6), ``joint_load`` (T, K, 6: intersegmental force and

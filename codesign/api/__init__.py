@@ -19,6 +19,8 @@ _EXPORTS = {
     "metabolics": ("codesign.analysis.metabolics", None),
     "line_distance_angle": ("codesign.analysis.metrics", "line_distance_angle"),
     "start_time": ("codesign.analysis.validate", "start_time"),
+    # the episode record's schema (key -> shape, unit, meaning, when)
+    "RECORD": ("codesign.sim.record", "RECORD"),
     # models, setups and stepping
     "compiled_human": ("codesign.sim.compose", "compiled_human"),
     "Setup": ("codesign.sim.setup", "Setup"),

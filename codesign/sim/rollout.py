@@ -5,7 +5,7 @@ Per recorded step (every ``record_every`` physics steps): human joint angles/vel
 reference, device joint angles/velocities/torques, muscle activations and forces, strap tensions,
 world axes/anchors of paired human/device joints, ground reaction force per foot, the balance aid,
 joint loads at hip/knee/ankle (intersegmental, and a joint contact estimate with the muscle forces
-that cross each joint), root position and velocity.  Keys are documented in codesign.metrics.
+that cross each joint), root position and velocity.  Keys, shapes and units: codesign.sim.record.
 """
 from __future__ import annotations
 
