@@ -188,7 +188,7 @@ def test_defaults_come_from_the_plugins():
 
 #: what a plugin may import from the core (codesign/api/__init__.py's docstring)
 PLUGIN_API = {"codesign", "codesign.interfaces", "codesign.errors", "codesign.humankit", "codesign.modeltools",
-              "codesign.progress", "codesign.registry", "codesign.api"}
+              "codesign.progress", "codesign.registry", "codesign.objectivekit", "codesign.api"}
 
 
 def test_plugins_use_only_the_plugin_api():

@@ -2,7 +2,7 @@
 
 A plugin may import from ``codesign`` the contracts and kits -- ``codesign`` (``hookimpl``),
 ``codesign.interfaces``, ``codesign.errors``, ``codesign.humankit``, ``codesign.modeltools``,
-``codesign.progress``, ``codesign.registry`` -- and the names below, from here.  Everything else in
+``codesign.progress``, ``codesign.registry``, ``codesign.objectivekit`` -- and the names below, from here.  Everything else in
 the core is internal and may change between versions; ``tests/test_architecture.py`` checks that
 the built-in plugins keep to this list, as a third-party one should.
 

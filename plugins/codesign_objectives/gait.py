@@ -27,6 +27,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from codesign.objectivekit import graded_penalty
 from codesign.api import metabolics, metrics
 from codesign.errors import CodesignError
 from codesign.interfaces import Objective
@@ -116,7 +117,7 @@ class Gait(Objective):
     def penalty(self, fraction_survived: float) -> float:
         # base 3000: above any walk's total (standing still costs 10 x 11^2 = 1210 in the speed term
         # alone, walking backwards at 0.3 m/s 1960), even after the distance credit of a failure
-        return self.graded_penalty(100.0, 30, fraction_survived)
+        return graded_penalty(100.0, 30, fraction_survived)
 
     def failure_total(self, terms, fraction_survived: float) -> float:
         try:

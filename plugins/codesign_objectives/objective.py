@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
+from codesign.objectivekit import graded_penalty, normalized_sum, term_value
 from codesign.api import metabolics, metrics
 from codesign.errors import CodesignError
 from codesign.interfaces import Objective
@@ -91,11 +92,11 @@ class HumanCentric(Objective):
         met = (metabolics.metabolic_cost(record, meta, self.metabolic_model, warmup=self.warmup)
                if "muscle_length" in record and meta.get("muscle_gainprm") else float("nan"))
         costs = {"C_kinematic": kin, "C_effort": eff, "C_interaction": inter, "C_support": sup, "C_metabolic": met}
-        return {**{k: self.term_value(v) for k, v in costs.items()},
-                **{name: self.term_value(aid[key]) for name, (key, _, _) in AID_DIAGNOSTICS.items()}}
+        return {**{k: term_value(v) for k, v in costs.items()},
+                **{name: term_value(aid[key]) for name, (key, _, _) in AID_DIAGNOSTICS.items()}}
 
     def total(self, terms: Mapping[str, float], baseline: Mapping[str, float] | None) -> float:
-        return self.normalized_sum(self.weights + (self.metabolic_weight,), TERMS, terms, baseline)
+        return normalized_sum(self.weights + (self.metabolic_weight,), TERMS, terms, baseline)
 
     def term_info(self) -> dict[str, tuple[str, str]]:
         return {**TERM_INFO, "C_interaction": (INTERACTION[self.interaction][0], "N")}
@@ -114,4 +115,4 @@ class HumanCentric(Objective):
     def penalty(self, fraction_survived: float) -> float:
         """Finite cost of a failed episode: penalty_scale x number of weights, plus up to
         penalty_scale more the less of the episode was survived."""
-        return self.graded_penalty(self.penalty_scale, len(self.weights), fraction_survived)
+        return graded_penalty(self.penalty_scale, len(self.weights), fraction_survived)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
+from codesign.objectivekit import graded_penalty, normalized_sum, term_value
 from codesign.api import metrics
 from codesign.errors import CodesignError
 from codesign.interfaces import Objective
@@ -95,12 +96,12 @@ class CollabHuman(Objective):
                "C_support": metrics.support_cost(record, meta, warmup=w)}
         for name, (key, _, _) in DIAGNOSTICS.items():
             out[name] = aid[key] if key in _AID else s.get(key, float("nan"))
-        return {k: self.term_value(v) for k, v in out.items()}
+        return {k: term_value(v) for k, v in out.items()}
 
     def total(self, terms: Mapping[str, float], baseline: Mapping[str, float] | None) -> float:
-        if self.term_value(terms.get("dropped")) > 0:
-            return self.penalty(self.term_value(terms.get("held_fraction")))
-        return self.normalized_sum(self.weights, TERMS, terms, baseline)
+        if term_value(terms.get("dropped")) > 0:
+            return self.penalty(term_value(terms.get("held_fraction")))
+        return normalized_sum(self.weights, TERMS, terms, baseline)
 
     def term_info(self) -> dict[str, tuple[str, str]]:
         return dict(TERM_INFO)
@@ -113,4 +114,4 @@ class CollabHuman(Objective):
     def penalty(self, fraction_survived: float) -> float:
         """Finite cost of a failed episode (fall, divergence, dropped box): penalty_scale x number of
         terms, plus up to penalty_scale more the less of the episode went well."""
-        return self.graded_penalty(self.penalty_scale, len(self.weights), fraction_survived)
+        return graded_penalty(self.penalty_scale, len(self.weights), fraction_survived)
