@@ -158,7 +158,6 @@ def test_core_names_no_plugin():
                ("codesign/sim/compose.py", "weld"),                                          # equality kind
                ("codesign/cli/validate.py", "tracking"), ("codesign/reports/report.py", "tracking"),
                ("codesign/cli/validate.py", "gait"), ("codesign/analysis/validate.py", "gait"),  # summary keys
-               ("codesign/reports/report.py", "support"),                                   # a report section
                ("codesign/rl/env.py", "policy"), ("codesign/rl/train.py", "policy")}       # rsl-rl's obs group
     found = set()
     for path in CORE.rglob("*.py"):

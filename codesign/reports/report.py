@@ -331,14 +331,14 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
     best_row = min(run["evals"], key=lambda e: e["total"])
     shown = {k: v for k, v in diag.items() if k in run["evals"][0].get("terms", {})}
     if shown:
-        numbers["support"] = {k: {"default": run["evals"][0]["terms"].get(k), "best": best_row["terms"].get(k)}
-                              for k in shown}
-        md += ["## External support (the human controller's balance aid)", "",
-               "What the aid did to the body in the default design's and the best design's evaluations "
-               "(recorded with every evaluation; `C_support` above is its cost).", "",
+        numbers["diagnostics"] = {k: {"default": run["evals"][0]["terms"].get(k), "best": best_row["terms"].get(k)}
+                                  for k in shown}
+        md += ["## Diagnostics", "",
+               "Quantities the objective records with every evaluation but weighs in no total "
+               "(its `diagnostic_info`), in the default design's and the best design's evaluations.", "",
                "| quantity | default | best |", "| --- | --- | --- |"]
         for k, (label, unit) in shown.items():
-            d, b = numbers["support"][k]["default"], numbers["support"][k]["best"]
+            d, b = numbers["diagnostics"][k]["default"], numbers["diagnostics"][k]["best"]
             md.append(f"| {label} ({unit}) | {_fmt(d)} | {_fmt(b)} |")
         md.append("")
     if cfg.get("pareto"):                 # a `codesign run --pareto` directory: its front
