@@ -217,3 +217,11 @@ def test_env_wears_a_device_and_pushes_through_the_one_step_path(legs):
     # without a device the same env builds and the device controller factory is refused alone
     with pytest.raises(CodesignError):
         MuscleWalkEnv(h, refs[:1], 1, robot_controller=_ConstantTorque)
+
+
+def test_observation_size_matches_the_observation(legs):
+    from codesign.rl.env import MuscleWalkEnv
+    h, refs = legs
+    env = MuscleWalkEnv(h, refs[:1], 1, seed=0)
+    obs = env.observer.observe(env.datas[0], env.tables[0], 0.0)
+    assert obs.shape == (env.observer.obs_dim,) == (env.num_obs,)

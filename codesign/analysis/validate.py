@@ -44,7 +44,7 @@ def start_time(ref, fraction: float) -> float:
     phase offset the task already gave the reference (file trials carry ``phase = i / trials``; adding
     ``i / trials`` of a period on top made trials i and i + trials/2 start at the same phase)."""
     period = float(getattr(ref, "period", 0.0) or 0.0)
-    return ((fraction - float(getattr(ref, "phase", 0.0))) % 1.0) * period
+    return ((fraction - float(ref.phase)) % 1.0) * period
 
 
 def trial_jobs(refs, design: dict, trials: int, cycles: float, warmup: float = 0.0) -> list[Job]:
@@ -88,7 +88,7 @@ def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, wo
     summary = {
         "human": spec.human, "device": spec.device, "human_controller": spec.human_controller,
         "reference": spec.task_options.get("reference") or "built-in normative gait",
-        "reference_variants": sorted({getattr(r, "name", "") for r in refs}),
+        "reference_variants": sorted({r.name for r in refs}),
         "trials": trials, "cycles": cycles, "fell_trials": int(sum(p["fell"] for p in per)),
         "joint_rms_rad": float(np.mean([p["joint_rms_rad"] for p in per])),
         "per_joint_rms_rad": {j: float(np.mean([p["per_joint_rms_rad"][j] for p in per])) for j in joints},

@@ -170,7 +170,7 @@ class Observer:
         self.keys = np.array([m.body(h.segment_map[s]).id for s in self.key_segments], int)
         self.push_bodies = [m.body(h.segment_map[s]).id for s in ("pelvis", "torso") if s in h.segment_map]
         self._tables: dict[int, RefTable] = {}
-        self.obs_dim = len(self.observe_parts_dummy())
+        self.obs_dim = self.observation_size()
 
     @staticmethod
     def _in_human(m, b, ctx) -> bool:
@@ -192,18 +192,14 @@ class Observer:
             self._tables[key]._ref = reference      # keep alive so id() stays unique
         return self._tables[key]
 
-    def observe_parts_dummy(self) -> np.ndarray:
-        d = mujoco.MjData(self.model)
-        mujoco.mj_forward(self.model, d)
-
-        class _T:   # zero table of the right shapes
-            pass
-        nt, nk = len(self.tracked), len(self.keys)
-        z = lambda: (np.zeros(nt), np.zeros(nt), np.zeros((nk, 3)), 0.9, np.zeros(3), 0.0)
-        t = _T()
-        t.at = lambda _t: z()
-        t.q_at = lambda _t: np.zeros(nt)
-        return self.observe(d, t, 0.0)
+    def observation_size(self) -> int:
+        """Length of :meth:`observe`'s vector: pelvis height, gravity, linear and angular velocity;
+        scalar joint positions and velocities; activation, length, velocity and force per muscle; key
+        bodies; tracked-joint errors per offset, their velocity errors, key-body errors, pelvis velocity
+        and height targets, the phase's sine and cosine."""
+        nt, nk, nm = len(self.tracked), len(self.keys), len(self.muscles)
+        return 1 + 3 + 3 + 3 + len(self.sq) + len(self.sd) + 4 * nm + 3 * nk \
+            + nt * len(self.cfg.ref_offsets) + nt + 3 * nk + 3 + 1 + 2
 
     # -- observation --------------------------------------------------------------------------
     def observe(self, data, table: RefTable, t: float) -> np.ndarray:
@@ -358,7 +354,7 @@ class MuscleWalkEnv(VecEnv):
 
     @episode_length_buf.setter
     def episode_length_buf(self, value):
-        self._ep_len = np.asarray(value.detach().cpu().numpy() if hasattr(value, "detach") else value, int).copy()
+        self._ep_len = self.torch.as_tensor(value).cpu().numpy().astype(int).copy()
 
     @property
     def num_obs(self) -> int:

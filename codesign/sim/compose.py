@@ -284,11 +284,11 @@ def _place_objects(comp: "Composition", data) -> None:
         data.qvel[da:da + 3] = obj.vel
     mujoco.mj_kinematics(m, data)
     targets = {e["coupling"].hand: data.site_xpos[m.site(e["site"]).id].copy()
-               for e in comp._couplings if e["coupling"].party == "device"}
+               for e in comp.couplings if e["coupling"].party == "device"}
     if targets and comp.device is not None:
         comp.device.reach(m, data, comp.prefix, targets)
         mujoco.mj_kinematics(m, data)
-    for e in comp._couplings:
+    for e in comp.couplings:
         c, p = e["coupling"], data.site_xpos[m.site(e["site"]).id]
         if c.party == "human":
             hb = m.body(e["body"]).id
@@ -316,8 +316,8 @@ def coupling_forces(comp: "Composition", data) -> np.ndarray:
     """Force (world, N) each coupling exerts on its object, one row per coupling: straps as the sum
     of their tensions along each strap (towards the hand), equalities from their constraint force."""
     m = comp.model
-    out = np.zeros((len(comp._couplings), 3))
-    for k, e in enumerate(comp._couplings):
+    out = np.zeros((len(comp.couplings), 3))
+    for k, e in enumerate(comp.couplings):
         if e["coupling"].party == "human":
             p = data.site_xpos[m.site(e["site"]).id]
             for tendon, hs in e["tendons"]:

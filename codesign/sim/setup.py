@@ -75,4 +75,4 @@ def describe(setup: Setup) -> dict[str, Any]:
     return {"human": setup.human.info(), "device": setup.spec.device, "interface": setup.spec.interface,
             "task": setup.spec.task, "human_controller": setup.spec.human_controller,
             "device_controller": getattr(setup.device_ctrl, "name", None),
-            "references": [getattr(r, "name", "reference") for r in setup.references]}
+            "references": [r.name for r in setup.references]}
