@@ -192,12 +192,10 @@ def default_stage1_budget(budget: int) -> int:
     return (int(budget) + 1) // 2
 
 
-def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, stream) -> dict:
-    wall0 = time.perf_counter()
-    spec = cfg["spec"]
-    setup = get_setup(spec)                    # names and bounds; unknown plugins fail here
-    objective = get_objective(cfg["objective"], cfg["objective_options"])
-    space = setup.space
+def _fix_episode(cfg: dict, setup, objective, resume: bool) -> dict:
+    """Fix in ``cfg`` (so run.json keeps them, and a resume too) what the run's start decides: the
+    episode's duration and warmup from the task, staged's stage-1 budget, the Pareto and population
+    defaults.  Returns the episode the workers run (the objective added)."""
     episode = dict(cfg["episode"])
     episode.update(objective=cfg["objective"], objective_options=cfg["objective_options"])
     if not episode.get("duration"):
@@ -216,12 +214,22 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
     if not resume and cfg.get("population"):
         cfg["population"] = {"humans": pop.check_humans(cfg["population"]["humans"]),
                              "combine": cfg["population"].get("combine", "mean")}
+    if cfg.get("population"):
+        episode["bodies"] = len(cfg["population"]["humans"])        # a worker keeps every body's setup
+    return episode
+
+
+def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, stream) -> dict:
+    wall0 = time.perf_counter()
+    spec = cfg["spec"]
+    setup = get_setup(spec)                    # names and bounds; unknown plugins fail here
+    objective = get_objective(cfg["objective"], cfg["objective_options"])
+    space = setup.space
+    episode = _fix_episode(cfg, setup, objective, resume)
     population, pareto = cfg.get("population"), cfg.get("pareto")
     bodies = pop.body_specs(spec, population)
     labels = [e["label"] for e in population["humans"]] if population else []
     combine = pop.combiner(population.get("combine", "mean")) if population else (lambda xs: xs[0])
-    if population:
-        episode["bodies"] = len(bodies)        # a worker keeps every body's setup
     plan = stage_plan(cfg)
     for name, _end in plan:
         if not dims_for(space, name):
@@ -382,20 +390,30 @@ def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, 
         bar.close()
 
     wall = time.perf_counter() - wall0
+    return _write_results(out_dir, cfg, space, rows, best, plan, stage_info, opt,
+                          {"wall_s": wall, "workers": workers, "evaluations_this_call": done_here,
+                           "evaluations_per_s": done_here / wall if wall > 0 else None})
+
+
+def _write_results(out_dir: Path, cfg: dict, space, rows: list[dict], best: dict, plan, stage_info: list,
+                   opt, timing: dict) -> dict:
+    """best.json, pareto.json (a Pareto run) and summary.json; returns the summary."""
+    population, pareto = cfg.get("population"), cfg.get("pareto")
     units = {d.name: d.unit for d in space.dims}
     write_json_atomic(out_dir / "best.json", {
         "design": {k: {"value": v, "unit": units[k]} for k, v in design_of(best).items()},
         "total": best["total"], "terms": best["terms"], "id": best["id"], "status": best["status"]})
     summary = {"n_evaluations": len(rows), "best_cost": best["total"], "default_cost": rows[0]["total"],
-               "best_id": best["id"], "wall_s": wall, "strategy": cfg["strategy"], "budget": budget,
-               "workers": workers, "evaluations_this_call": done_here,
-               "evaluations_per_s": done_here / wall if wall > 0 else None, "seed": seed,
+               "best_id": best["id"], "wall_s": timing["wall_s"], "strategy": cfg["strategy"],
+               "budget": int(cfg["budget"]), "workers": timing["workers"],
+               "evaluations_this_call": timing["evaluations_this_call"],
+               "evaluations_per_s": timing["evaluations_per_s"], "seed": int(cfg["seed"]),
                "failed": sum(r["status"] != "ok" for r in rows)}
     if len(plan) > 1:
         summary["stage1_budget"] = plan[0][1]
         summary["stages"] = stage_info
     if population:
-        summary["bodies"] = labels
+        summary["bodies"] = [e["label"] for e in population["humans"]]
         summary["population_combine"] = population.get("combine", "mean")
     if pareto:
         front = mo.front_rows(opt, rows)
