@@ -104,6 +104,58 @@ def test_positive_force_feedback_raises_soleus_excitation(setup):
     assert excitation(0.8, True) == pytest.approx(excitation(0.05, True), abs=1e-9)
 
 
+def _replayed(setup, row_updates, **params):
+    """The right soleus group's stimulation after a sensor row held longer than every delay."""
+    _, _, ctrl = _fresh(setup)
+    ctrl.p.update(params)
+    ctrl._phase, ctrl._n = None, 0
+    ctrl._buf[:] = 0.0
+    row = np.zeros(ctrl._buf.shape[1])
+    row[20 + 2 * len(GROUPS):] = 1.0                  # every group at its optimal fibre length
+    for k, v in row_updates.items():
+        row[k] = v
+    for _ in range(ctrl._nbuf + 2):
+        stim = ctrl.replay(row)
+    return float(stim[GROUPS.index("SOL")])
+
+
+def test_stance_stretch_reflex_excites_a_lengthened_soleus(setup):
+    """Length feedback: in stance the soleus group is excited in proportion to its stretch beyond
+    L_SOL0 (per optimal fibre length); not below it, and not in swing."""
+    sol_len = 20 + 2 * len(GROUPS) + GROUPS.index("SOL")
+    gains = dict(G_SOL=0.0, tone_SOL=0.05, K_SOL_L=4.0, L_SOL0=1.0, K_SOL_push=0.0)   # above the floor
+    stance = {0: 1.0, 1: 1.0}
+    long = _replayed(setup, {**stance, sol_len: 1.1}, **gains)
+    short = _replayed(setup, {**stance, sol_len: 0.95}, **gains)
+    assert long == pytest.approx(short + 4.0 * 0.1, abs=1e-9)
+    assert _replayed(setup, {sol_len: 1.1}, **gains) == pytest.approx(short, abs=1e-9)     # swing: no load
+
+
+def test_sensed_soleus_length_grows_with_dorsiflexion(setup):
+    """The stretch reflex's sensor: the soleus group's fibre length (in optimal lengths) is near 1 in
+    the standing pose and grows monotonically as the ankle dorsiflexes (soleus spans only the ankle)."""
+    m, d, ctrl = _fresh(setup, setup.human.default_pose())
+    ank = m.jnt_qposadr[setup.comp.ctx.human_joints["ankle_angle_r"]]
+    sign = setup.human.joint_sign("ankle_angle_r")
+    col = 20 + 2 * len(GROUPS) + GROUPS.index("SOL")
+    lengths = []
+    for deg in (-20, -10, 0, 10, 20):
+        d.qpos[ank] = sign * np.radians(deg)
+        mujoco.mj_forward(m, d)
+        lengths.append(ctrl._sense(d)[col])
+    assert 0.8 < lengths[2] < 1.3, lengths
+    assert np.all(np.diff(lengths) > 0), lengths
+
+
+def test_push_off_grows_as_the_stance_leg_goes_behind(setup):
+    """The push-off pathway: soleus excitation per rad of the stance leg behind alpha_push."""
+    gains = dict(G_SOL=0.0, tone_SOL=0.05, K_SOL_L=0.0, K_SOL_push=3.0, alpha_push=0.0)
+    stance = {0: 1.0, 1: 1.0}
+    behind = _replayed(setup, {**stance, 2: -0.2, 3: 0.2}, **gains)
+    ahead = _replayed(setup, {**stance, 2: 0.1, 3: -0.1}, **gains)
+    assert behind == pytest.approx(ahead + 3.0 * 0.2, abs=1e-9)
+
+
 def test_parameter_file_errors(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
