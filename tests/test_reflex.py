@@ -300,3 +300,15 @@ def test_imitation_start_lowers_the_excitation_error_it_reports(tmp_path):
     assert best <= start
     assert imitate.replay_loss(reflex, ctx, scratch, rows, target, values) == pytest.approx(best)
     assert imitate.replay_loss(reflex, ctx, scratch, rows, target, dict(P.START)) == pytest.approx(start)
+
+
+def test_set_parameters_changes_only_the_given_ones(tmp_path):
+    """A fit over some parameters (``free``) keeps the others at the loaded file's values."""
+    f = tmp_path / "p.json"
+    P.save(f, {**P.START, "G_VAS": 2.5, "K_TA": 3.0})
+    c = ReflexController(params=f, free=["K_TA"])
+    assert [d.name for d in c.parameter_space()] == ["K_TA"]
+    c.set_parameters({"K_TA": 4.0})
+    assert c.p["K_TA"] == 4.0 and c.p["G_VAS"] == 2.5
+    with pytest.raises(CodesignError, match="free"):
+        ReflexController(params=f, free=["nothing"])

@@ -23,7 +23,8 @@ Layers, evaluated every ``period_ms`` (4 ms by default; physics keeps its own st
 
 Parameters: ``params.py`` (names, bounds, conventions).  Options: ``speed`` (target m/s),
 ``params`` (a parameter file; default the fitted file shipped with the plugin, else the starting
-values; "start" for the starting values), ``period_ms``, ``delays_ms``, ``posture`` (the gains of
+values; "start" for the starting values), ``free`` (the parameters a fit searches, the others kept
+at their values; default all), ``period_ms``, ``delays_ms``, ``posture`` (the gains of
 the stretch reflexes that hold a full body's trunk and arms: ``POSTURE``), and ``fit_aid_nm``
 (default 0): a capped upright moment on the trunk for the first stages of a fit only
 (docs/reflex-human.md); at 0 nothing but muscles act.
@@ -67,10 +68,18 @@ class ReflexController(Controller):
     name = "reflex"
 
     def __init__(self, params=None, speed: float = 1.25, period_ms: float = 4.0,
-                 delays_ms=(5.0, 10.0, 20.0), fit_aid_nm: float = 0.0, posture=None, **unknown):
+                 delays_ms=(5.0, 10.0, 20.0), fit_aid_nm: float = 0.0, posture=None, free=None, **unknown):
         if unknown:
             raise CodesignError(f"reflex controller: unknown option(s) {', '.join(sorted(unknown))} "
-                                "(known: params, speed, period_ms, delays_ms, fit_aid_nm, posture)")
+                                "(known: params, speed, period_ms, delays_ms, fit_aid_nm, posture, free)")
+        if free is not None:
+            if not isinstance(free, (list, tuple)) or not free or not all(isinstance(n, str) for n in free):
+                raise CodesignError("reflex controller: free must be a non-empty list of parameter names")
+            bad = sorted(set(free) - set(P.NAMES))
+            if bad:
+                raise CodesignError(f"reflex controller: free names unknown parameter(s) {', '.join(bad[:5])}")
+        #: the parameters a fit searches (``parameter_space``); None: all
+        self.free = list(free) if free is not None else None
         self.posture = dict(POSTURE)
         if posture is not None:
             if not isinstance(posture, dict) or set(posture) - set(POSTURE):
@@ -111,10 +120,13 @@ class ReflexController(Controller):
 
     # -- the Controller contract --------------------------------------------------------------
     def parameter_space(self):
-        return P.dimensions(self.p)
+        dims = P.dimensions(self.p)
+        return dims if self.free is None else [d for d in dims if d.name in self.free]
 
     def set_parameters(self, values):
-        self.p.update(P.check({k: v for k, v in values.items() if k in P.NAMES}))
+        given = {k: v for k, v in values.items() if k in P.NAMES}
+        checked = P.check(given)                  # bounds; fills the others with starting values
+        self.p.update({k: checked[k] for k in given})   # only the given ones change
 
     def aid(self) -> np.ndarray:
         return self._aid.copy()
