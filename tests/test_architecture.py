@@ -61,15 +61,37 @@ def test_core_imports_no_plugin():
     assert not bad, bad
 
 
-def test_core_layers_import_downwards_only():
-    graph = _core_graph()
+def _upward(graph) -> list[tuple[str, str]]:
+    """(module, import) pairs that import a higher layer."""
     known = set(graph)
-    upward = []
-    for mod, imps in graph.items():
-        for imp in imps:
-            if imp in known and LAYERS[_layer(imp)] > LAYERS[_layer(mod)]:
-                upward.append((mod, imp))
-    assert not upward, upward
+    return [(mod, imp) for mod, imps in graph.items() for imp in imps
+            if imp in known and LAYERS[_layer(imp)] > LAYERS[_layer(mod)]]
+
+
+def test_core_layers_import_downwards_only():
+    assert not _upward(_core_graph())
+
+
+def test_layer_check_fails_on_an_upward_import():
+    """The check above is not vacuous: an analysis module importing the optimizer, or the simulation
+    importing the command line, is caught."""
+    graph = _core_graph()
+    broken = {**graph, "codesign.analysis.metrics": graph["codesign.analysis.metrics"] | {"codesign.optimize.store"},
+              "codesign.sim.rollout": graph["codesign.sim.rollout"] | {"codesign.cli.run"}}
+    assert set(_upward(broken)) == {("codesign.analysis.metrics", "codesign.optimize.store"),
+                                    ("codesign.sim.rollout", "codesign.cli.run")}
+
+
+def test_report_and_optimizer_read_runs_through_runfiles():
+    """The report reads runs through ``codesign.runfiles``, not the optimizer; ``optimize`` imports
+    only the pure analysis (metrics), not its simulating runners."""
+    graph = _core_graph()
+    assert not [i for m, imps in graph.items() if m.startswith("codesign.reports") for i in imps
+                if i.startswith("codesign.optimize")]
+    pure = {"codesign.analysis", "codesign.analysis.metrics", "codesign.analysis.metabolics",
+            "codesign.analysis.statistics", "codesign.analysis.forceplates", "codesign.analysis.gait"}
+    assert not [i for m, imps in graph.items() if m.startswith("codesign.optimize") for i in imps
+                if i.startswith("codesign.analysis") and i not in pure]
 
 
 def test_no_import_cycles_between_core_modules():
@@ -187,27 +209,42 @@ def test_defaults_come_from_the_plugins():
 
 #: what a plugin may import from the core (codesign/api/__init__.py's docstring)
 PLUGIN_API = {"codesign", "codesign.interfaces", "codesign.errors", "codesign.humankit", "codesign.modeltools",
-              "codesign.progress", "codesign.registry", "codesign.objectivekit", "codesign.api"}
+              "codesign.progress", "codesign.registry", "codesign.objectivekit", "codesign.runfiles", "codesign.api"}
 
 
 def test_plugins_use_only_the_plugin_api():
     """Built-in plugins import the contracts, the kits and ``codesign.api``, never the core's
     internals; the core does not import ``codesign.api`` (it is for plugins)."""
     from codesign import api
-    bad = []
-    for folder in ("humans", "robots", "tasks", "plugins"):
-        for path in (ROOT / folder).rglob("*.py"):
-            for node in ast.walk(ast.parse(path.read_text())):
-                mods = []
-                if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                    mods = [node.module]
-                elif isinstance(node, ast.Import):
-                    mods = [a.name for a in node.names]
-                for mod in mods:
-                    if mod.split(".")[0] == "codesign" and mod not in PLUGIN_API:
-                        bad.append((str(path.relative_to(ROOT)), mod))
-                if isinstance(node, ast.ImportFrom) and node.module == "codesign.api":
-                    for a in node.names:
-                        assert hasattr(api, a.name), (path, a.name)       # every name it asks for exists
+    bad = _plugin_api_violations([p for folder in ("humans", "robots", "tasks", "plugins")
+                                  for p in (ROOT / folder).rglob("*.py")], api)
     assert not bad, bad
     assert not [m for m, imps in _core_graph().items() if m != "codesign.api" and "codesign.api" in imps]
+
+
+def test_plugin_api_check_fails_on_an_internal_import(tmp_path):
+    """The plugin-API check is not vacuous: a plugin module importing the core's internals is caught."""
+    from codesign import api
+    bad = tmp_path / "plugin.py"
+    bad.write_text("from codesign.sim.rollout import muscle_meta\nimport codesign.optimize.engine\n"
+                   "from codesign.api import metrics\n")
+    found = _plugin_api_violations([bad], api, root=tmp_path)
+    assert found == [("plugin.py", "codesign.sim.rollout"), ("plugin.py", "codesign.optimize.engine")]
+
+
+def _plugin_api_violations(paths, api, root=ROOT) -> list[tuple[str, str]]:
+    bad = []
+    for path in paths:
+        for node in ast.walk(ast.parse(path.read_text())):
+            mods = []
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                mods = [node.module]
+            elif isinstance(node, ast.Import):
+                mods = [a.name for a in node.names]
+            for mod in mods:
+                if mod.split(".")[0] == "codesign" and mod not in PLUGIN_API:
+                    bad.append((str(path.relative_to(root)), mod))
+            if isinstance(node, ast.ImportFrom) and node.module == "codesign.api":
+                for a in node.names:
+                    assert hasattr(api, a.name), (path, a.name)       # every name it asks for exists
+    return bad

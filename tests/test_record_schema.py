@@ -27,3 +27,41 @@ def test_rollout_writes_exactly_the_declared_keys():
         assert np.shape(rec[k]) == shape, (k, np.shape(rec[k]), shape)
     # every declared shape names T first
     assert all(shape.startswith("(T") for shape, *_ in RECORD.values())
+
+
+def _record_reads(path) -> list[str]:
+    """String keys read from a variable named ``record`` / ``rec``: ``record["k"]``,
+    ``record.get("k")``, ``"k" in record``."""
+    import ast
+    from pathlib import Path
+    out = []
+    for n in ast.walk(ast.parse(Path(path).read_text())):
+        if isinstance(n, ast.Subscript) and isinstance(n.value, ast.Name) and n.value.id in ("record", "rec") \
+                and isinstance(n.slice, ast.Constant) and isinstance(n.slice.value, str):
+            out.append(n.slice.value)
+        elif isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute) and n.func.attr == "get" \
+                and isinstance(n.func.value, ast.Name) and n.func.value.id in ("record", "rec") \
+                and n.args and isinstance(n.args[0], ast.Constant):
+            out.append(n.args[0].value)
+        elif isinstance(n, ast.Compare) and len(n.ops) == 1 and isinstance(n.ops[0], (ast.In, ast.NotIn)) \
+                and isinstance(n.left, ast.Constant) and isinstance(n.comparators[0], ast.Name) \
+                and n.comparators[0].id in ("record", "rec"):
+            out.append(n.left.value)
+    return out
+
+
+def test_metrics_and_objectives_read_only_declared_keys():
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    files = [*(root / "codesign" / "analysis").glob("*.py"),
+             *[p for d in ("plugins", "tasks", "robots", "humans") for p in (root / d).rglob("*.py")]]
+    reads = {str(p.relative_to(root)): _record_reads(p) for p in files}
+    assert sum(map(len, reads.values())) > 50                 # the scan sees the metrics' reads
+    bad = {p: sorted({k for k in ks if not declared(k)}) for p, ks in reads.items()}
+    assert not {p: ks for p, ks in bad.items() if ks}
+
+
+def test_undeclared_key_is_caught(tmp_path):
+    f = tmp_path / "objective.py"
+    f.write_text('def terms(record, meta):\n    return record["grf"].sum() + record.get("hip_power", 0)\n')
+    assert [k for k in _record_reads(f) if not declared(k)] == ["hip_power"]

@@ -2,7 +2,8 @@
 
 A plugin may import from ``codesign`` the contracts and kits -- ``codesign`` (``hookimpl``),
 ``codesign.interfaces``, ``codesign.errors``, ``codesign.humankit``, ``codesign.modeltools``,
-``codesign.progress``, ``codesign.registry``, ``codesign.objectivekit`` -- and the names below, from here.  Everything else in
+``codesign.progress``, ``codesign.registry``, ``codesign.objectivekit``, ``codesign.runfiles`` --
+and the names below, from here.  Everything else in
 the core is internal and may change between versions; ``tests/test_architecture.py`` checks that
 the built-in plugins keep to this list, as a third-party one should.
 
@@ -32,8 +33,8 @@ _EXPORTS = {
     "setup_for": ("codesign.sim.jobs", "setup_for"),
     "make_executor": ("codesign.sim.executors", "make_executor"),
     "map_ordered": ("codesign.sim.executors", "map_ordered"),
-    "append_jsonl": ("codesign.optimize.store", "append_jsonl"),
-    "read_jsonl": ("codesign.optimize.store", "read_jsonl"),
+    "append_jsonl": ("codesign.runfiles", "append_jsonl"),
+    "read_jsonl": ("codesign.runfiles", "read_jsonl"),
     # the RL policy's environment pieces (torch)
     "EnvConfig": ("codesign.rl.env", "EnvConfig"),
     "Observer": ("codesign.rl.env", "Observer"),

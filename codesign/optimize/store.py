@@ -5,121 +5,12 @@ Reading tolerates a truncated last line (a run killed mid-write); reopening for 
 partial line off first so the file stays one valid JSON object per line."""
 from __future__ import annotations
 
-import json
-import math
 import os
-import subprocess
 from pathlib import Path
-from typing import Any
 
-from .. import __version__
 from ..errors import CodesignError
-
-RUN_FILE = "run.json"
-EVAL_FILE = "evaluations.jsonl"
-
-
-def code_version() -> str:
-    """codesign.__version__ plus the git commit of the source tree when there is one."""
-    commit = None
-    try:
-        r = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=Path(__file__).resolve().parent,
-                           capture_output=True, text=True, timeout=5)
-        if r.returncode == 0:
-            commit = r.stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return f"{__version__}+{commit}" if commit else __version__
-
-
-def _clean(x):
-    """JSON-safe: non-finite floats become null."""
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, bool) or x is None or isinstance(x, str):
-        return x
-    try:
-        f = float(x)
-    except (TypeError, ValueError):
-        return str(x)
-    if isinstance(x, int):
-        return x
-    return f if math.isfinite(f) else None
-
-
-def write_json_atomic(path: Path, data: Any) -> None:
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as fh:
-        json.dump(_clean(data), fh, indent=1)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
-def write_study(out_dir: Path, result: dict, table_md: str) -> None:
-    """A study script's ``results.json`` (atomically) and ``table.md`` in ``out_dir``; the table also
-    goes to stdout."""
-    out_dir = Path(out_dir)
-    write_json_atomic(out_dir / "results.json", result)
-    (out_dir / "table.md").write_text(table_md)
-    print(table_md)
-
-
-def design_of(row: dict) -> dict[str, float]:
-    """The named design values of a stored evaluation (rows written before 0.2.0 call it "vector")."""
-    return row["design"] if "design" in row else row["vector"]
-
-
-def coords_of(row: dict) -> list[float]:
-    """The optimizer's own coordinates of a stored evaluation (before 0.2.0: "x")."""
-    return row["coords"] if "coords" in row else row["x"]
-
-
-def read_config(run_dir: Path) -> dict:
-    p = Path(run_dir) / RUN_FILE
-    if not p.exists():
-        raise CodesignError(f"{run_dir} is not a run directory (no {RUN_FILE})")
-    try:
-        return json.loads(p.read_text())
-    except json.JSONDecodeError as exc:
-        raise CodesignError(f"{p} is not valid JSON: {exc.msg} at line {exc.lineno}") from None
-
-
-def append_jsonl(path: Path, row: dict) -> None:
-    """Append one JSON line and fsync it: once this returns, the row survives a kill -9."""
-    line = json.dumps(_clean(row), separators=(",", ":")) + "\n"
-    with open(path, "a") as fh:
-        fh.write(line)
-        fh.flush()
-        os.fsync(fh.fileno())
-
-
-def read_jsonl(path: Path) -> list[dict]:
-    """Every complete line of an append-only JSON-lines file; a truncated last line (a kill
-    mid-write) is ignored, a garbled line before it is an error."""
-    p = Path(path)
-    if not p.exists():
-        return []
-    rows = []
-    lines = p.read_bytes().split(b"\n")
-    for i, line in enumerate(lines):
-        if not line.strip():
-            continue
-        try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError:
-            if i >= len(lines) - 2:     # the last (possibly unterminated) line: a partial write
-                break
-            raise CodesignError(f"{p} line {i + 1} is not valid JSON (the store is damaged)") from None
-    return rows
-
-
-def read_evaluations(run_dir: Path) -> list[dict]:
-    """Every complete evaluation of a run directory (see :func:`read_jsonl`)."""
-    return read_jsonl(Path(run_dir) / EVAL_FILE)
+from ..runfiles import (EVAL_FILE, RUN_FILE, append_jsonl, code_version, coords_of, design_of,  # noqa: F401
+                        read_config, read_evaluations, read_jsonl, write_json_atomic, write_study)
 
 
 class Store:

@@ -29,7 +29,7 @@ import numpy as np
 from .. import registry
 from ..errors import CodesignError
 from ..interfaces import Controller
-from ..optimize.store import design_of, read_evaluations
+from ..runfiles import design_of, read_evaluations
 from ..sim.jobs import Job, keep_setups, run_jobs, setup_for
 from ..sim.rollout import rollout
 from ..sim.setup import SetupSpec
@@ -346,7 +346,7 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
         section, numbers["pareto"] = pareto_section(run, out, labels)
         md += section
     if cfg.get("population"):             # a `codesign run --humans` directory: each body's terms
-        from ..optimize.population import body_section
+        from .population_section import body_section
         section, numbers["population"] = body_section(run["evals"], cfg, labels)
         md += section
 
