@@ -176,7 +176,13 @@ def test_policy_is_the_evaluator_of_codesign_run(trained, tmp_path):
             "--workers", "2", "--duration", "0.3", "--warmup", "0", "--out", tmp_path / "run", "--quiet", timeout=300)
     rows = [json.loads(line) for line in (tmp_path / "run" / "evaluations.jsonl").read_text().splitlines()]
     assert len(rows) == 3 and all(r["status"] in ("ok", "fell") for r in rows)
-    assert len({r["worker"] for r in rows}) >= 1
+    import os
+    import socket
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["workers"] == 2
+    # evaluated in the pool's processes, not in the test's or the command's main process
+    assert all(r["worker"].startswith(socket.gethostname() + ":") for r in rows)
+    assert f"{socket.gethostname()}:{os.getpid()}" not in {r["worker"] for r in rows}
 
 
 class _ConstantTorque:

@@ -161,7 +161,7 @@ def test_walks_myolegs_with_bounded_aid(legs):
     aids = np.array(aids)
     assert np.abs(aids).max() > 0.0                 # the aid exists and is used ...
     assert np.sqrt(np.mean(np.sum(aids[:, :3] ** 2, 1))) < np.linalg.norm(caps[:3])   # ... within caps
-    assert ctrl.extras()["qp_iterations"] >= 0
+    assert 1 <= ctrl.extras()["qp_iterations"] <= ctrl.options["qp_iterations"]   # it solved, within its cap
 
 
 @pytest.mark.slow
