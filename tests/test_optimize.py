@@ -62,7 +62,9 @@ def test_run_store_and_determinism(tmp_path):
     ra, rb = check_store(tmp_path / "a", 5), check_store(tmp_path / "b", 5)
     assert [r["total"] for r in ra] == [r["total"] for r in rb]
     assert ra[0]["total"] == pytest.approx(4.0)            # the default design normalizes to sum(w): 4 terms
-    assert a["n_evaluations"] == 5 and a["best_cost"] == b["best_cost"] <= a["default_cost"]
+    assert a["n_evaluations"] == 5 and a["best_cost"] == b["best_cost"]
+    assert a["best_cost"] == min(r["total"] for r in ra) and a["default_cost"] == ra[0]["total"]
+    assert a["best_id"] == min(ra, key=lambda r: r["total"])["id"]
     best = json.loads((tmp_path / "a" / "best.json").read_text())
     assert set(best["design"]) == set(ra[0]["design"]) and {"value", "unit"} <= set(best["design"]["hip_Kpr"])
     run_cfg = json.loads((tmp_path / "a" / "run.json").read_text())
@@ -176,7 +178,17 @@ def test_kill_9_then_resume_budget_24(tmp_path):
                              timeout=240)
     assert 8 <= done < 24
     run_cli("run", "--resume", d, "--quiet")
-    check_store(d, 24)
+    resumed = check_store(d, 24)
+    # Against the same run uninterrupted: every evaluation stored before the kill is one the
+    # uninterrupted run makes too (same ask, same cost).  After the resume the two part: the asks in
+    # flight at the kill are lost and the fresh optimizer, told the stored rows in ask order, draws
+    # anew, so the remaining evaluations differ (a measured nondeterminism of resuming a 2-worker
+    # run; a 1-worker run resumes exactly, test_resume_after_kill).
+    ref = tmp_path / "ref"
+    run_cli("run", *FAST, "--budget", "24", "--workers", "2", "--out", ref, "--quiet", timeout=240)
+    straight = {(r["ask_index"], round(r["total"], 12)) for r in check_store(ref, 24)}
+    before = {(r["ask_index"], round(r["total"], 12)) for r in resumed if r["id"] < done}
+    assert before <= straight, before - straight
 
 
 def test_cma_starts_at_the_default_design():

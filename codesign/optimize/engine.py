@@ -220,179 +220,207 @@ def _fix_episode(cfg: dict, setup, objective, resume: bool) -> dict:
 
 
 def _run(out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, stream) -> dict:
-    wall0 = time.perf_counter()
-    spec = cfg["spec"]
-    setup = get_setup(spec)                    # names and bounds; unknown plugins fail here
-    objective = get_objective(cfg["objective"], cfg["objective_options"])
-    space = setup.space
-    episode = _fix_episode(cfg, setup, objective, resume)
-    population, pareto = cfg.get("population"), cfg.get("pareto")
-    bodies = pop.body_specs(spec, population)
-    labels = [e["label"] for e in population["humans"]] if population else []
-    combine = pop.combiner(population.get("combine", "mean")) if population else (lambda xs: xs[0])
-    plan = stage_plan(cfg)
-    for name, _end in plan:
-        if not dims_for(space, name):
-            raise CodesignError(f"strategy '{cfg['strategy']}' has no design dimensions on this device"
-                                + (f" (stage '{name}')" if len(plan) > 1 else ""))
-    opt_names = [n for n in space.names if any(n in dims_for(space, name) for name, _ in plan)]
-    u_default = space.normalize(space.default)
-    seed, budget = int(cfg["seed"]), int(cfg["budget"])
-    workers = executor.n_workers
-    version = code_version()
+    return _Search(out_dir, cfg, executor, resume, show_progress, stream).run()
 
-    store = Store(out_dir)
-    if resume:
-        store.repair()
-        rows = store.read()
-        write_json_atomic(out_dir / "run.json", {**cfg, "code_version": cfg.get("code_version", version)})
-    else:
-        cfg["code_version"] = version
-        cfg["design_names"] = list(space.names)
-        cfg["optimized"] = opt_names
-        if len(plan) > 1:
-            cfg["stages"] = [{"dims": name, "optimized": dims_for(space, name)} for name, _ in plan]
-        store.create(cfg)
-        rows = []
 
-    seen = {_vec_key(list(r["normalized"].values())) for r in rows}
-    next_id = max((r["id"] for r in rows), default=-1) + 1
-    batch = max((int(r.get("batch", 0)) for r in rows), default=-1) + 1
-    best = min(rows, key=lambda r: r["total"]) if rows else None
-    # the normalization baselines: the default design's terms, per body in a population run
-    baselines = ([b["terms"] for b in rows[0]["bodies"]] if population else [rows[0]["terms"]]) if rows else None
-    done_here = 0
-    bar = Progress(budget, f"run {cfg['strategy']}", unit="eval", stream=stream) if show_progress else None
-    stage_no = 0
-    stage_info = []
-    opt = None
+class _Search:
+    """One run: its setup and store (``__init__``), each stage's optimizer rebuilt from the store
+    (``_open_stage``, ``_replayed``), the ask-tell loop (``_ask_tell``), and each finished evaluation
+    stored and told (``_record``)."""
 
-    def submit(design) -> list:
+    def __init__(self, out_dir: Path, cfg: dict, executor, resume: bool, show_progress: bool, stream):
+        self.wall0 = time.perf_counter()
+        self.out_dir, self.cfg, self.executor = out_dir, cfg, executor
+        setup = get_setup(cfg["spec"])                    # names and bounds; unknown plugins fail here
+        self.objective = get_objective(cfg["objective"], cfg["objective_options"])
+        self.space = space = setup.space
+        self.episode = _fix_episode(cfg, setup, self.objective, resume)
+        population = self.population = cfg.get("population")
+        self.pareto = cfg.get("pareto")
+        self.bodies = pop.body_specs(cfg["spec"], population)
+        self.labels = [e["label"] for e in population["humans"]] if population else []
+        self.combine = pop.combiner(population.get("combine", "mean")) if population else (lambda xs: xs[0])
+        self.plan = plan = stage_plan(cfg)
+        for name, _end in plan:
+            if not dims_for(space, name):
+                raise CodesignError(f"strategy '{cfg['strategy']}' has no design dimensions on this device"
+                                    + (f" (stage '{name}')" if len(plan) > 1 else ""))
+        self.u_default = space.normalize(space.default)
+        self.seed, self.budget = int(cfg["seed"]), int(cfg["budget"])
+        self.workers = executor.n_workers
+        self.version = code_version()
+        self.store = store = Store(out_dir)
+        if resume:
+            store.repair()
+            self.rows = store.read()
+            write_json_atomic(out_dir / "run.json", {**cfg, "code_version": cfg.get("code_version", self.version)})
+        else:
+            cfg["code_version"] = self.version
+            cfg["design_names"] = list(space.names)
+            cfg["optimized"] = [n for n in space.names if any(n in dims_for(space, name) for name, _ in plan)]
+            if len(plan) > 1:
+                cfg["stages"] = [{"dims": name, "optimized": dims_for(space, name)} for name, _ in plan]
+            store.create(cfg)
+            self.rows = []
+        rows = self.rows
+        self.seen = {_vec_key(list(r["normalized"].values())) for r in rows}
+        self.next_id = max((r["id"] for r in rows), default=-1) + 1
+        self.batch = max((int(r.get("batch", 0)) for r in rows), default=-1) + 1
+        self.best = min(rows, key=lambda r: r["total"]) if rows else None
+        # the normalization baselines: the default design's terms, per body in a population run
+        self.baselines = ([b["terms"] for b in rows[0]["bodies"]] if population else [rows[0]["terms"]]) \
+            if rows else None
+        self.done_here = 0
+        self.bar = Progress(self.budget, f"run {cfg['strategy']}", unit="eval", stream=stream) \
+            if show_progress else None
+        self.stage_no = 0
+        self.stage_info: list[dict] = []
+        self.opt = None
+
+    # -- one evaluation -------------------------------------------------------------------------
+    def _submit(self, design) -> list:
         """One design's episodes: one job per body."""
-        return [executor.submit(evaluate, s, design, episode) for s in bodies]
+        return [self.executor.submit(evaluate, s, design, self.episode) for s in self.bodies]
 
-    def record(results, coords, unit, design, ask_index, b):
+    def _record(self, results, coords, unit, design, ask_index, b):
         """Store one finished evaluation (``results``: one per body): ``coords`` the optimizer's point
         (its dimensions only), ``unit`` the whole design in the normalized box, ``design`` the named
         values.  Returns what the optimizer is told: the total, or a Pareto run's loss vector."""
-        nonlocal next_id, best, baselines, done_here
-        if baselines is None:
-            baselines = [r["terms"] for r in results]
+        cfg, objective, population = self.cfg, self.objective, self.population
+        if self.baselines is None:
+            self.baselines = [r["terms"] for r in results]
+        baselines = self.baselines
         if population:
-            res = pop.merged(results, labels)
-            total, per_body = pop.total(objective, results, baselines, combine, _total)
+            res = pop.merged(results, self.labels)
+            total, per_body = pop.total(objective, results, baselines, self.combine, _total)
         else:
             res = results[0]
             total = _total(objective, res, baselines[0])
-        row = {"id": next_id, "design": design, "normalized": dict(zip(space.names, unit.tolist())),
+        row = {"id": self.next_id, "design": design, "normalized": dict(zip(self.space.names, unit.tolist())),
                "coords": list(map(float, coords)), "terms": res["terms"], "total": total, "status": res["status"],
                "reason": res["reason"], "survived": res.get("survived"), "wall_s": res["wall_s"],
-               "worker": res["worker"], "seed": seed, "strategy": cfg["strategy"], "batch": b,
-               "ask_index": ask_index, "code_version": version}
-        if len(plan) > 1:
-            row["stage"] = stage_no + 1
+               "worker": res["worker"], "seed": self.seed, "strategy": cfg["strategy"], "batch": b,
+               "ask_index": ask_index, "code_version": self.version}
+        if len(self.plan) > 1:
+            row["stage"] = self.stage_no + 1
         if population:
             row["bodies"] = pop.body_rows(population, results, per_body)
-        if pareto:
-            row["losses"] = mo.loss_vector(objective, results, baselines, pareto["terms"], combine)
-        store.append(row)
-        rows.append(row)
-        next_id += 1
-        done_here += 1
-        if best is None or total < best["total"]:
-            best = row
-        if bar is not None:
-            el = time.perf_counter() - wall0
-            bar.set(len(rows), f"best={best['total']:.4g} evals/s={done_here / el if el > 0 else 0:.3g}")
+        if self.pareto:
+            row["losses"] = mo.loss_vector(objective, results, baselines, self.pareto["terms"], self.combine)
+        self.store.append(row)
+        self.rows.append(row)
+        self.next_id += 1
+        self.done_here += 1
+        if self.best is None or total < self.best["total"]:
+            self.best = row
+        if self.bar is not None:
+            el = time.perf_counter() - self.wall0
+            self.bar.set(len(self.rows), f"best={self.best['total']:.4g} "
+                                         f"evals/s={self.done_here / el if el > 0 else 0:.3g}")
         return _told(row)
 
-    start = 0
-    for stage_no, (dims_name, end) in enumerate(plan):
-        last = stage_no == len(plan) - 1
-        stop = budget if last else min(end, budget)     # a budget below the stage boundary ends in stage 1
-        names = dims_for(space, dims_name)
-        idx = np.array([space.names.index(n) for n in names], int)
-        if stage_no == 0:
-            centre = u_default                      # CMA's mean: the default design
-        else:
-            # CMA's mean: the best design of the earlier stages (rows with id < start; ties: the
-            # first).  Rebuilt from the stored rows on resume, exactly as in an uninterrupted run.
-            prev = min((r for r in rows if r["id"] < start), key=lambda r: (r["total"], r["id"]))
-            centre = np.array([prev["normalized"][n] for n in space.names], float)
-            stage_info.append({"start_id": start, "from_id": prev["id"], "from_cost": prev["total"]})
-        mine = [r for r in rows if r["id"] >= start and (last or r["id"] < end)]
-        if len(rows) >= stop and not pareto:        # done earlier (a resumed run): no optimizer needed
-            start = end
-            if len(rows) < end:
-                break
-            continue
-        # (a finished Pareto run is replayed all the same: its front is the optimizer's)
-        opt = _make_optimizer(len(names), _stage_seed(seed, stage_no), workers, init=centre[idx],
-                              step0=cfg.get("step0"))
-        if pareto:
-            mo.tell_reference(opt, len(pareto["terms"]), pareto["reference"])
-        if stage_no == 0:
-            if rows:
-                _tell_value(opt, coords_of(rows[0]), _told(rows[0]))
-            next_ask = _replay(opt, mine[1:]) if len(mine) > 1 else 0
-        else:
-            _tell_value(opt, centre[idx], prev["total"])
-            next_ask = _replay(opt, mine) if mine else 0
+    # -- a stage: its optimizer rebuilt from the store, then asked and told ----------------------
+    def _open_stage(self, start: int):
+        """(the stage's dimension indices, CMA's mean in the whole normalized box, the row it starts
+        from: None in stage 1) of the current stage."""
+        names = dims_for(self.space, self.plan[self.stage_no][0])
+        idx = np.array([self.space.names.index(n) for n in names], int)
+        if self.stage_no == 0:
+            return idx, self.u_default, None                # CMA's mean: the default design
+        # CMA's mean: the best design of the earlier stages (rows with id < start; ties: the first).
+        # Rebuilt from the stored rows on resume, exactly as in an uninterrupted run.
+        prev = min((r for r in self.rows if r["id"] < start), key=lambda r: (r["total"], r["id"]))
+        centre = np.array([prev["normalized"][n] for n in self.space.names], float)
+        self.stage_info.append({"start_id": start, "from_id": prev["id"], "from_cost": prev["total"]})
+        return idx, centre, prev
 
-        def decode(coords, idx=idx):
-            """Optimizer coordinates -> (whole design normalized, named design); frozen dims at default."""
-            unit = u_default.copy()
-            unit[idx] = np.clip(np.asarray(coords, float), 0.0, 1.0)
-            v = np.clip(space.denormalize(unit), space.lower, space.upper)
-            return unit, dict(zip(space.names, v.tolist()))
+    def _replayed(self, idx, centre, prev, mine: list[dict]) -> int:
+        """A fresh optimizer for the stage, told what the store holds of it (the asks replayed batch by
+        batch); returns the next ask's index."""
+        opt = self.opt = _make_optimizer(len(idx), _stage_seed(self.seed, self.stage_no), self.workers,
+                                         init=centre[idx], step0=self.cfg.get("step0"))
+        if self.pareto:
+            mo.tell_reference(opt, len(self.pareto["terms"]), self.pareto["reference"])
+        if self.stage_no == 0:
+            if self.rows:
+                _tell_value(opt, coords_of(self.rows[0]), _told(self.rows[0]))
+            return _replay(opt, mine[1:]) if len(mine) > 1 else 0
+        _tell_value(opt, centre[idx], prev["total"])
+        return _replay(opt, mine) if mine else 0
 
-        if not rows:                                   # the baseline: the default design
-            x0 = u_default[idx]
-            unit, design = decode(x0)
-            told = record([_result(f) for f in submit(design)], x0, unit, design, None, 0)
-            seen.add(_vec_key(unit))
-            _tell_value(opt, x0, told)
-            batch = 1
+    def _decode(self, idx, coords):
+        """Optimizer coordinates -> (whole design normalized, named design); frozen dims at default."""
+        space = self.space
+        unit = self.u_default.copy()
+        unit[idx] = np.clip(np.asarray(coords, float), 0.0, 1.0)
+        v = np.clip(space.denormalize(unit), space.lower, space.upper)
+        return unit, dict(zip(space.names, v.tolist()))
 
-        while len(rows) < stop:
-            n = min(workers, stop - len(rows))
-            pending, slots = {}, []
+    def _ask_tell(self, idx, next_ask: int, stop: int) -> None:
+        """Batches of ``workers`` new designs (a design already evaluated is asked again), evaluated
+        in parallel and told as they finish, until ``stop`` evaluations are stored."""
+        opt, bodies = self.opt, self.bodies
+        while len(self.rows) < stop:
+            n = min(self.workers, stop - len(self.rows))
+            pending = {}
             for _ in range(n):
                 for _try in range(50):
                     c = opt.ask()
                     ai = next_ask
                     next_ask += 1
-                    unit, design = decode(c.value)
-                    if _vec_key(unit) not in seen:
+                    unit, design = self._decode(idx, c.value)
+                    if _vec_key(unit) not in self.seen:
                         break
                 else:
                     raise CodesignError("the optimizer keeps proposing evaluated designs; stopping")
-                seen.add(_vec_key(unit))
+                self.seen.add(_vec_key(unit))
                 slot = {"c": c, "unit": unit, "design": design, "ai": ai, "results": [None] * len(bodies),
                         "left": len(bodies)}
-                slots.append(slot)
-                for i, fut in enumerate(submit(design)):
+                for i, fut in enumerate(self._submit(design)):
                     pending[fut] = (slot, i)
-            for fut in executor.as_completed(list(pending)):
+            for fut in self.executor.as_completed(list(pending)):
                 slot, i = pending[fut]
                 slot["results"][i] = _result(fut)
                 slot["left"] -= 1
                 if slot["left"]:
                     continue                           # a body of this design still runs
                 c = slot["c"]
-                told = record(slot["results"], c.value, slot["unit"], slot["design"], slot["ai"], batch)
+                told = self._record(slot["results"], c.value, slot["unit"], slot["design"], slot["ai"], self.batch)
                 opt.tell(c, _loss(told))
-            batch += 1
-        start = end
-        if len(rows) < end:
-            break                                   # the budget ended inside this stage
-    if bar is not None:
-        bar.close()
+            self.batch += 1
 
-    wall = time.perf_counter() - wall0
-    return _write_results(out_dir, cfg, space, rows, best, plan, stage_info, opt,
-                          {"wall_s": wall, "workers": workers, "evaluations_this_call": done_here,
-                           "evaluations_per_s": done_here / wall if wall > 0 else None})
+    def run(self) -> dict:
+        start = 0
+        plan, rows = self.plan, self.rows
+        for self.stage_no, (_dims, end) in enumerate(plan):
+            last = self.stage_no == len(plan) - 1
+            stop = self.budget if last else min(end, self.budget)   # a budget below the boundary ends in stage 1
+            idx, centre, prev = self._open_stage(start)
+            mine = [r for r in rows if r["id"] >= start and (last or r["id"] < end)]
+            if len(rows) >= stop and not self.pareto:    # done earlier (a resumed run): no optimizer needed
+                start = end
+                if len(rows) < end:
+                    break
+                continue
+            # (a finished Pareto run is replayed all the same: its front is the optimizer's)
+            next_ask = self._replayed(idx, centre, prev, mine)
+            if not rows:                                   # the baseline: the default design
+                x0 = self.u_default[idx]
+                unit, design = self._decode(idx, x0)
+                told = self._record([_result(f) for f in self._submit(design)], x0, unit, design, None, 0)
+                self.seen.add(_vec_key(unit))
+                _tell_value(self.opt, x0, told)
+                self.batch = 1
+            self._ask_tell(idx, next_ask, stop)
+            start = end
+            if len(rows) < end:
+                break                                   # the budget ended inside this stage
+        if self.bar is not None:
+            self.bar.close()
+        wall = time.perf_counter() - self.wall0
+        return _write_results(self.out_dir, self.cfg, self.space, rows, self.best, plan, self.stage_info, self.opt,
+                              {"wall_s": wall, "workers": self.workers, "evaluations_this_call": self.done_here,
+                               "evaluations_per_s": self.done_here / wall if wall > 0 else None})
 
 
 def _write_results(out_dir: Path, cfg: dict, space, rows: list[dict], best: dict, plan, stage_info: list,
