@@ -29,7 +29,7 @@ import numpy as np
 
 from codesign import registry
 from codesign.analysis import metrics
-from codesign.analysis.heldout import run_trials
+from codesign.runners.heldout import run_trials
 from codesign.cli.options import json_object, run_study
 from codesign.errors import CodesignError
 from codesign.sim.jobs import setup_for

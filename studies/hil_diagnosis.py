@@ -33,7 +33,7 @@ from codesign import registry
 from codesign.analysis import metrics
 from codesign.analysis.metabolics import metabolic_rate
 from codesign.analysis.statistics import paired_change
-from codesign.analysis.validate import start_time
+from codesign.runners.validate import start_time
 from codesign.cli.options import json_object, run_study
 from codesign.errors import CodesignError
 from codesign.interfaces import MAJOR_JOINTS, Controller

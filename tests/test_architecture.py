@@ -12,7 +12,7 @@ from conftest import list_plugins_in_fresh_process
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ROOT / "codesign"
 #: layers of the core, lowest first; a module may import its own layer or lower ones only
-LAYERS = {"contracts": 0, "sim": 1, "analysis": 2, "rl": 2, "optimize": 3, "reports": 4, "cli": 5, "api": 5}
+LAYERS = {"contracts": 0, "sim": 1, "analysis": 2, "runners": 3, "rl": 4, "optimize": 5, "reports": 6, "cli": 7, "api": 8}
 
 
 def _layer(module: str) -> str:
@@ -83,15 +83,16 @@ def test_layer_check_fails_on_an_upward_import():
 
 
 def test_report_and_optimizer_read_runs_through_runfiles():
-    """The report reads runs through ``codesign.runfiles``, not the optimizer; ``optimize`` imports
-    only the pure analysis (metrics), not its simulating runners."""
+    """The report reads runs through ``codesign.runfiles``, not the optimizer; ``analysis`` is pure
+    (it imports no simulation), and ``optimize`` imports none of the simulating runners."""
     graph = _core_graph()
     assert not [i for m, imps in graph.items() if m.startswith("codesign.reports") for i in imps
                 if i.startswith("codesign.optimize")]
-    pure = {"codesign.analysis", "codesign.analysis.metrics", "codesign.analysis.metabolics",
-            "codesign.analysis.statistics", "codesign.analysis.forceplates", "codesign.analysis.gait"}
     assert not [i for m, imps in graph.items() if m.startswith("codesign.optimize") for i in imps
-                if i.startswith("codesign.analysis") and i not in pure]
+                if i.startswith("codesign.runners")]
+    # analysis is pure: functions of a record, nothing that simulates
+    assert not [i for m, imps in graph.items() if m.startswith("codesign.analysis") for i in imps
+                if i.startswith(("codesign.sim", "codesign.runners", "codesign.optimize"))]
 
 
 def test_no_import_cycles_between_core_modules():
@@ -179,7 +180,7 @@ def test_core_names_no_plugin():
     allowed = {("codesign/interfaces.py", "straps"), ("codesign/sim/compose.py", "straps"),   # Coupling.kind
                ("codesign/sim/compose.py", "weld"),                                          # equality kind
                ("codesign/cli/validate.py", "tracking"), ("codesign/reports/report.py", "tracking"),
-               ("codesign/cli/validate.py", "gait"), ("codesign/analysis/validate.py", "gait"),  # summary keys
+               ("codesign/cli/validate.py", "gait"), ("codesign/runners/validate.py", "gait"),  # summary keys
                ("codesign/rl/env.py", "policy"), ("codesign/rl/train.py", "policy")}       # rsl-rl's obs group
     found = set()
     for path in CORE.rglob("*.py"):

@@ -1,7 +1,7 @@
 """Paired held-out comparisons: fallen trials left out of pairs, percentages per trial."""
 import pytest
 
-from codesign.analysis.heldout import compare_conditions
+from codesign.runners.heldout import compare_conditions
 
 
 def rows(values, fell=()):

@@ -91,7 +91,7 @@ def test_alignment_trials_start_at_validates_phases():
     alignment trials must start where validate's do, so every trial starts at a different phase."""
     from types import SimpleNamespace
 
-    from codesign.analysis.validate import start_time, trial_jobs
+    from codesign.runners.validate import start_time, trial_jobs
     n = 4
     refs = [SimpleNamespace(period=1.2, phase=i / n) for i in range(n)]
     jobs = trial_jobs(refs, {}, trials=n, cycles=1.0)

@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from codesign.analysis.validate import recovery_time
+from codesign.runners.validate import recovery_time
 from conftest import run_cli
 
 
@@ -96,7 +96,7 @@ def test_start_phases_spread_evenly_whatever_the_reference_phase():
     """File trials carry phase i/trials already; validate's trial i must still start at phase i/trials
     (adding i/trials of a period on top made trials i and i + 5 of 10 start at the same phase)."""
     from types import SimpleNamespace
-    from codesign.analysis.validate import start_time
+    from codesign.runners.validate import start_time
     T, n = 1.2, 10
     for shifted in (True, False):
         refs = [SimpleNamespace(period=T, phase=(i / n if shifted else 0.0)) for i in range(n)]
@@ -109,7 +109,7 @@ def test_start_phases_spread_evenly_whatever_the_reference_phase():
 def test_validate_push_phases_start_together_and_push_at_spread_phases(tmp_path):
     """--phases: every trial starts at the reference's start; trial i's push comes (i mod phases) /
     phases of a period after the settle time."""
-    from codesign.analysis.validate import validate_push
+    from codesign.runners.validate import validate_push
     from codesign.sim.setup import SetupSpec
     spec = SetupSpec(human="myolegs", device=None, task="walk", human_controller="support")
     s = validate_push(spec, [60.0], 0.1, 2, tmp_path, settle=1.2, after=0.2, workers=1, phases=2)

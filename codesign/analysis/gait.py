@@ -23,7 +23,7 @@ NORMAL = {"speed_m_s": (1.2, 1.4), "cadence_steps_per_min": (100.0, 120.0), "ste
 def _strikes(record, meta, k: int) -> np.ndarray:
     if "grf" not in record or not np.size(record["grf"]):
         return np.zeros(0, int)
-    return metrics.heel_strikes(np.asarray(record["grf"])[:, k, 2], metrics._dt(record, meta))
+    return metrics.heel_strikes(np.asarray(record["grf"])[:, k, 2], metrics.sample_dt(record, meta))
 
 
 def _cycles(record, meta, side: str) -> list[tuple[int, int]]:

@@ -57,7 +57,7 @@ def after_warmup(record, meta, warmup: float) -> dict:
     return {k: (np.asarray(v)[keep] if np.ndim(v) and len(v) == len(t) else v) for k, v in record.items()}
 
 
-def _dt(record, meta) -> float:
+def sample_dt(record, meta) -> float:
     if meta.get("dt"):
         return float(meta["dt"])
     t = _time(record, meta)
@@ -246,7 +246,7 @@ def gait_cycles(record, meta, side: str = "r", *, threshold: float | None = None
     (boundaries at t0 + k*period).  ``kw`` goes to :func:`heel_strikes`."""
     i = {"r": 0, "l": 1}[side[0].lower()]
     if "grf" in record and np.size(record["grf"]):
-        hs = heel_strikes(np.asarray(record["grf"])[:, i, 2], _dt(record, meta), threshold, **kw)
+        hs = heel_strikes(np.asarray(record["grf"])[:, i, 2], sample_dt(record, meta), threshold, **kw)
         if len(hs) >= 2:
             return [(int(a), int(b)) for a, b in zip(hs[:-1], hs[1:])]
     period = period if period is not None else meta.get("period")

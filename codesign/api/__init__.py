@@ -19,7 +19,7 @@ _EXPORTS = {
     "metrics": ("codesign.analysis.metrics", None),
     "metabolics": ("codesign.analysis.metabolics", None),
     "line_distance_angle": ("codesign.analysis.metrics", "line_distance_angle"),
-    "start_time": ("codesign.analysis.validate", "start_time"),
+    "start_time": ("codesign.runners.validate", "start_time"),
     # the episode record's schema (key -> shape, unit, meaning, when)
     "RECORD": ("codesign.sim.record", "RECORD"),
     # models, setups and stepping

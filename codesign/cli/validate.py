@@ -49,7 +49,7 @@ def _s(x) -> str:
 
 
 def run(args) -> int:
-    from ..analysis.validate import validate_push, validate_tracking   # loads MuJoCo: only when run
+    from ..runners.validate import validate_push, validate_tracking   # loads MuJoCo: only when run
     if args.trials < 1:
         raise CodesignError("--trials must be >= 1")
     spec = spec_from(args)

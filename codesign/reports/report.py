@@ -9,7 +9,7 @@
 * held-out trials: the default and optimized designs (and, with ``reference_controller``, the
   optimized structure under another device controller, e.g. ``zero``) on ``trials`` start phases
   (all but trial 0 unseen by the optimizer), every objective term per trial and paired changes
-  (:mod:`codesign.analysis.heldout`);
+  (:mod:`codesign.runners.heldout`);
 * tracking validation (Fig. 4) and push recovery (Fig. 5) from ``codesign validate`` directories;
 * the optimized design beside the default, with units.
 Every number in report.md is also written to report.json (the test recomputes one from the store).
@@ -33,8 +33,9 @@ from ..runfiles import design_of, read_evaluations
 from ..sim.jobs import Job, keep_setups, run_jobs, setup_for
 from ..sim.rollout import rollout
 from ..sim.setup import SetupSpec
-from ..analysis import heldout, metrics
-from ..analysis.heldout import run_trials
+from ..analysis import metrics
+from ..runners import heldout
+from ..runners.heldout import run_trials
 
 PAIR_TYPES = ("hip", "ankle", "elbow")
 

@@ -18,8 +18,8 @@ import numpy as np
 from ..progress import Progress
 from ..sim.jobs import run_jobs, setup_for
 from ..sim.setup import SetupSpec
-from . import metrics
-from .statistics import paired_change
+from ..analysis import metrics
+from ..analysis.statistics import paired_change
 from .validate import trial_jobs
 
 

@@ -15,7 +15,7 @@ from ..progress import Progress
 from ..sim.jobs import Job, run_jobs, setup_for
 from ..sim.rollout import Push
 from ..sim.setup import SetupSpec
-from . import forceplates, gait, metrics
+from ..analysis import forceplates, gait, metrics
 
 FIGURE_JOINTS = ("hip_flexion", "knee_angle", "ankle_angle", "shoulder_elevation", "elbow_flexion")
 RECOVERY_THRESHOLD = 0.05   # rad, RMS over the major joints
