@@ -312,3 +312,17 @@ def test_set_parameters_changes_only_the_given_ones(tmp_path):
     assert c.p["K_TA"] == 4.0 and c.p["G_VAS"] == 2.5
     with pytest.raises(CodesignError, match="free"):
         ReflexController(params=f, free=["nothing"])
+
+
+def test_published_start_maps_song_conventions(tmp_path):
+    """MyoSuite's baseline in this controller's conventions: the swing target 69.1 deg from the
+    horizontal is a leg 20.9 deg ahead of the vertical; the TA threshold phi_ankle 78.1 deg is 11.9
+    deg of dorsiflexion; the file it writes loads."""
+    from codesign_reflex import published
+    p = published.myosuite_baseline()
+    assert np.degrees(p["alpha0"]) == pytest.approx(90 - (0.7035372 * 20 + 55), abs=1e-4)
+    assert np.degrees(p["ankle_tgt"]) == pytest.approx(90 - (0.9030468 * 20 + 60), abs=1e-4)
+    assert p["G_GAS"] == pytest.approx(3.237641 * 1.2, rel=1e-6) and p["K_SOL_L"] == 0.0
+    f = tmp_path / "myosuite.json"
+    assert published.main(["--out", str(f)]) == 0
+    assert ReflexController(params=f).p == pytest.approx(p)
