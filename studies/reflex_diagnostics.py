@@ -1,0 +1,122 @@
+"""Diagnostics of the reflex walker's failures (myolegs), each printing a small table:
+
+* ``frontal``: a parameter file walked with an external frontal-plane support on the pelvis (a
+  damper on the sideways pelvis speed, N per m/s, and a spring-damper on the trunk's roll, N m per
+  rad) at several strengths, from two start phases: if it still falls with the frontal plane held,
+  the sagittal gait fails too.  The support is a diagnostic only; it is never part of a fit.
+* ``starts``: the walk task's start states over one cycle of the built-in gait: the pelvis' forward
+  speed, the deepest foot-ground penetration at the reset, and the peak total foot load over the
+  first 50 ms with the unfitted reflexes (an episode that starts in the floor starts with a landing
+  transient).
+
+    python studies/reflex_diagnostics.py frontal --params FILE [--seconds 8]
+    python studies/reflex_diagnostics.py starts
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+
+import mujoco
+import numpy as np
+
+warnings.filterwarnings("ignore")
+from codesign.errors import CodesignError  # noqa: E402
+from codesign.humankit import fallen  # noqa: E402
+from codesign.sim.setup import Setup, SetupSpec  # noqa: E402
+
+SUPPORTS = ((0.0, 0.0), (300.0, 0.0), (0.0, 300.0), (300.0, 300.0), (1000.0, 1000.0))
+
+
+def _setup(params):
+    return Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
+                           human_controller_options={"params": params}, task_options={"trials": 1}))
+
+
+def walk_with_frontal_support(s, phase: float, seconds: float, k_lat: float, k_roll: float):
+    """(time walked before a fall or the end, distance) with the support of the given strengths."""
+    m, ctx, c = s.comp.model, s.comp.ctx, s.human_ctrl
+    d = mujoco.MjData(m)
+    s.comp.reset(d, s.references[0].pose(phase))
+    c.reset(ctx, d, 0.0)
+    pelvis = m.body(ctx.human.segment_map["pelvis"]).id
+    hip = [ctx.human_joints[f"hip_flexion_{x}"] for x in "rl"]
+    trunk = m.body(ctx.human.segment_map.get("torso", ctx.human.segment_map["pelvis"])).id
+    up0 = d.xmat[trunk].reshape(3, 3).T @ np.array([0.0, 0.0, 1.0])
+    root = m.joint(ctx.human.root_joint)
+    dof, body = int(root.dofadr[0]), int(root.bodyid[0])
+    x0 = d.qpos[:2].copy()
+    for k in range(int(round(seconds / m.opt.timestep))):
+        d.xfrc_applied[:] = 0.0
+        c(ctx, d, k * m.opt.timestep)
+        right = d.xanchor[hip[0]] - d.xanchor[hip[1]]
+        right[2] = 0.0
+        right /= np.linalg.norm(right)
+        fwd = np.cross([0.0, 0.0, 1.0], right)
+        d.xfrc_applied[pelvis, :3] += -k_lat * (d.qvel[dof:dof + 3] @ right) * right
+        up = d.xmat[trunk].reshape(3, 3) @ up0
+        w = d.xmat[body].reshape(3, 3) @ d.qvel[dof + 3:dof + 6]
+        d.xfrc_applied[pelvis, 3:] += (k_roll * (np.cross(up, [0.0, 0.0, 1.0]) @ fwd) - 0.1 * k_roll * (w @ fwd)) * fwd
+        mujoco.mj_step(m, d)
+        if fallen(ctx, d):
+            break
+    return round(float(d.time), 2), round(float(np.linalg.norm(d.qpos[:2] - x0)), 2)
+
+
+def frontal(params, seconds: float) -> list[dict]:
+    s = _setup(params)
+    rows = []
+    for k_lat, k_roll in SUPPORTS:
+        row = {"lateral_damping_n_per_mps": k_lat, "roll_stiffness_nm_per_rad": k_roll}
+        for ph in (0.0, 0.5):
+            row[f"walked_s_from_{ph}"], row[f"distance_m_from_{ph}"] = walk_with_frontal_support(
+                s, ph, seconds, k_lat, k_roll)
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return rows
+
+
+def starts(samples: int = 10) -> list[dict]:
+    s = _setup("start")
+    m, ctx, c = s.comp.model, s.comp.ctx, s.human_ctrl
+    d = mujoco.MjData(m)
+    ref = s.references[0]
+    rows = []
+    for t in np.arange(samples) * ref.period / samples:
+        s.comp.reset(d, ref.pose(float(t)))
+        depth = min((d.contact[i].dist for i in range(d.ncon)), default=0.0)
+        c.reset(ctx, d, float(t))
+        peak = 0.0
+        for k in range(int(round(0.05 / m.opt.timestep))):
+            c(ctx, d, float(t) + k * m.opt.timestep)
+            mujoco.mj_step(m, d)
+            mujoco.mj_forward(m, d)
+            peak = max(peak, float(np.sum(c._loads(d))))
+        row = {"t0_s": round(float(t), 3), "pelvis_speed_mps": round(float(ref.pose(float(t)).pelvis_velocities.get(
+            "pelvis_tx", float("nan"))), 3), "deepest_penetration_mm": round(-1000.0 * float(depth), 1),
+               "peak_foot_load_first_50ms_bw": round(peak, 2)}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="what", required=True)
+    f = sub.add_parser("frontal")
+    f.add_argument("--params", required=True)
+    f.add_argument("--seconds", type=float, default=8.0)
+    sub.add_parser("starts")
+    a = ap.parse_args(argv)
+    try:
+        frontal(a.params, a.seconds) if a.what == "frontal" else starts()
+    except CodesignError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
