@@ -31,6 +31,11 @@ def test_validate_tracking_writes_summary_and_figure(tmp_path):
         assert k in s
     assert s["trials"] == 2 and set(s["per_joint_rms_rad"]) >= {"hip_flexion_r", "knee_angle_l"}
     assert (tmp_path / "tracking.png").stat().st_size > 10_000
+    # the torso support holds the body up (no fall) and carries part of its weight (the legs are
+    # limp at its default tone), so its aid is a sizeable fraction of body weight, below one
+    assert s["fell_trials"] == 0
+    assert 0.2 < s["balance_aid_force_rms_bw"] < 1.0 and s["balance_aid_force_peak_bw"] >= s["balance_aid_force_rms_bw"]
+    assert 0.0 < s["joint_rms_rad"] < 1.0
 
 
 @pytest.mark.slow
@@ -39,8 +44,11 @@ def test_validate_push_writes_per_force(tmp_path):
             "--forces", "-50,50", "--duration", "0.1", "--workers", "2", "--out", tmp_path)
     s = json.loads((tmp_path / "summary.json").read_text())
     assert set(s["per_force"]) == {"-50.0", "50.0"}
-    assert all("recovery_mean_s" in r and "falls" in r for r in s["per_force"].values())
-    assert (tmp_path / "push_recovery.png").exists()
+    for r in s["per_force"].values():
+        assert r["falls"] == 0 and r["trials"] == 1                     # the support holds the body
+        assert r["recovery_mean_s"] is None or 0.0 <= r["recovery_mean_s"] <= 0.1 + 1e-9
+        assert r["peak_speed_dev_mps"] > 0.0                             # the push moved the pelvis
+    assert (tmp_path / "push_recovery.png").stat().st_size > 10_000
 
 
 @pytest.mark.parametrize("content,needle", [
