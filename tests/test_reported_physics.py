@@ -11,6 +11,7 @@ from codesign.sim.setup import Setup, SetupSpec
 from codesign.sim.stepper import Stepper
 
 
+@pytest.mark.slow
 def test_ground_and_aid_carry_body_weight_over_whole_strides():
     """Walking (tracking, myolegs): the mean of vertical GRF (both feet) + the aid's vertical force over
     whole right strides is the body weight (the centre of mass returns to the same height and speed
@@ -62,6 +63,7 @@ def test_force_plates_recover_a_known_body_weight_and_humps(tmp_path):
     assert out["cycles"].shape[1] == 101 and out["cycles"][:, 68:96].max() < 0.01   # swing: no force
 
 
+@pytest.mark.slow
 def test_device_torque_is_applied_and_work_is_its_integral():
     """OpenExo on myolegs with its own controller: at every step the recorded device torque (the
     pair's actuator force) times its gear is the generalized force MuJoCo applied at the device joint;
