@@ -326,3 +326,20 @@ def test_published_start_maps_song_conventions(tmp_path):
     f = tmp_path / "myosuite.json"
     assert published.main(["--out", str(f)]) == 0
     assert ReflexController(params=f).p == pytest.approx(p)
+
+
+def test_start_at_speed_sets_the_pelvis_speed_and_keeps_the_heading(setup):
+    """``start_at_speed``: every start moves at the target speed, in the reference's direction."""
+    m = setup.comp.model
+    ctx = setup.comp.ctx
+    dof = m.jnt_dofadr[m.joint(setup.human.root_joint).id]
+    for t0 in (0.0, 0.3):                       # the built-in gait moves at 1.42 and 0.52 m/s there
+        d = mujoco.MjData(m)
+        setup.comp.reset(d, setup.references[0].pose(t0))
+        v0 = d.qvel[dof:dof + 2].copy()
+        ReflexController(params="start", speed=1.2, start_at_speed=True).reset(ctx, d, t0)
+        v = d.qvel[dof:dof + 2]
+        assert np.hypot(*v) == pytest.approx(1.2, rel=1e-9)
+        assert np.dot(v, v0) / (np.linalg.norm(v) * np.linalg.norm(v0)) == pytest.approx(1.0, abs=1e-9)
+    with pytest.raises(CodesignError, match="start_at_speed"):
+        ReflexController(start_at_speed="yes")

@@ -23,7 +23,8 @@ Layers, evaluated every ``period_ms`` (4 ms by default; physics keeps its own st
 
 Parameters: ``params.py`` (names, bounds, conventions).  Options: ``speed`` (target m/s),
 ``params`` (a parameter file; default the fitted file shipped with the plugin, else the starting
-values; "start" for the starting values), ``free`` (the parameters a fit searches, the others kept
+values; "start" for the starting values), ``start_at_speed`` (start with the pelvis at ``speed``;
+default off), ``free`` (the parameters a fit searches, the others kept
 at their values; default all), ``period_ms``, ``delays_ms``, ``posture`` (the gains of
 the stretch reflexes that hold a full body's trunk and arms: ``POSTURE``), and ``fit_aid_nm``
 (default 0): a capped upright moment on the trunk for the first stages of a fit only
@@ -68,10 +69,18 @@ class ReflexController(Controller):
     name = "reflex"
 
     def __init__(self, params=None, speed: float = 1.25, period_ms: float = 4.0,
-                 delays_ms=(5.0, 10.0, 20.0), fit_aid_nm: float = 0.0, posture=None, free=None, **unknown):
+                 delays_ms=(5.0, 10.0, 20.0), fit_aid_nm: float = 0.0, posture=None, free=None,
+                 start_at_speed: bool = False, **unknown):
         if unknown:
             raise CodesignError(f"reflex controller: unknown option(s) {', '.join(sorted(unknown))} "
-                                "(known: params, speed, period_ms, delays_ms, fit_aid_nm, posture, free)")
+                                "(known: params, speed, period_ms, delays_ms, fit_aid_nm, posture, free, "
+                                "start_at_speed)")
+        if not isinstance(start_at_speed, bool):
+            raise CodesignError("reflex controller: start_at_speed must be true or false")
+        #: start every episode with the pelvis moving at ``speed`` (the reference's own speed
+        #: varies over its cycle, 0.52-1.42 m/s for the built-in gait): trials then differ in phase
+        #: and posture, not in how fast they start
+        self.start_at_speed = start_at_speed
         if free is not None:
             if not isinstance(free, (list, tuple)) or not free or not all(isinstance(n, str) for n in free):
                 raise CodesignError("reflex controller: free must be a non-empty list of parameter names")
@@ -208,6 +217,12 @@ class ReflexController(Controller):
         self._stim = np.full(2 * NG, PRE_STIM)
         self._extras = {"stance_r": float("nan"), "stance_l": float("nan"),
                         "load_r": float("nan"), "load_l": float("nan")}
+        if self.start_at_speed:
+            v = data.qvel[self._root_dof:self._root_dof + 2]
+            n = float(np.hypot(v[0], v[1]))
+            if n > 1e-6:
+                v *= self.speed / n             # the heading kept, the speed set (a view: in place)
+            mujoco.mj_forward(m, data)
         # the initial state's muscle activations: what the reflexes ask for in it (an episode that
         # starts mid-stride with every activation at zero drops the stance leg for ~40 ms)
         self(ctx, data, t0)
