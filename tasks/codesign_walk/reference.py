@@ -22,20 +22,37 @@ from codesign.interfaces import PELVIS_COORDS, Pose, Reference
 DEFAULT_HARMONICS = 8
 
 
-def design_matrix(tau: np.ndarray, period: float, harmonics: int, deriv: int = 0) -> np.ndarray:
-    """Rows ``[1, cos(w t), sin(w t), cos(2w t), sin(2w t), ...]`` (or their ``deriv``-th derivative)."""
-    tau = np.atleast_1d(np.asarray(tau, float))
+def _trig(tau: np.ndarray, period: float, harmonics: int) -> tuple[np.ndarray, np.ndarray]:
+    """cos(k w tau) and sin(k w tau), (len(tau), harmonics), the k-th column for harmonic k + 1."""
     w = 2.0 * np.pi / period
-    out = np.zeros((tau.size, 2 * harmonics + 1))
+    c = np.empty((tau.size, harmonics))
+    s = np.empty((tau.size, harmonics))
+    for k in range(1, harmonics + 1):
+        kw = k * w
+        c[:, k - 1], s[:, k - 1] = np.cos(kw * tau), np.sin(kw * tau)
+    return c, s
+
+
+def _design(c: np.ndarray, s: np.ndarray, period: float, deriv: int) -> np.ndarray:
+    """The design matrix of :func:`design_matrix` from precomputed cosines and sines."""
+    w = 2.0 * np.pi / period
+    harmonics = c.shape[1]
+    out = np.zeros((c.shape[0], 2 * harmonics + 1))
     out[:, 0] = 1.0 if deriv == 0 else 0.0
     for k in range(1, harmonics + 1):
         kw = k * w
-        c, s = np.cos(kw * tau), np.sin(kw * tau)
+        ck, sk = c[:, k - 1], s[:, k - 1]
         # d/dt cos = -kw sin, d/dt sin = kw cos; the pattern repeats every 4 derivatives
-        pair = [(c, s), (-s, c), (-c, -s), (s, -c)][deriv % 4]
+        pair = [(ck, sk), (-sk, ck), (-ck, -sk), (sk, -ck)][deriv % 4]
         out[:, 2 * k - 1] = pair[0] * kw ** deriv
         out[:, 2 * k] = pair[1] * kw ** deriv
     return out
+
+
+def design_matrix(tau: np.ndarray, period: float, harmonics: int, deriv: int = 0) -> np.ndarray:
+    """Rows ``[1, cos(w t), sin(w t), cos(2w t), sin(2w t), ...]`` (or their ``deriv``-th derivative)."""
+    tau = np.atleast_1d(np.asarray(tau, float))
+    return _design(*_trig(tau, period, harmonics), period, deriv)
 
 
 def fit_fourier(t: np.ndarray, y: np.ndarray, period: float, harmonics: int = DEFAULT_HARMONICS,
@@ -84,6 +101,7 @@ class PeriodicReference(Reference):
         object.__setattr__(self, "_mat", mat)
         object.__setattr__(self, "_harmonics", (width - 1) // 2)
         object.__setattr__(self, "_lo", np.array([self.lower.get(n, -np.inf) for n in names]))
+        object.__setattr__(self, "_trig_cache", [None, None])
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -120,8 +138,14 @@ class PeriodicReference(Reference):
         """Array (len(t), n_coordinates) of values or derivatives, offsets/speed/clips applied."""
         t = np.atleast_1d(np.asarray(t, float))
         tau = t + self.phase * self.period
-        raw = design_matrix(tau, self.period, self._harmonics, 0) @ self._mat.T
-        out = raw if deriv == 0 else design_matrix(tau, self.period, self._harmonics, deriv) @ self._mat.T
+        # the cosines and sines of the last times asked for are kept: a controller step asks for the
+        # values, velocities and accelerations at one time (the same numbers, computed once)
+        key = tau.tobytes()
+        if self._trig_cache[0] != key:
+            self._trig_cache[:] = [key, _trig(tau, self.period, self._harmonics)]
+        c, s = self._trig_cache[1]
+        raw = _design(c, s, self.period, 0) @ self._mat.T
+        out = raw if deriv == 0 else _design(c, s, self.period, deriv) @ self._mat.T
         names = self._names
         if "pelvis_tx" in names:
             i = names.index("pelvis_tx")
