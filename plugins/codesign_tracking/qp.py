@@ -54,6 +54,17 @@ from scipy.linalg import cho_factor, cho_solve
 from scipy.linalg.lapack import dpotrf, dpotrs
 
 
+def _clip(x, lo, hi):
+    """np.clip without its Python wrapper (the same numbers; the QP loop calls it thousands of times
+    per simulated second)."""
+    return np.minimum(np.maximum(x, lo), hi)
+
+
+def _nonzero(mask) -> np.ndarray:
+    """np.flatnonzero of a 1-D array, without its wrapper."""
+    return mask.nonzero()[0]
+
+
 @dataclasses.dataclass
 class QPResult:
     x: np.ndarray
@@ -124,8 +135,8 @@ class _LeastSquares:
     def _update(self, free):
         A, dinv = self.A, self.dinv
         if self.free is not None:
-            add = np.flatnonzero(free & ~self.free)
-            rem = np.flatnonzero(self.free & ~free)
+            add = _nonzero(free & ~self.free)
+            rem = _nonzero(self.free & ~free)
         if self.free is None or len(add) + len(rem) > self.m // 2:
             Af = A[:, free]
             self.S = np.eye(self.m) + (Af * dinv[free]) @ Af.T
@@ -154,7 +165,7 @@ class _LeastSquares:
 def _active_set(prob, lo, hi, x0, warm, max_iter, tol) -> QPResult:
     n = len(lo)
     at_lo, at_hi, fixed = _initial_sets(x0, warm, lo, hi)
-    x = np.clip(np.zeros(n) if x0 is None else np.asarray(x0, float), lo, hi)
+    x = _clip(np.zeros(n) if x0 is None else np.asarray(x0, float), lo, hi)
     x[at_lo] = lo[at_lo]
     x[at_hi] = hi[at_hi]
     single = False
@@ -173,19 +184,19 @@ def _active_set(prob, lo, hi, x0, warm, max_iter, tol) -> QPResult:
             np.maximum(ratio, 0.0, out=ratio)
             alpha = float(ratio.min(initial=np.inf))
             if alpha < 1.0:
-                idx = np.flatnonzero(free)
+                idx = _nonzero(free)
                 x_ratio = x.copy()
-                x_ratio[free] = np.clip(xf + alpha * p, lof, hif)
+                x_ratio[free] = _clip(xf + alpha * p, lof, hif)
                 if alpha > 0.0:
                     x_proj = x.copy()
-                    x_proj[free] = np.clip(target, lof, hif)
+                    x_proj[free] = _clip(target, lof, hif)
                 if alpha > 0.0 and prob.value(x_proj) < prob.value(x_ratio):
                     x = x_proj                       # projected full step: many bounds at once
                     hit_lo = idx[target <= lof]
                     hit_hi = idx[target >= hif]
                 else:
                     x = x_ratio                      # ratio test: the first bound(s) hit
-                    pos = np.flatnonzero(ratio <= alpha * (1 + 1e-12) + 1e-15)
+                    pos = _nonzero(ratio <= alpha * (1 + 1e-12) + 1e-15)
                     neg = p[pos] < 0
                     hit_lo, hit_hi = idx[pos[neg]], idx[pos[~neg]]
                     single = single or alpha == 0.0  # a released variable bounced straight back
@@ -250,14 +261,14 @@ def solve_box_lsq_dual(A, b, d, lo, hi, x0=None, warm=None, max_iter: int = 200,
     if warm is not None and not isinstance(warm, tuple) and np.shape(warm) == (m,):
         y = np.asarray(warm, float).copy()
     elif x0 is not None:
-        y = A @ np.clip(np.asarray(x0, float), lo, hi) - b
+        y = A @ _clip(np.asarray(x0, float), lo, hi) - b
     else:
         y = np.zeros(m)
     scale = tol * (1.0 + np.abs(b).max(initial=0.0))
 
     def primal(y):
         u = -(A.T @ y) * dinv
-        x = np.clip(u, lo, hi)
+        x = _clip(u, lo, hi)
         return x, u
 
     x, u = primal(y)
@@ -288,11 +299,11 @@ def _exact_step(A, b, d, lo, hi, y, u, s) -> float:
     root."""
     dw = -(A.T @ s)                      # = d * w
     w = dw / d
-    dphi0 = -dw @ np.clip(u, lo, hi) - s @ (b + y)
+    dphi0 = -dw @ _clip(u, lo, hi) - s @ (b + y)
     if dphi0 <= 0.0:
         return 0.0
     ss = s @ s
-    nz = np.flatnonzero(w)
+    nz = _nonzero(w)
     wz, uz = w[nz], u[nz]
     pos = wz > 0
     t_in = (np.where(pos, lo[nz], hi[nz]) - uz) / wz      # unclipped for t in (t_in, t_out)
