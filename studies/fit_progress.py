@@ -20,12 +20,16 @@ def progress(run: Path) -> dict:
         raise CodesignError(f"{run}: no evaluations stored")
     cfg = read_config(run)
     length = float(cfg["episode"]["duration"]) + float(cfg["episode"].get("warmup") or 0.0)
-    walked = np.array([float(r.get("survived") or 0.0) * length for r in rows])
+    # an evaluation walks its trials one after the other and stops at the first fall, and
+    # ``survived`` is the simulated time over all trials' length: times the trials, it is the time
+    # walked in all (the first trial's walk, unless that one was walked through)
+    trials = int(cfg["episode"].get("trials") or 1)
+    walked = np.array([float(r.get("survived") or 0.0) * length * trials for r in rows])
     cost = np.array([float(r["total"]) for r in rows])
     best = min(rows, key=lambda r: r["total"])
     marks = [n for n in (1, 10, 100, 250, 500, 1000, 2000, 4000, 6000, 10000) if n <= len(rows)] + [len(rows)]
     return {"run": str(run), "command": cfg.get("command"), "evaluations": len(rows),
-            "episode_s": length, "walked_s": walked.round(3).tolist(), "cost": cost.round(4).tolist(),
+            "episode_s": length, "trials": trials, "walked_s": walked.round(3).tolist(), "cost": cost.round(4).tolist(),
             "best_walked_s_at": {str(n): float(walked[:n].max()) for n in sorted(set(marks))},
             "walked_all": int((np.array([r["status"] for r in rows]) == "ok").sum()),
             "best": {"id": best["id"], "total": best["total"], "status": best["status"],
