@@ -27,8 +27,9 @@ class SetupSpec:
     device_controller_options: dict = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
-        if any(getattr(self, r) == DEFAULT for r in _ROLES):
+        missing = [r for r in _ROLES if getattr(self, r) == DEFAULT]
+        if missing:
             from .. import registry
-            for r in _ROLES:
-                if getattr(self, r) == DEFAULT:
-                    setattr(self, r, registry.default(r))
+            d = registry.defaults()               # asked once; a role no plugin names is an error
+            for r in missing:
+                setattr(self, r, d[r] if r in d else registry.default(r))

@@ -133,9 +133,8 @@ class ReflexController(Controller):
         return dims if self.free is None else [d for d in dims if d.name in self.free]
 
     def set_parameters(self, values):
-        given = {k: v for k, v in values.items() if k in P.NAMES}
-        checked = P.check(given)                  # bounds; fills the others with starting values
-        self.p.update({k: checked[k] for k in given})   # only the given ones change
+        # only the given ones change (a fit over some parameters keeps the others)
+        self.p.update(P.check({k: v for k, v in values.items() if k in P.NAMES}, fill=False))
 
     def aid(self) -> np.ndarray:
         return self._aid.copy()

@@ -27,7 +27,7 @@ NG = len(GROUPS)
 
 def record(human: str = "myolegs", seconds: float = 6.0, controller: str = "tracking", t0: float = 0.0):
     """(sensor rows, target group excitations, reflex controller, ctx, scratch data) of one episode."""
-    from codesign.api import Setup, SetupSpec, Stepper
+    from codesign.api import Setup, SetupSpec, Stepper, muscle_fibres
     s = Setup(SetupSpec(human=human, device=None, task="walk", human_controller=controller,
                         task_options={"trials": 1}))
     m, ctx, ctrl = s.comp.model, s.comp.ctx, s.human_ctrl
@@ -41,7 +41,7 @@ def record(human: str = "myolegs", seconds: float = 6.0, controller: str = "trac
     mujoco.mj_copyData(work, m, scratch)
     reflex.reset(ctx, work, t0)
     # F0-weighted mean excitation per group: the target the group's one stimulation should match
-    f0 = m.actuator_gainprm[ctx.human_actuators, 2]
+    f0 = muscle_fibres(m, ctx.human_actuators)["F0"]
     W = reflex._W * f0[None, :]
     W = W / np.maximum(W.sum(axis=1, keepdims=True), 1e-12)
     rows, target = [], []

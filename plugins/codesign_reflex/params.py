@@ -94,9 +94,10 @@ def dimensions(current=None) -> list[Dimension]:
     return [Dimension(n, u, lo, hi, cur[n], "human", doc) for n, u, lo, s, hi, doc in _TABLE]
 
 
-def check(values, source: str = "parameters") -> dict[str, float]:
-    """Every name known, every value a finite number within its bounds; missing names keep their
-    starting values.  One-line CodesignError otherwise."""
+def check(values, source: str = "parameters", fill: bool = True) -> dict[str, float]:
+    """Every name known, every value a finite number within its bounds; with ``fill``, missing names
+    keep their starting values (else only the given ones are returned).  One-line CodesignError
+    otherwise."""
     if not isinstance(values, dict):
         raise CodesignError(f"{source}: expected a JSON object of parameter values, got {type(values).__name__}")
     unknown = sorted(set(values) - set(NAMES))
@@ -104,7 +105,7 @@ def check(values, source: str = "parameters") -> dict[str, float]:
         raise CodesignError(f"{source}: unknown reflex parameter(s) {', '.join(unknown[:5])}"
                             f"{' ...' if len(unknown) > 5 else ''} (this controller has {len(NAMES)}: "
                             f"{NAMES[0]}, {NAMES[1]}, ...)")
-    out = dict(START)
+    out = dict(START) if fill else {}
     bounds = {r[0]: (r[2], r[4]) for r in _TABLE}
     for k, v in values.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):

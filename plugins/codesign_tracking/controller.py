@@ -37,7 +37,7 @@ from scipy.linalg.lapack import dpotrf, dpotrs
 from codesign.humankit import subtree_bodies
 from codesign.interfaces import MAJOR_JOINTS, CodesignError, Controller, SimContext
 
-from .qp import solve_box_lsq, solve_box_lsq_dual
+from .qp import clip, solve_box_lsq, solve_box_lsq_dual
 from .reference_cache import _XCOM, _XCOMV, _XFOOT, _XLEN, _XLOW, ReferenceCache
 
 try:  # BLAS threads fight over the two cores of a laptop-class machine; one is much faster here
@@ -465,16 +465,16 @@ class TrackingController(Controller):
 
     def _reachable(self, act):
         """Activation interval reachable in one step from ``act`` (MuJoCo muscle dynamics, Euler)."""
-        act = np.minimum(np.maximum(act, 0.0), 1.0)
+        act = clip(act, 0.0, 1.0)
         dt = self.dt
         lo = act - dt * act * (0.5 + 1.5 * act) / self.tau_d
         hi = act + dt * (1.0 - act) / (self.tau_a * (0.5 + 1.5 * act))
-        return np.minimum(np.maximum(lo, 0.0), 1.0), np.minimum(np.maximum(hi, 0.0), 1.0)
+        return clip(lo, 0.0, 1.0), clip(hi, 0.0, 1.0)
 
     def _excitation(self, act, target):
-        act = np.minimum(np.maximum(act, 0.0), 1.0)
+        act = clip(act, 0.0, 1.0)
         tau = np.where(target > act, self.tau_a * (0.5 + 1.5 * act), self.tau_d / (0.5 + 1.5 * act))
-        return np.minimum(np.maximum(act + (target - act) * tau / self.dt, 0.0), 1.0)
+        return clip(act + (target - act) * tau / self.dt, 0.0, 1.0)
 
     def _plan(self, p, t, a0, a_lo, a_hi, forward: bool):
         """Solve the QP at the state held in MjData ``p`` for time ``t``; returns u = [a, r]."""
@@ -542,7 +542,7 @@ class TrackingController(Controller):
         lo = np.concatenate((a_lo, self.u_lo[n_a:]))
         hi = np.concatenate((a_hi, self.u_hi[n_a:]))
         solve = solve_box_lsq_dual if self.options["qp"] == "dual" else solve_box_lsq
-        res = solve(At, bt, self.reg, lo, hi, x0=np.minimum(np.maximum(self._u, lo), hi), warm=self._warm,
+        res = solve(At, bt, self.reg, lo, hi, x0=clip(self._u, lo, hi), warm=self._warm,
                     max_iter=int(self.options["qp_iterations"]))
         self.timing["qp_iters"] += res.iterations
         self._warm = res.warm

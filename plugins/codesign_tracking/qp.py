@@ -54,9 +54,9 @@ from scipy.linalg import cho_factor, cho_solve
 from scipy.linalg.lapack import dpotrf, dpotrs
 
 
-def _clip(x, lo, hi):
+def clip(x, lo, hi):
     """np.clip without its Python wrapper (the same numbers; the QP loop calls it thousands of times
-    per simulated second)."""
+    per simulated second; the controller's activation bounds use it too)."""
     return np.minimum(np.maximum(x, lo), hi)
 
 
@@ -165,7 +165,7 @@ class _LeastSquares:
 def _active_set(prob, lo, hi, x0, warm, max_iter, tol) -> QPResult:
     n = len(lo)
     at_lo, at_hi, fixed = _initial_sets(x0, warm, lo, hi)
-    x = _clip(np.zeros(n) if x0 is None else np.asarray(x0, float), lo, hi)
+    x = clip(np.zeros(n) if x0 is None else np.asarray(x0, float), lo, hi)
     x[at_lo] = lo[at_lo]
     x[at_hi] = hi[at_hi]
     single = False
@@ -186,10 +186,10 @@ def _active_set(prob, lo, hi, x0, warm, max_iter, tol) -> QPResult:
             if alpha < 1.0:
                 idx = _nonzero(free)
                 x_ratio = x.copy()
-                x_ratio[free] = _clip(xf + alpha * p, lof, hif)
+                x_ratio[free] = clip(xf + alpha * p, lof, hif)
                 if alpha > 0.0:
                     x_proj = x.copy()
-                    x_proj[free] = _clip(target, lof, hif)
+                    x_proj[free] = clip(target, lof, hif)
                 if alpha > 0.0 and prob.value(x_proj) < prob.value(x_ratio):
                     x = x_proj                       # projected full step: many bounds at once
                     hit_lo = idx[target <= lof]
@@ -261,14 +261,14 @@ def solve_box_lsq_dual(A, b, d, lo, hi, x0=None, warm=None, max_iter: int = 200,
     if warm is not None and not isinstance(warm, tuple) and np.shape(warm) == (m,):
         y = np.asarray(warm, float).copy()
     elif x0 is not None:
-        y = A @ _clip(np.asarray(x0, float), lo, hi) - b
+        y = A @ clip(np.asarray(x0, float), lo, hi) - b
     else:
         y = np.zeros(m)
     scale = tol * (1.0 + np.abs(b).max(initial=0.0))
 
     def primal(y):
         u = -(A.T @ y) * dinv
-        x = _clip(u, lo, hi)
+        x = clip(u, lo, hi)
         return x, u
 
     x, u = primal(y)
@@ -299,7 +299,7 @@ def _exact_step(A, b, d, lo, hi, y, u, s) -> float:
     root."""
     dw = -(A.T @ s)                      # = d * w
     w = dw / d
-    dphi0 = -dw @ _clip(u, lo, hi) - s @ (b + y)
+    dphi0 = -dw @ clip(u, lo, hi) - s @ (b + y)
     if dphi0 <= 0.0:
         return 0.0
     ss = s @ s

@@ -101,7 +101,7 @@ class PeriodicReference(Reference):
         object.__setattr__(self, "_mat", mat)
         object.__setattr__(self, "_harmonics", (width - 1) // 2)
         object.__setattr__(self, "_lo", np.array([self.lower.get(n, -np.inf) for n in names]))
-        object.__setattr__(self, "_trig_cache", [None, None])
+        object.__setattr__(self, "_trig_cache", (None, None))
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -139,11 +139,14 @@ class PeriodicReference(Reference):
         t = np.atleast_1d(np.asarray(t, float))
         tau = t + self.phase * self.period
         # the cosines and sines of the last times asked for are kept: a controller step asks for the
-        # values, velocities and accelerations at one time (the same numbers, computed once)
+        # values, velocities and accelerations at one time (the same numbers, computed once).  One
+        # (key, value) tuple read and replaced whole, so threads sharing a reference cannot mix them.
         key = tau.tobytes()
-        if self._trig_cache[0] != key:
-            self._trig_cache[:] = [key, _trig(tau, self.period, self._harmonics)]
-        c, s = self._trig_cache[1]
+        cached = self._trig_cache
+        if cached[0] != key:
+            cached = (key, _trig(tau, self.period, self._harmonics))
+            object.__setattr__(self, "_trig_cache", cached)
+        c, s = cached[1]
         raw = _design(c, s, self.period, 0) @ self._mat.T
         out = raw if deriv == 0 else _design(c, s, self.period, deriv) @ self._mat.T
         names = self._names
