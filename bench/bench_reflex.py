@@ -1,9 +1,11 @@
 """Wall seconds per simulated second of the ``reflex`` human controller on myolegs, side by side in
 one run with raw ``mj_step`` of the same composed model:
 
-* raw: ``mj_step`` alone, replaying the excitations the reflex loop wrote (same model, same inputs);
+* raw: ``mj_step`` alone, replaying the excitations the reflex loop wrote (same model, same inputs;
+  open loop, so the replayed body takes another path once it diverges);
 * reflex loop: ``mj_step`` plus the controller's call every physics step (it computes every 4 ms);
-  the time inside the controller is also timed on its own;
+  the time inside the controller and inside ``mj_step`` are also timed on their own, so the
+  controller's overhead is also given on exactly the steps it controlled;
 * rollout: the whole episode path of every command (recording every 5 and every 10 steps, the
   fit's setting), whose recorder (contacts, joint loads by two RNE passes) costs more than the
   controller.
@@ -75,10 +77,11 @@ def main():
     opts = {"params": a.params} if a.params else {}
     s = Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
                         human_controller_options=opts, task_options={"trials": 1}))
-    res = {"raw": [], "loop": [], "ctrl_only": [], "rollout5": [], "rollout10": []}
+    res = {"raw": [], "phys_in_loop": [], "loop": [], "ctrl_only": [], "rollout5": [], "rollout10": []}
     for _ in range(max(1, a.repeat)):
         tp, tc, sim, log, starts = loop(s, a.seconds)
         res["loop"].append((tp + tc) / sim)
+        res["phys_in_loop"].append(tp / sim)
         res["ctrl_only"].append(tc / sim)
         res["raw"].append(raw(s, log, starts) / sim)
         for every in (5, 10):
@@ -93,6 +96,9 @@ def main():
     print(f"  raw mj_step (replayed excitations)   {best['raw']:.4f}")
     print(f"  mj_step + reflex controller          {best['loop']:.4f}   {best['loop'] / best['raw']:.2f}x raw")
     print(f"    of which the controller            {best['ctrl_only']:.4f}")
+    # the same steps' physics alone: the replay walks another trajectory (open loop), this one not
+    print(f"    of which mj_step                   {best['phys_in_loop']:.4f}   controller overhead on the "
+          f"same steps {(best['phys_in_loop'] + best['ctrl_only']) / best['phys_in_loop']:.2f}x")
     print(f"  rollout, recording every 5 steps     {best['rollout5']:.4f}   {best['rollout5'] / best['raw']:.2f}x raw")
     print(f"  rollout, recording every 10 steps    {best['rollout10']:.4f}   {best['rollout10'] / best['raw']:.2f}x raw")
     per_eval = best["rollout10"] * 12.0

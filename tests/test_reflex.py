@@ -343,3 +343,32 @@ def test_start_at_speed_sets_the_pelvis_speed_and_keeps_the_heading(setup):
         assert np.dot(v, v0) / (np.linalg.norm(v) * np.linalg.norm(v0)) == pytest.approx(1.0, abs=1e-9)
     with pytest.raises(CodesignError, match="start_at_speed"):
         ReflexController(start_at_speed="yes")
+
+
+_TICK_HASH = """
+import hashlib, sys, warnings
+warnings.filterwarnings("ignore")
+import numpy as np
+from codesign.sim.rollout import rollout
+from codesign.sim.setup import Setup, SetupSpec
+s = Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
+                    human_controller_options={"params": "start"}, task_options={"trials": 1}))
+rec, _ = rollout(s.comp, s.human_ctrl, None, 0.6, record_every=1)
+print(hashlib.sha256(np.ascontiguousarray(rec["excitation"]).tobytes()).hexdigest())
+"""
+
+
+def test_compiled_tick_is_its_python_source_bit_for_bit():
+    """numba compiles ``law.py`` with IEEE arithmetic: the episode's excitations are the same
+    bits as the same source run as plain Python (NUMBA_DISABLE_JIT)."""
+    import os
+    import subprocess
+    import sys
+    hashes = []
+    for disable in ("0", "1"):
+        env = {**os.environ, "NUMBA_DISABLE_JIT": disable}
+        out = subprocess.run([sys.executable, "-c", _TICK_HASH], env=env, capture_output=True, text=True,
+                             timeout=600)
+        assert out.returncode == 0, out.stderr[-2000:]
+        hashes.append(out.stdout.strip().splitlines()[-1])
+    assert hashes[0] == hashes[1]

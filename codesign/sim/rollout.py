@@ -93,6 +93,10 @@ class Recorder:
         if ctx.human_joints.get(LUMBAR_LOAD_JOINT) is not None:
             j = ctx.human_joints[LUMBAR_LOAD_JOINT]
             self.upper_loads.append(("lumbar", j, m.jnt_bodyid[j]))
+        every = self.loads + self.upper_loads
+        self._load_j = np.array([j for _, j, _ in every], int)
+        self._load_b = np.array([b for _, _, b in every], int)
+        self._load_root = m.body_rootid[self._load_b] if every else np.zeros(0, int)
         # world-placed devices and task objects: their own keys, only when present
         self.objects = [(name, m.body(body).id) for name, (_, body) in ctx.objects.items()]
         self.world_device = comp.device is not None and (
@@ -213,13 +217,16 @@ class Recorder:
         return interseg, self._wrenches(m, data)
 
     def _wrenches(self, m, data) -> np.ndarray:
-        out = np.zeros((len(self.loads) + len(self.upper_loads), 6))
-        for k, (_, j, b) in enumerate(self.loads + self.upper_loads):
-            torque, force = data.cfrc_int[b, :3], data.cfrc_int[b, 3:]
-            c = data.subtree_com[m.body_rootid[b]]
-            p = data.xanchor[j]
-            out[k, :3] = force
-            out[k, 3:] = torque + np.cross(c - p, force)
+        cf = data.cfrc_int[self._load_b]
+        force = cf[:, 3:]
+        r = data.subtree_com[self._load_root] - data.xanchor[self._load_j]
+        out = np.empty((len(self._load_b), 6))
+        out[:, :3] = force
+        # torque + r x force (np.cross's own formula, written out: ~10x cheaper on 3-vectors)
+        out[:, 3] = r[:, 1] * force[:, 2] - r[:, 2] * force[:, 1]
+        out[:, 4] = r[:, 2] * force[:, 0] - r[:, 0] * force[:, 2]
+        out[:, 5] = r[:, 0] * force[:, 1] - r[:, 1] * force[:, 0]
+        out[:, 3:] += cf[:, :3]
         return out
 
     def arrays(self) -> dict[str, np.ndarray]:

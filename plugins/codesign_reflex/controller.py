@@ -43,25 +43,19 @@ from codesign.humankit import subtree_bodies
 from codesign.api import muscle_fibres
 from codesign.interfaces import Controller, Pose
 
+from . import law as LAW
 from . import params as P
+from .law import LOAD_OFF, LOAD_ON, PRE_STIM  # noqa: F401  (the circuit's constants, re-exported)
 from .groups import GROUPS, assign
 
 #: the fitted parameters shipped with the plugin (``codesign fit-human`` writes such files)
 SHIPPED = Path(__file__).with_name("data") / "myolegs_walk.json"
-#: foot load (body weights) above which a foot counts as loaded (stance), below which as unloaded
-LOAD_ON, LOAD_OFF = 0.05, 0.02
-PRE_STIM = 0.01
 #: the posture reflex of the muscles outside the legs (a full body's trunk and arms): a stretch
 #: reflex on each muscle's length and lengthening speed, both in optimal fibre lengths (L0, L0/s),
 #: from its length in the standing pose, on a tonic stimulation
 POSTURE = {"tone": 0.02, "k_length": 4.0, "k_velocity": 0.3}
 G = {g: i for i, g in enumerate(GROUPS)}
 NG = len(GROUPS)
-_EDGES4 = np.arange(4)[None, :]
-
-
-def _stim(x: float) -> float:
-    return PRE_STIM if x < PRE_STIM else (1.0 if x > 1.0 else x)
 
 
 class ReflexController(Controller):
@@ -125,7 +119,6 @@ class ReflexController(Controller):
         else:
             self.p, self.provenance = P.load(params)
             self.provenance = {"file": str(params), **self.provenance}
-        self._extras: dict[str, float] = {}
 
     # -- the Controller contract --------------------------------------------------------------
     def parameter_space(self):
@@ -135,12 +128,20 @@ class ReflexController(Controller):
     def set_parameters(self, values):
         # only the given ones change (a fit over some parameters keeps the others)
         self.p.update(P.check({k: v for k, v in values.items() if k in P.NAMES}, fill=False))
+        self._pvec = self._param_vector()
+
+    def _param_vector(self) -> np.ndarray:
+        """The parameters as the compiled circuit reads them (``params.NAMES`` order)."""
+        return np.array([self.p[n] for n in P.NAMES], float)
 
     def aid(self) -> np.ndarray:
         return self._aid.copy()
 
     def extras(self) -> dict[str, float]:
-        return dict(self._extras)
+        if self._n == 0:
+            return {k: float("nan") for k in ("stance_r", "stance_l", "load_r", "load_l")}
+        st_r, st_l, load_r, load_l = self._info.tolist()
+        return {"stance_r": st_r, "stance_l": st_l, "load_r": load_r, "load_l": load_l}
 
     def reset(self, ctx, data, t0: float) -> None:
         m, h = ctx.model, ctx.human
@@ -165,6 +166,10 @@ class ReflexController(Controller):
         # normalized group fibre length: the F0-weighted mean of (length - tendon) / L0
         self._Wl = (W * f0[None, :]) / np.where(fsum > 0, fsum, 1.0)[:, None]
         self._LT, self._L0 = fibre["LT"], fibre["L0"]
+        # the same weights, one per grouped muscle, for the compiled tick (``law.groups``)
+        g = self._group_idx
+        self._w_force = self._W[g, self._grouped].copy()
+        self._w_len = self._Wl[g, self._grouped].copy()
         jmap = ctx.human_joints
 
         def jid(name):
@@ -212,10 +217,12 @@ class ReflexController(Controller):
         self._buf = np.zeros((self._nbuf, 20 + 4 * NG))
         self._n = 0          # ticks so far
         self._k = 0          # physics steps so far
-        self._phase = None   # set at the first tick from the state itself
+        self._phase = None   # set at the first tick from the state itself (LAW.PHASE flags)
         self._stim = np.full(2 * NG, PRE_STIM)
-        self._extras = {"stance_r": float("nan"), "stance_l": float("nan"),
-                        "load_r": float("nan"), "load_l": float("nan")}
+        self._pvec = self._param_vector()
+        self._info = np.zeros(4)           # stance and load (right, left) at the last tick
+        self._rates = np.zeros((3, 2))
+        self._lags = np.array(self._lag, np.int64)
         if self.start_at_speed:
             v = data.qvel[self._root_dof:self._root_dof + 2]
             n = float(np.hypot(v[0], v[1]))
@@ -233,55 +240,22 @@ class ReflexController(Controller):
 
     # -- sensors --------------------------------------------------------------------------------
     def _loads(self, data) -> np.ndarray:
-        if data.ncon == 0:
-            return np.zeros(2)
+        """Foot loads (right, left) in body weights, from the contacts' normal forces."""
+        out = np.zeros(2)
         con = data.contact
-        g = con.geom
-        side = np.maximum(self._geom_side[g[:, 0]], self._geom_side[g[:, 1]])
-        adr = con.efc_address
-        ok = (side >= 0) & (adr >= 0)
-        if not ok.any():
-            return np.zeros(2)
-        side, adr, dim = side[ok], adr[ok], con.dim[ok]
-        f = data.efc_force
-        if self._elliptic:
-            normal = f[adr]
-        elif (dim == 3).all():      # pyramidal cone: the normal force is the sum of the 4 edge forces
-            normal = f[adr[:, None] + _EDGES4].sum(axis=1)
-        else:                       # any other contact dimension: 2 (dim - 1) edges
-            rows = adr[:, None] + np.arange(6)[None, :]
-            mask = np.arange(6)[None, :] < np.maximum(2 * (dim[:, None] - 1), 1)
-            normal = (f[np.where(mask, rows, adr[:, None])] * mask).sum(axis=1)
-        return np.bincount(side, normal, minlength=2) / self._bw
+        LAW.loads(out, con.geom, con.efc_address, con.dim, data.efc_force, self._geom_side,
+                  self._elliptic, self._bw)
+        return out
 
     def _sense(self, data) -> np.ndarray:
+        """Sense into the ring buffer's current row (what a tick does first); returns the row."""
         row = self._buf[self._n % self._nbuf]
-        hips = data.xanchor[self._hip_j]
-        ank = data.xanchor[self._ank_j]
-        right = hips[0] - hips[1]
-        right[2] = 0.0
-        right /= max(1e-9, math.hypot(right[0], right[1]))
-        fwd = np.array([-right[1], right[0], 0.0])      # up x right
-        leg = ank - hips
-        down = -leg[:, 2]
+        LAW.sense(row, data.xanchor, self._hip_j, self._ank_j, data.qpos, self._qadr, self._qsign,
+                  data.xmat[self._trunk], self._trunk_up, data.qvel, self._root_dof,
+                  data.xpos[self._pelvis], self._half_width)
         row[0:2] = self._loads(data)
-        row[2:4] = np.arctan2(leg @ fwd, down)
-        lat = leg @ right
-        row[4] = math.atan2(lat[0], down[0])
-        row[5] = math.atan2(-lat[1], down[1])
-        row[6:12] = data.qpos[self._qadr] / self._qsign        # hip r l, knee r l, ankle r l
-        u = data.xmat[self._trunk].reshape(3, 3) @ self._trunk_up
-        row[12] = math.atan2(u @ fwd, u[2])
-        row[13] = math.atan2(u @ right, u[2])
-        v = data.qvel[self._root_dof:self._root_dof + 3]
-        row[14] = v @ fwd
-        row[15] = v @ right
-        pel = data.xpos[self._pelvis]
-        # pelvis offset towards each side over the other (stance) foot, minus half the hip width
-        row[16] = (pel - ank[1]) @ right - self._half_width
-        row[17] = (ank[0] - pel) @ right - self._half_width
-        row[20:20 + 2 * NG] = self._W @ (-data.actuator_force[self._muscles])
-        row[20 + 2 * NG:] = self._Wl @ ((data.actuator_length[self._muscles] - self._LT) / self._L0)
+        LAW.groups(row, data.actuator_force, data.actuator_length, self._muscles, self._grouped,
+                   self._group_idx, self._w_force, self._w_len, self._LT, self._L0)
         return row
 
     def _delayed(self, lag: int) -> np.ndarray:
@@ -318,9 +292,20 @@ class ReflexController(Controller):
         self._k += 1
         if k % self._every:
             return
-        self._sense(data)
-        self._law()
-        data.ctrl[self._ctrl_grouped] = self._stim[self._group_idx]
+        init = self._phase is None
+        if init:
+            self._phase = np.zeros((2, len(LAW.PHASE)), np.int8)
+        con = data.contact
+        LAW.tick(self._buf, self._n, self._lags, self._tick_dt, self._pvec, self.speed, self._phase,
+                 init, self._stim, self._info, self._rates,
+                 data.xanchor, self._hip_j, self._ank_j, data.qpos, self._qadr, self._qsign,
+                 data.xmat[self._trunk], self._trunk_up, data.qvel, self._root_dof,
+                 data.xpos[self._pelvis], self._half_width,
+                 con.geom, con.efc_address, con.dim, data.efc_force, self._geom_side, self._elliptic,
+                 self._bw, data.actuator_force, data.actuator_length, self._muscles, self._grouped,
+                 self._group_idx, self._w_force, self._w_len, self._LT, self._L0,
+                 data.ctrl, self._ctrl_grouped)
+        self._n += 1
         if self._others.size:
             self._posture(data)
 
@@ -338,141 +323,23 @@ class ReflexController(Controller):
         """The stimulations (22: right groups, then left) for a recorded sensor row, as one tick
         would compute them after ``reset``: how ``fit.py`` fits the reflexes to a recorded gait."""
         self._buf[self._n % self._nbuf] = row
+        self._pvec = self._param_vector()     # ``p`` may have been edited in place
         self._law()
         return self._stim
 
     def _law(self) -> None:
-        """The reflex circuits on the delayed sensor rows: updates the phases and ``self._stim``."""
+        """The reflex circuits (``law.py``) on the delayed sensor rows: updates the phases and
+        ``self._stim``."""
         ls, lm, ll = self._lag
-        # plain floats from here on: scalar arithmetic on numpy scalars is several times slower
-        S, M, L = self._delayed(ls).tolist(), self._delayed(lm).tolist(), self._delayed(ll).tolist()
-        dS = self._rate(ls, slice(2, 4)).tolist()   # leg angle rates
-        dK = self._rate(lm, slice(8, 10)).tolist()  # knee rates
-        dT = self._rate(ls, slice(12, 14)).tolist() # trunk pitch, roll rates
+        S, M, L = self._delayed(ls), self._delayed(lm), self._delayed(ll)
+        dS = self._rate(ls, slice(2, 4))   # leg angle rates
+        dK = self._rate(lm, slice(8, 10))  # knee rates
+        dT = self._rate(ls, slice(12, 14)) # trunk pitch, roll rates
         self._n += 1
-        p = self.p
-        load = S[0:2]
         if self._phase is None:
-            self._phase = [self._initial_phase(load[s], S[2 + s]) for s in (0, 1)]
-        # supraspinal layer (long delay): placement targets
-        v_err = L[14] - self.speed
-        a_tgt = p["alpha0"] + p["c_v"] * v_err
-        v_out = (L[15], -L[15])
-        af_tgt = [p["alpha_f0"] + p["c_fv"] * v_out[s] + p["c_fd"] * L[16 + s] for s in (0, 1)]
-        contact = [self._contact(s, load[s]) for s in (0, 1)]
-        sw_init = [False, False]
-        if contact[0] and contact[1]:
-            trail = 0 if (S[2] - a_tgt) < (S[3] - a_tgt) else 1
-            sw_init[trail] = True
-        stim = [PRE_STIM] * (2 * NG)
-        for s in (0, 1):
-            ph = self._update_phase(s, contact[s], S[2 + s], dS[s], M[8 + s], a_tgt, p)
-            c = 1 - s
-            st, sw = ph["st"], ph["sw"]
-            sw0 = st and sw_init[s]
-            st_st = st and not sw0
-            load_c = min(load[c], 1.0)
-            ld = min(load[s], 1.0)
-            alpha, dalpha = S[2 + s], dS[s]
-            theta = S[12] - p["theta_tgt"]
-            dtheta = dT[0]
-            roll = S[13] if s == 0 else -S[13]      # trunk leaning towards this leg's side > 0
-            droll = dT[1] if s == 0 else -dT[1]
-            knee, dknee, ankle = M[8 + s], dK[s], L[10 + s]
-            F = M[20 + s * NG:20 + (s + 1) * NG]
-            FL = L[20 + s * NG:20 + (s + 1) * NG]
-            LL = L[20 + (2 + s) * NG:20 + (3 + s) * NG]     # group fibre lengths (L0), long delay
-            LM = M[20 + (2 + s) * NG:20 + (3 + s) * NG]     # the same, knee delay
-            e_a = a_tgt - alpha                      # > 0: the leg is behind its placement target
-            e_f = af_tgt[s] - S[4 + s]
-            swing_w = (load_c if sw0 else 0.0) + (1.0 if sw else 0.0)
-            keep = (1.0 if st_st else 0.0) + ((1.0 - load_c) if sw0 else 0.0)
-            hold_l = 1.0 if ph["hold_l"] else 0.0
-            # hip, sagittal: trunk PD in stance, placement PD in swing, hold before landing
-            glu3 = ld * max(p["Kp_trunk_ext"] * theta + p["Kd_trunk_ext"] * dtheta, 0.0) if st else 0.0
-            hfl3 = ld * max(-p["Kp_trunk_flx"] * theta - p["Kd_trunk_flx"] * dtheta, 0.0) if st else 0.0
-            hfl6 = swing_w * max(p["Kp_swing_hfl"] * e_a - p["Kd_swing_hfl"] * dalpha, 0.0)
-            glu6 = swing_w * max(-p["Kp_swing_glu"] * e_a + p["Kd_swing_glu"] * dalpha, 0.0)
-            hfl10 = hold_l * max(p["K_hold_hip"] * e_a, 0.0)
-            glu10 = hold_l * max(-p["K_hold_hip"] * e_a, 0.0)
-            # hip, frontal: pelvis roll in stance, frontal placement in swing
-            hab3 = ld * (p["tone_HAB"] + max(p["Kp_roll_hab"] * -roll + p["Kd_roll_hab"] * -droll, 0.0)) if st else 0.0
-            had3 = ld * max(p["Kp_roll_had"] * roll + p["Kd_roll_had"] * droll, 0.0) if st else 0.0
-            hab6 = swing_w * max(p["Kp_swing_hab"] * e_f, 0.0)
-            had6 = swing_w * max(-p["Kp_swing_had"] * e_f, 0.0)
-            # hamstrings: trunk share in stance, braking near the target in swing
-            ham9 = (1.0 if ph["stop_l"] else 0.0) * max(p["K_HAM_stop"] * (alpha - (a_tgt - p["alpha_delta"])), 0.0)
-            ham = p["r_HAM_GLU"] * glu3 + ham9
-            # knee
-            off = max(p["knee_off_st"] - knee, 0.0)  # > 0: the stance knee close to extension
-            vas = keep * (p["G_VAS"] * F[G["VAS"]] - p["K_VAS_knee"] * off
-                          + p["K_VAS_L"] * max(LM[G["VAS"]] - p["L_VAS0"], 0.0)) \
-                + hold_l * max(p["K_hold_vas"] * (knee - p["knee_tgt"]), 0.0)
-            rf = keep * p["G_RF"] * F[G["RF"]] \
-                + (1.0 if ph["hold_k"] else 0.0) * max(p["Kd_RF_hold"] * dknee, 0.0)
-            flex_w = (load_c if sw0 else 0.0) + (1.0 if ph["flex_k"] else 0.0)
-            bfsh = keep * p["K_BFSH_knee"] * off \
-                + flex_w * max(p["K_BFSH_flex"] * (p["knee_sw_tgt"] - knee) + p["Kd_BFSH_alpha"] * dalpha, 0.0) \
-                + max(p["G_BFSH_HAM"] * (ham9 - p["HAM0"]), 0.0) \
-                + hold_l * max(p["K_hold_bfsh"] * (p["knee_tgt"] - knee), 0.0)
-            # ankle
-            # stance plantarflexors: positive force feedback plus a stretch (length) reflex, which
-            # gives the ankle a stable stance equilibrium where force feedback alone runs away
-            # and push-off driven by the leg angle: excited once the stance leg is behind ``alpha_push``
-            push = max(p["alpha_push"] - alpha, 0.0)
-            sol = p["G_SOL"] * FL[G["SOL"]] + p["K_SOL_L"] * max(LL[G["SOL"]] - p["L_SOL0"], 0.0) \
-                + p["K_SOL_push"] * push if st else 0.0
-            gas = p["G_GAS"] * FL[G["GAS"]] + p["K_GAS_L"] * max(LL[G["GAS"]] - p["L_GAS0"], 0.0) \
-                + p["K_GAS_push"] * push if st else 0.0
-            ta = max(p["K_TA"] * (p["ankle_tgt"] - ankle), 0.0) - (p["G_TA_SOL"] * sol if st else 0.0)
-            o = s * NG
-            stim[o + G["HAB"]] = _stim(PRE_STIM + hab3 + hab6)
-            stim[o + G["HAD"]] = _stim(PRE_STIM + had3 + had6)
-            hip0, ank0 = p["tone_hip"], p["tone_SOL"]
-            stim[o + G["HFL"]] = _stim(hip0 + hfl3 + hfl6 + hfl10)
-            stim[o + G["GLU"]] = _stim(hip0 + glu3 + glu6 + glu10)
-            stim[o + G["HAM"]] = _stim(hip0 + ham)
-            stim[o + G["RF"]] = _stim(PRE_STIM + rf)
-            stim[o + G["VAS"]] = _stim(p["tone_VAS"] + vas)
-            stim[o + G["BFSH"]] = _stim(PRE_STIM + bfsh)
-            stim[o + G["GAS"]] = _stim(ank0 + gas)
-            stim[o + G["SOL"]] = _stim(ank0 + sol)
-            stim[o + G["TA"]] = _stim(PRE_STIM + ta)
-        self._stim = np.array(stim)
-        self._extras = {"stance_r": float(self._phase[0]["st"]), "stance_l": float(self._phase[1]["st"]),
-                        "load_r": float(load[0]), "load_l": float(load[1])}
+            self._phase = np.zeros((2, len(LAW.PHASE)), np.int8)
+            for s in (0, 1):
+                LAW.initial_phase(self._phase, s, S[s], S[2 + s], self.p["alpha0"])
+        LAW.law(S, M, L, dS, dK, dT, self._pvec, self.speed, self._phase, self._stim)
+        self._info[:] = (self._phase[0, LAW.ST], self._phase[1, LAW.ST], S[0], S[1])
 
-    # -- phase logic ----------------------------------------------------------------------------
-    def _contact(self, s: int, load: float) -> bool:
-        was = self._phase[s]["contact"]
-        now = load > (LOAD_OFF if was else LOAD_ON)
-        self._phase[s]["contact"] = now
-        return now
-
-    def _initial_phase(self, load, alpha) -> dict:
-        st = load > LOAD_ON
-        ph = {"contact": st, "st": st, "sw": not st, "flex_k": False, "hold_k": False,
-              "stop_l": False, "hold_l": False}
-        if not st:          # a leg in the air at reset: swinging forward
-            ph["flex_k"] = alpha < self.p["alpha0"] - 0.3
-            ph["hold_k"] = not ph["flex_k"]
-        return ph
-
-    def _update_phase(self, s, contact, alpha, dalpha, knee, a_tgt, p) -> dict:
-        ph = self._phase[s]
-        if contact and not ph["st"]:                 # touch-down: stance
-            ph.update(st=True, sw=False, flex_k=False, hold_k=False, stop_l=False, hold_l=False)
-        elif not contact and ph["st"]:               # lift-off: swing, flex the knee first
-            ph.update(st=False, sw=True, flex_k=True, hold_k=False, stop_l=False, hold_l=False)
-        if ph["sw"]:
-            if ph["flex_k"]:
-                if knee > p["knee_sw_tgt"]:
-                    ph.update(flex_k=False, hold_k=True)
-            else:
-                if ph["hold_k"] and alpha > a_tgt:
-                    ph["hold_k"] = False
-                if alpha > a_tgt - p["alpha_delta"]:
-                    ph["stop_l"] = True
-                if ph["stop_l"] and dalpha < 0:      # the leg started to retract
-                    ph["hold_l"] = True
-        return ph

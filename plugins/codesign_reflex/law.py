@@ -1,0 +1,308 @@
+"""The reflex controller's per-tick arithmetic, compiled with numba.
+
+A tick reads a dozen sensors and evaluates about two hundred scalar expressions per leg; in Python
+that cost about as much as the physics step it controls. Compiled, the tick costs a few
+microseconds (``bench/bench_reflex.py``). The code is the circuit of ``controller.py``'s
+docstring, written once here: ``controller.py`` only gathers MuJoCo's arrays and writes the
+excitations.
+
+Numba compiles with IEEE semantics (no fast-math), so the arithmetic is the same operations in the
+same order as plain Python floats; ``tests/test_reflex.py`` checks the compiled tick against the
+reference Python circuit on recorded sensor rows.
+
+Layouts shared with ``controller.py``:
+
+* a sensor row (``ROW``): foot loads 0-1, sagittal leg angles 2-3, frontal leg angles 4-5, hip /
+  knee / ankle angles 6-11 (right, left), trunk pitch 12 and roll 13, pelvis forward and rightward
+  speed 14-15, pelvis offsets over each foot 16-17, (18-19 spare), group forces ``20 : 20 + 2 NG``
+  (right groups, then left) and group fibre lengths ``20 + 2 NG : 20 + 4 NG``;
+* the phase of each leg, one row of 0/1 flags (``PHASE``);
+* the parameters, one array in ``params.NAMES`` order.
+"""
+from __future__ import annotations
+
+import math
+from enum import IntEnum
+
+from numba import njit
+
+from . import params as P
+from .groups import GROUPS
+
+NG = len(GROUPS)
+ROW = 20 + 4 * NG
+#: phase flags per leg, in this column order
+PHASE = ("contact", "st", "sw", "flex_k", "hold_k", "stop_l", "hold_l")
+CONTACT, ST, SW, FLEX_K, HOLD_K, STOP_L, HOLD_L = range(len(PHASE))
+#: foot load (body weights) above which a foot counts as loaded (stance), below which as unloaded
+LOAD_ON, LOAD_OFF = 0.05, 0.02
+PRE_STIM = 0.01
+HAB, HAD, HFL, GLU, HAM, RF, VAS, BFSH, GAS, SOL, TA = (GROUPS.index(g) for g in
+                                                      ("HAB", "HAD", "HFL", "GLU", "HAM", "RF", "VAS",
+                                                       "BFSH", "GAS", "SOL", "TA"))
+#: parameter indices into the parameter array (``p[Q.alpha0]``): numba reads IntEnum members as constants
+Q = IntEnum("Q", {n: k for k, n in enumerate(P.NAMES)})
+
+
+@njit(cache=True)
+def _pos(x):
+    """``max(x, 0.0)`` exactly as Python gives it (a NaN passes through)."""
+    return 0.0 if x < 0.0 else x
+
+
+@njit(cache=True)
+def _stim(x):
+    return PRE_STIM if x < PRE_STIM else (1.0 if x > 1.0 else x)
+
+
+@njit(cache=True)
+def sense(row, xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qvel, root_dof,
+          pelvis_pos, half_width):
+    """The kinematic sensors (row 2-17) from MuJoCo's arrays; loads and group signals are filled
+    by the caller."""
+    h0, h1 = xanchor[hip_j[0]], xanchor[hip_j[1]]
+    a0, a1 = xanchor[ank_j[0]], xanchor[ank_j[1]]
+    rx, ry = h0[0] - h1[0], h0[1] - h1[1]
+    n = math.sqrt(rx * rx + ry * ry)            # (not hypot: numba's and libm's differ in the last bit)
+    n = n if n > 1e-9 else 1e-9
+    rx, ry = rx / n, ry / n                     # rightward, horizontal
+    fx, fy = -ry, rx                            # forward = up x right
+    for s in range(2):
+        hip, ank = (h0, a0) if s == 0 else (h1, a1)
+        lx, ly, lz = ank[0] - hip[0], ank[1] - hip[1], ank[2] - hip[2]
+        down = -lz
+        row[2 + s] = math.atan2(lx * fx + ly * fy, down)
+        lat = lx * rx + ly * ry
+        row[4 + s] = math.atan2(lat if s == 0 else -lat, down)
+    for k in range(6):                          # hip r l, knee r l, ankle r l
+        row[6 + k] = qpos[qadr[k]] / qsign[k]
+    u0 = trunk_mat[0] * trunk_up[0] + trunk_mat[1] * trunk_up[1] + trunk_mat[2] * trunk_up[2]
+    u1 = trunk_mat[3] * trunk_up[0] + trunk_mat[4] * trunk_up[1] + trunk_mat[5] * trunk_up[2]
+    u2 = trunk_mat[6] * trunk_up[0] + trunk_mat[7] * trunk_up[1] + trunk_mat[8] * trunk_up[2]
+    row[12] = math.atan2(u0 * fx + u1 * fy, u2)
+    row[13] = math.atan2(u0 * rx + u1 * ry, u2)
+    vx, vy = qvel[root_dof], qvel[root_dof + 1]
+    row[14] = vx * fx + vy * fy
+    row[15] = vx * rx + vy * ry
+    # pelvis offset towards each side over the other (stance) foot, minus half the hip width
+    row[16] = (pelvis_pos[0] - a1[0]) * rx + (pelvis_pos[1] - a1[1]) * ry - half_width
+    row[17] = (a0[0] - pelvis_pos[0]) * rx + (a0[1] - pelvis_pos[1]) * ry - half_width
+
+
+@njit(cache=True)
+def _contact(phase, s, load):
+    now = load > (LOAD_OFF if phase[s, CONTACT] else LOAD_ON)
+    phase[s, CONTACT] = now
+    return now
+
+
+@njit(cache=True)
+def initial_phase(phase, s, load, alpha, alpha0):
+    """A leg's phase at the first tick, from the state itself."""
+    st = load > LOAD_ON
+    phase[s, :] = 0
+    phase[s, CONTACT] = st
+    phase[s, ST] = st
+    phase[s, SW] = not st
+    if not st:                                  # a leg in the air at reset: swinging forward
+        phase[s, FLEX_K] = alpha < alpha0 - 0.3
+        phase[s, HOLD_K] = not phase[s, FLEX_K]
+
+
+@njit(cache=True)
+def _update_phase(phase, s, contact, alpha, dalpha, knee, a_tgt, knee_sw_tgt, alpha_delta):
+    if contact and not phase[s, ST]:            # touch-down: stance
+        phase[s, :] = 0
+        phase[s, CONTACT] = 1
+        phase[s, ST] = 1
+    elif not contact and phase[s, ST]:          # lift-off: swing, flex the knee first
+        phase[s, :] = 0
+        phase[s, SW] = 1
+        phase[s, FLEX_K] = 1
+    if phase[s, SW]:
+        if phase[s, FLEX_K]:
+            if knee > knee_sw_tgt:
+                phase[s, FLEX_K] = 0
+                phase[s, HOLD_K] = 1
+        else:
+            if phase[s, HOLD_K] and alpha > a_tgt:
+                phase[s, HOLD_K] = 0
+            if alpha > a_tgt - alpha_delta:
+                phase[s, STOP_L] = 1
+            if phase[s, STOP_L] and dalpha < 0:  # the leg started to retract
+                phase[s, HOLD_L] = 1
+
+
+@njit(cache=True)
+def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
+    """The reflex circuits on the delayed rows S (short), M (medium), L (long delay) and the rates
+    dS (leg angles), dK (knees), dT (trunk pitch, roll); updates ``phase`` and writes ``stim``
+    (right groups, then left)."""
+    load0, load1 = S[0], S[1]
+    # supraspinal layer (long delay): placement targets
+    v_err = L[14] - speed
+    a_tgt = p[Q.alpha0] + p[Q.c_v] * v_err
+    contact0 = _contact(phase, 0, load0)
+    contact1 = _contact(phase, 1, load1)
+    trail = -1
+    if contact0 and contact1:
+        trail = 0 if (S[2] - a_tgt) < (S[3] - a_tgt) else 1
+    for s in range(2):
+        c = 1 - s
+        load_s = load0 if s == 0 else load1
+        load_c = load1 if s == 0 else load0
+        _update_phase(phase, s, contact0 if s == 0 else contact1, S[2 + s], dS[s], M[8 + s], a_tgt,
+                      p[Q.knee_sw_tgt], p[Q.alpha_delta])
+        st, sw = phase[s, ST] == 1, phase[s, SW] == 1
+        sw0 = st and trail == s
+        st_st = st and not sw0
+        load_c = load_c if load_c < 1.0 else 1.0
+        ld = load_s if load_s < 1.0 else 1.0
+        alpha, dalpha = S[2 + s], dS[s]
+        theta = S[12] - p[Q.theta_tgt]
+        dtheta = dT[0]
+        roll = S[13] if s == 0 else -S[13]      # trunk leaning towards this leg's side > 0
+        droll = dT[1] if s == 0 else -dT[1]
+        knee, dknee, ankle = M[8 + s], dK[s], L[10 + s]
+        f0 = 20 + s * NG                        # group forces, medium (F) and long (FL) delay
+        l0 = 20 + (2 + s) * NG                  # group fibre lengths (L0): long (LL), medium (LM)
+        af_tgt = p[Q.alpha_f0] + p[Q.c_fv] * (L[15] if s == 0 else -L[15]) \
+            + p[Q.c_fd] * L[16 + s]
+        e_a = a_tgt - alpha                     # > 0: the leg is behind its placement target
+        e_f = af_tgt - S[4 + s]
+        swing_w = (load_c if sw0 else 0.0) + (1.0 if sw else 0.0)
+        keep = (1.0 if st_st else 0.0) + ((1.0 - load_c) if sw0 else 0.0)
+        hold_l = 1.0 if phase[s, HOLD_L] else 0.0
+        # hip, sagittal: trunk PD in stance, placement PD in swing, hold before landing
+        glu3 = ld * _pos(p[Q.Kp_trunk_ext] * theta + p[Q.Kd_trunk_ext] * dtheta) if st else 0.0
+        hfl3 = ld * _pos(-p[Q.Kp_trunk_flx] * theta - p[Q.Kd_trunk_flx] * dtheta) if st else 0.0
+        hfl6 = swing_w * _pos(p[Q.Kp_swing_hfl] * e_a - p[Q.Kd_swing_hfl] * dalpha)
+        glu6 = swing_w * _pos(-p[Q.Kp_swing_glu] * e_a + p[Q.Kd_swing_glu] * dalpha)
+        hfl10 = hold_l * _pos(p[Q.K_hold_hip] * e_a)
+        glu10 = hold_l * _pos(-p[Q.K_hold_hip] * e_a)
+        # hip, frontal: pelvis roll in stance, frontal placement in swing
+        hab3 = ld * (p[Q.tone_HAB] + _pos(p[Q.Kp_roll_hab] * -roll + p[Q.Kd_roll_hab] * -droll)) \
+            if st else 0.0
+        had3 = ld * _pos(p[Q.Kp_roll_had] * roll + p[Q.Kd_roll_had] * droll) if st else 0.0
+        hab6 = swing_w * _pos(p[Q.Kp_swing_hab] * e_f)
+        had6 = swing_w * _pos(-p[Q.Kp_swing_had] * e_f)
+        # hamstrings: trunk share in stance, braking near the target in swing
+        ham9 = (1.0 if phase[s, STOP_L] else 0.0) \
+            * _pos(p[Q.K_HAM_stop] * (alpha - (a_tgt - p[Q.alpha_delta])))
+        ham = p[Q.r_HAM_GLU] * glu3 + ham9
+        # knee
+        off = _pos(p[Q.knee_off_st] - knee)  # > 0: the stance knee close to extension
+        vas = keep * (p[Q.G_VAS] * M[f0 + VAS] - p[Q.K_VAS_knee] * off
+                      + p[Q.K_VAS_L] * _pos(M[l0 + VAS] - p[Q.L_VAS0])) \
+            + hold_l * _pos(p[Q.K_hold_vas] * (knee - p[Q.knee_tgt]))
+        rf = keep * p[Q.G_RF] * M[f0 + RF] \
+            + (1.0 if phase[s, HOLD_K] else 0.0) * _pos(p[Q.Kd_RF_hold] * dknee)
+        flex_w = (load_c if sw0 else 0.0) + (1.0 if phase[s, FLEX_K] else 0.0)
+        bfsh = keep * p[Q.K_BFSH_knee] * off \
+            + flex_w * _pos(p[Q.K_BFSH_flex] * (p[Q.knee_sw_tgt] - knee) + p[Q.Kd_BFSH_alpha] * dalpha) \
+            + _pos(p[Q.G_BFSH_HAM] * (ham9 - p[Q.HAM0])) \
+            + hold_l * _pos(p[Q.K_hold_bfsh] * (p[Q.knee_tgt] - knee))
+        # ankle: stance plantarflexors by positive force feedback plus a stretch (length) reflex,
+        # which gives the ankle a stable stance equilibrium where force feedback alone runs away,
+        # and push-off driven by the leg angle: excited once the stance leg is behind alpha_push
+        push = _pos(p[Q.alpha_push] - alpha)
+        sol = p[Q.G_SOL] * L[f0 + SOL] + p[Q.K_SOL_L] * _pos(L[l0 + SOL] - p[Q.L_SOL0]) \
+            + p[Q.K_SOL_push] * push if st else 0.0
+        gas = p[Q.G_GAS] * L[f0 + GAS] + p[Q.K_GAS_L] * _pos(L[l0 + GAS] - p[Q.L_GAS0]) \
+            + p[Q.K_GAS_push] * push if st else 0.0
+        ta = _pos(p[Q.K_TA] * (p[Q.ankle_tgt] - ankle)) - (p[Q.G_TA_SOL] * sol if st else 0.0)
+        o = s * NG
+        hip0, ank0 = p[Q.tone_hip], p[Q.tone_SOL]
+        stim[o + HAB] = _stim(PRE_STIM + hab3 + hab6)
+        stim[o + HAD] = _stim(PRE_STIM + had3 + had6)
+        stim[o + HFL] = _stim(hip0 + hfl3 + hfl6 + hfl10)
+        stim[o + GLU] = _stim(hip0 + glu3 + glu6 + glu10)
+        stim[o + HAM] = _stim(hip0 + ham)
+        stim[o + RF] = _stim(PRE_STIM + rf)
+        stim[o + VAS] = _stim(p[Q.tone_VAS] + vas)
+        stim[o + BFSH] = _stim(PRE_STIM + bfsh)
+        stim[o + GAS] = _stim(ank0 + gas)
+        stim[o + SOL] = _stim(ank0 + sol)
+        stim[o + TA] = _stim(PRE_STIM + ta)
+
+
+@njit(cache=True)
+def loads(out, con_geom, con_adr, con_dim, efc_force, geom_side, elliptic, bw):
+    """Each foot's normal contact force over body weight (``out``: right, left), from MuJoCo's
+    constraint forces: an elliptic cone's normal row, or a pyramid's 2 (dim - 1) edge forces."""
+    out[0] = 0.0
+    out[1] = 0.0
+    for i in range(con_geom.shape[0]):
+        side = max(geom_side[con_geom[i, 0]], geom_side[con_geom[i, 1]])
+        adr = con_adr[i]
+        if side < 0 or adr < 0:
+            continue
+        if elliptic:
+            normal = efc_force[adr]
+        else:
+            ne = max(2 * (con_dim[i] - 1), 1)
+            normal = efc_force[adr]
+            for e in range(1, ne):
+                normal += efc_force[adr + e]
+        out[side] += normal
+    out[0] /= bw
+    out[1] /= bw
+
+
+@njit(cache=True)
+def groups(row, act_force, act_length, muscles, grouped, group_idx, w_force, w_len, LT, L0):
+    """Group forces (summed force over the group's summed peak isometric force) and group fibre
+    lengths (the F0-weighted mean of (length - tendon) / L0) into the row."""
+    row[20:20 + 4 * NG] = 0.0
+    for j in range(grouped.shape[0]):
+        k = grouped[j]
+        a = muscles[k]
+        g = group_idx[j]
+        row[20 + g] += -act_force[a] * w_force[j]
+        row[20 + 2 * NG + g] += w_len[j] * ((act_length[a] - LT[k]) / L0[k])
+
+
+@njit(cache=True)
+def _rate(buf, i, nbuf, lo, tick_dt, out):
+    """Two-tick difference of row ``i``'s columns lo, lo + 1 (zero before there are two)."""
+    if i < 2:
+        out[0] = 0.0
+        out[1] = 0.0
+        return
+    a, b = buf[i % nbuf], buf[(i - 2) % nbuf]
+    out[0] = (a[lo] - b[lo]) / (2 * tick_dt)
+    out[1] = (a[lo + 1] - b[lo + 1]) / (2 * tick_dt)
+
+
+@njit(cache=True)
+def tick(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates,
+         xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qvel, root_dof, pelvis_pos,
+         half_width, con_geom, con_adr, con_dim, efc_force, geom_side, elliptic, bw,
+         act_force, act_length, muscles, grouped, group_idx, w_force, w_len, LT, L0,
+         ctrl, ctrl_grouped):
+    """One control tick: sense into row ``n`` of the ring buffer ``buf``, run the circuits on the
+    delayed rows, write the grouped muscles' excitations into ``ctrl``. ``info``: stance and load
+    (right, left) as the circuit saw them; ``rates``: scratch (3 x 2)."""
+    nbuf = buf.shape[0]
+    row = buf[n % nbuf]
+    sense(row, xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qvel, root_dof,
+          pelvis_pos, half_width)
+    loads(row[0:2], con_geom, con_adr, con_dim, efc_force, geom_side, elliptic, bw)
+    groups(row, act_force, act_length, muscles, grouped, group_idx, w_force, w_len, LT, L0)
+    ls, lm, ll = lags[0], lags[1], lags[2]
+    S = buf[max(n - ls, 0) % nbuf]
+    M = buf[max(n - lm, 0) % nbuf]
+    L = buf[max(n - ll, 0) % nbuf]
+    _rate(buf, n - ls, nbuf, 2, tick_dt, rates[0])      # leg angle rates
+    _rate(buf, n - lm, nbuf, 8, tick_dt, rates[1])      # knee rates
+    _rate(buf, n - ls, nbuf, 12, tick_dt, rates[2])     # trunk pitch, roll rates
+    if init:
+        for s in range(2):
+            initial_phase(phase, s, S[s], S[2 + s], p[Q.alpha0])
+    law(S, M, L, rates[0], rates[1], rates[2], p, speed, phase, stim)
+    for j in range(ctrl_grouped.shape[0]):
+        ctrl[ctrl_grouped[j]] = stim[group_idx[j]]
+    info[0] = phase[0, ST]
+    info[1] = phase[1, ST]
+    info[2] = S[0]
+    info[3] = S[1]
