@@ -301,3 +301,18 @@ def test_reused_buffers_leave_no_trace_across_resets(legs):
     used = TrackingController()
     walk(used, 40)
     assert np.array_equal(walk(used), walk(TrackingController()))
+
+
+def test_compiled_least_squares_loop_takes_the_dense_loops_path():
+    """The compiled loop (``qp_lsq``) is the same algorithm as the dense active set in numpy: on
+    random problems, capped short of convergence or not, the same iteration count and the same x."""
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        m = int(rng.integers(3, 40))
+        A, b, d, lo, hi = _random_problem(rng, m, int(rng.integers(m + 6, 160)))
+        cap = int(rng.integers(3, 60))
+        lsq = solve_box_lsq(A, b, d, lo, hi, max_iter=cap)
+        dense = solve_box_qp(A.T @ A + np.diag(d), -A.T @ b, lo, hi, max_iter=cap)
+        assert (lsq.iterations, lsq.converged) == (dense.iterations, dense.converged)
+        assert np.abs(lsq.x - dense.x).max() < 1e-7 * (1 + np.abs(dense.x).max())
+        assert np.array_equal(lsq.at_lower, dense.at_lower) and np.array_equal(lsq.at_upper, dense.at_upper)

@@ -17,7 +17,8 @@ Two front ends:
 * :func:`solve_box_lsq` ``min 0.5 |A x - b|^2 + 0.5 sum d_i x_i^2`` with A short and wide (m tracked
   DoFs x n muscles, m << n).  The free subproblem is solved through the m x m matrix
   ``S = I + A_F D_F^-1 A_F'`` (Woodbury), which is *updated* by the columns that enter or leave F
-  rather than rebuilt, so an iteration costs O(m^2 k + m^3/3) instead of O(m^2 n).
+  rather than rebuilt, so an iteration costs O(m^2 k + m^3/3) instead of O(m^2 n); the loop is
+  compiled with numba (``qp_lsq.py``).
 * :func:`solve_box_lsq_dual` the same problem in its m-dimensional dual (the controller's
   ``qp="dual"``), exact every time.
 
@@ -52,6 +53,8 @@ import dataclasses
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 from scipy.linalg.lapack import dpotrf, dpotrs
+
+from .qp_lsq import active_set
 
 
 def clip(x, lo, hi):
@@ -113,53 +116,6 @@ class _Dense:
         rhs = -(self.f[free] + self.H[np.ix_(free, bound)] @ x[bound])
         c = cho_factor(self.H[np.ix_(free, free)], lower=True, check_finite=False)
         return cho_solve(c, rhs, check_finite=False)
-
-
-class _LeastSquares:
-    """0.5 |A x - b|^2 + 0.5 d'(x*x) with an incrementally updated Woodbury matrix."""
-
-    def __init__(self, A, b, d):
-        self.A, self.b, self.d = A, b, d
-        self.dinv = 1.0 / d
-        self.m = A.shape[0]
-        self.free = None
-        self.S = None
-
-    def grad(self, x):
-        return self.A.T @ (self.A @ x - self.b) + self.d * x
-
-    def value(self, x):
-        r = self.A @ x - self.b
-        return 0.5 * (r @ r + self.d @ (x * x))
-
-    def _update(self, free):
-        A, dinv = self.A, self.dinv
-        if self.free is not None:
-            add = _nonzero(free & ~self.free)
-            rem = _nonzero(self.free & ~free)
-        if self.free is None or len(add) + len(rem) > self.m // 2:
-            Af = A[:, free]
-            self.S = np.eye(self.m) + (Af * dinv[free]) @ Af.T
-        else:
-            if len(add):
-                Aa = A[:, add]
-                self.S += (Aa * dinv[add]) @ Aa.T
-            if len(rem):
-                Ar = A[:, rem]
-                self.S -= (Ar * dinv[rem]) @ Ar.T
-        self.free = free
-
-    def solve(self, free, x):
-        self._update(free)
-        xb = np.where(free, 0.0, x)
-        r = self.b - self.A @ xb
-        c, info = dpotrf(self.S, lower=1, clean=0)
-        if info != 0:  # not expected (S = I + PSD); rebuild from scratch and retry once
-            self.free = None
-            self._update(free)
-            c, info = dpotrf(self.S, lower=1, clean=0)
-        y, _ = dpotrs(c, r, lower=1)
-        return (self.dinv * (self.A.T @ y))[free]
 
 
 def _active_set(prob, lo, hi, x0, warm, max_iter, tol) -> QPResult:
@@ -234,14 +190,21 @@ def solve_box_qp(H, f, lo, hi, x0=None, warm=None, max_iter: int = 200, tol: flo
 def solve_box_lsq(A, b, d, lo, hi, x0=None, warm=None, max_iter: int = 200, tol: float = 1e-9) -> QPResult:
     """min 0.5 |A x - b|^2 + 0.5 sum d_i x_i^2 on the box (d > 0, A is m x n).
 
-    Same as ``solve_box_qp(A'A + diag(d), -A'b, ...)``, without forming anything n x n."""
-    A = np.ascontiguousarray(A, float)
-    b = np.asarray(b, float)
-    d = np.asarray(d, float)
+    Same as ``solve_box_qp(A'A + diag(d), -A'b, ...)``, without forming anything n x n: the
+    active-set loop works in the m x m Woodbury matrix, compiled (``qp_lsq.py``)."""
+    A = np.asarray(A, float)
+    b = np.ascontiguousarray(b, float)
+    d = np.ascontiguousarray(d, float)
+    lo, hi = np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float)
     if np.any(d <= 0):
         raise ValueError("solve_box_lsq: every d_i must be > 0")
-    return _active_set(_LeastSquares(A, b, d), np.asarray(lo, float), np.asarray(hi, float), x0, warm,
-                       max_iter, tol)
+    at_lo, at_hi, fixed = _initial_sets(x0, warm, lo, hi)
+    x = clip(np.zeros(len(lo)) if x0 is None else np.asarray(x0, float), lo, hi)
+    x[at_lo] = lo[at_lo]
+    x[at_hi] = hi[at_hi]
+    it, converged = active_set(np.ascontiguousarray(A.T), b, d, lo, hi, x, at_lo, at_hi, fixed,
+                               int(max_iter), float(tol))
+    return QPResult(x=x, iterations=int(it), converged=bool(converged), at_lower=at_lo, at_upper=at_hi)
 
 
 def solve_box_lsq_dual(A, b, d, lo, hi, x0=None, warm=None, max_iter: int = 200, tol: float = 1e-9) -> QPResult:

@@ -37,15 +37,14 @@ def _design(c: np.ndarray, s: np.ndarray, period: float, deriv: int) -> np.ndarr
     """The design matrix of :func:`design_matrix` from precomputed cosines and sines."""
     w = 2.0 * np.pi / period
     harmonics = c.shape[1]
-    out = np.zeros((c.shape[0], 2 * harmonics + 1))
+    out = np.empty((c.shape[0], 2 * harmonics + 1))
     out[:, 0] = 1.0 if deriv == 0 else 0.0
-    for k in range(1, harmonics + 1):
-        kw = k * w
-        ck, sk = c[:, k - 1], s[:, k - 1]
-        # d/dt cos = -kw sin, d/dt sin = kw cos; the pattern repeats every 4 derivatives
-        pair = [(ck, sk), (-sk, ck), (-ck, -sk), (sk, -ck)][deriv % 4]
-        out[:, 2 * k - 1] = pair[0] * kw ** deriv
-        out[:, 2 * k] = pair[1] * kw ** deriv
+    # d/dt cos = -kw sin, d/dt sin = kw cos; the pattern repeats every 4 derivatives.  All harmonics
+    # at once; the scale (k w)^deriv as Python floats, as it always was, so the numbers are the same
+    scale = np.array([(k * w) ** deriv for k in range(1, harmonics + 1)])
+    first, second = [(c, s), (-s, c), (-c, -s), (s, -c)][deriv % 4]
+    out[:, 1::2] = first * scale
+    out[:, 2::2] = second * scale
     return out
 
 
