@@ -372,3 +372,36 @@ def test_compiled_tick_is_its_python_source_bit_for_bit():
         assert out.returncode == 0, out.stderr[-2000:]
         hashes.append(out.stdout.strip().splitlines()[-1])
     assert hashes[0] == hashes[1]
+
+
+def test_hip_rotation_reflex_excites_the_rotators_that_turn_the_hip_back(setup):
+    """The hip-rotation reflex: with the right hip rotated externally, the muscles that rotate it
+    internally (by MuJoCo's moment arms) are excited above their group's stimulation, the external
+    rotators are not; rotated internally, the other way round; at gain 0 nothing changes."""
+    m, d, ctrl = _fresh(setup, setup.human.default_pose())
+    ctx = setup.comp.ctx
+    rot = m.jnt_qposadr[ctx.human_joints["hip_rotation_r"]]
+    sign = setup.human.joint_sign("hip_rotation_r")
+    w = ctrl._w_rot
+    right = ctrl._group_idx < len(GROUPS)
+    internal = np.flatnonzero(right & (w > 0))
+    external = np.flatnonzero(right & (w < 0))
+    assert internal.size and external.size
+    names = [m.actuator(a).name for a in ctrl._ctrl_grouped]
+    assert any(names[k].startswith("glmax") for k in external)     # gluteus maximus: an external rotator
+
+    def excitations(deg, **gains):
+        ctrl.p.update(gains)
+        ctrl._pvec = ctrl._param_vector()
+        d.qpos[rot] = sign * np.radians(deg)
+        mujoco.mj_forward(m, d)
+        for _ in range(2 * ctrl._nbuf):          # longer than every delay
+            ctrl(ctx, d, 0.0)
+        return d.ctrl[ctrl._ctrl_grouped].copy(), ctrl._stim[ctrl._group_idx].copy()
+
+    u, group = excitations(-20.0, K_hip_rot=2.0, Kd_hip_rot=0.0, rot_tgt=0.0)
+    assert np.all(u[internal] > group[internal] + 1e-3) and np.allclose(u[external], group[external])
+    u, group = excitations(20.0)
+    assert np.all(u[external] > group[external] + 1e-3) and np.allclose(u[internal], group[internal])
+    u, group = excitations(-20.0, K_hip_rot=0.0)
+    assert np.array_equal(u, group)

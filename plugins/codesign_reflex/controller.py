@@ -179,10 +179,14 @@ class ReflexController(Controller):
         self._hip_j = np.array([jid(f"hip_flexion_{s}") for s in "rl"])
         self._ank_j = np.array([jid(f"ankle_angle_{s}") for s in "rl"])
         knee_j = [jid(f"knee_angle_{s}") for s in "rl"]
+        # hip rotation, where the body has it (else the reflex has nothing to do: no weights)
+        has_rot = all(f"hip_rotation_{s}" in jmap for s in "rl")
+        rot_j = [jid(f"hip_rotation_{s}") for s in "rl"] if has_rot else list(self._hip_j)
         self._qadr = np.array([m.jnt_qposadr[j] for j in
-                               (*self._hip_j, *knee_j, *self._ank_j)], int)
-        self._qsign = np.array([h.joint_sign(f"{n}_{s}") for n in ("hip_flexion", "knee_angle", "ankle_angle")
-                                for s in "rl"], float)
+                               (*self._hip_j, *knee_j, *self._ank_j, *rot_j)], int)
+        self._qsign = np.array([h.joint_sign(f"{n}_{s}") for n in
+                                ("hip_flexion", "knee_angle", "ankle_angle",
+                                     "hip_rotation" if has_rot else "hip_flexion") for s in "rl"], float)
         seg = h.segment_map
         self._trunk = m.body(seg.get("torso", seg["pelvis"])).id
         self._pelvis = m.body(seg["pelvis"]).id
@@ -194,6 +198,8 @@ class ReflexController(Controller):
         self._others_act = muscles[self._others]
         mujoco.mj_forward(m, scratch)
         self._others_len0 = scratch.actuator_length[self._others_act].copy()
+        self._w_rot = (self._rotation_weights(m, scratch, rot_j) if has_rot
+                       else np.zeros(self._grouped.size))
         self._others_L0 = fibre["L0"][self._others]
         hips = scratch.xanchor[self._hip_j]
         self._half_width = 0.5 * float(np.linalg.norm((hips[0] - hips[1])[:2]))
@@ -221,7 +227,7 @@ class ReflexController(Controller):
         self._stim = np.full(2 * NG, PRE_STIM)
         self._pvec = self._param_vector()
         self._info = np.zeros(4)           # stance and load (right, left) at the last tick
-        self._rates = np.zeros((3, 2))
+        self._rates = np.zeros((4, 2))
         self._lags = np.array(self._lag, np.int64)
         if self.start_at_speed:
             v = data.qvel[self._root_dof:self._root_dof + 2]
@@ -239,6 +245,27 @@ class ReflexController(Controller):
         mujoco.mj_forward(m, data)
 
     # -- sensors --------------------------------------------------------------------------------
+    def _rotation_weights(self, m, standing, rot_j) -> np.ndarray:
+        """Per grouped muscle, its hip-rotation leverage in the standing pose: the canonical torque
+        direction of its pull (> 0: internal rotation) times its moment arm over the largest of its
+        leg's; 0 below a fifth of that (the rotation reflex leaves such a muscle to its group)."""
+        R = np.zeros((m.nu, m.nv))
+        mujoco.mju_sparse2dense(R, standing.actuator_moment, standing.moment_rownnz, standing.moment_rowadr,
+                                standing.moment_colind)
+        acts = self._muscles[self._grouped]
+        leg = (self._group_idx >= NG).astype(int)
+        w = np.zeros(acts.size)
+        for s, j in enumerate(rot_j):
+            on = leg == s
+            # MuJoCo: generalized force = moment arm x actuator force, and a muscle's force is < 0
+            arm = R[acts[on], m.jnt_dofadr[j]]
+            big = np.abs(arm).max(initial=0.0)
+            if big > 0:
+                ws = -arm / big / self._qsign[6 + s]
+                ws[np.abs(arm) < 0.2 * big] = 0.0
+                w[on] = ws
+        return w
+
     def _loads(self, data) -> np.ndarray:
         """Foot loads (right, left) in body weights, from the contacts' normal forces."""
         out = np.zeros(2)
@@ -304,7 +331,7 @@ class ReflexController(Controller):
                  con.geom, con.efc_address, con.dim, data.efc_force, self._geom_side, self._elliptic,
                  self._bw, data.actuator_force, data.actuator_length, self._muscles, self._grouped,
                  self._group_idx, self._w_force, self._w_len, self._LT, self._L0,
-                 data.ctrl, self._ctrl_grouped)
+                 data.ctrl, self._ctrl_grouped, self._w_rot)
         self._n += 1
         if self._others.size:
             self._posture(data)

@@ -14,7 +14,7 @@ Layouts shared with ``controller.py``:
 
 * a sensor row (``ROW``): foot loads 0-1, sagittal leg angles 2-3, frontal leg angles 4-5, hip /
   knee / ankle angles 6-11 (right, left), trunk pitch 12 and roll 13, pelvis forward and rightward
-  speed 14-15, pelvis offsets over each foot 16-17, (18-19 spare), group forces ``20 : 20 + 2 NG``
+  speed 14-15, pelvis offsets over each foot 16-17, hip rotations 18-19, group forces ``20 : 20 + 2 NG``
   (right groups, then left) and group fibre lengths ``20 + 2 NG : 20 + 4 NG``;
 * the phase of each leg, one row of 0/1 flags (``PHASE``);
 * the parameters, one array in ``params.NAMES`` order.
@@ -76,6 +76,8 @@ def sense(row, xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qv
         row[4 + s] = math.atan2(lat if s == 0 else -lat, down)
     for k in range(6):                          # hip r l, knee r l, ankle r l
         row[6 + k] = qpos[qadr[k]] / qsign[k]
+    row[18] = qpos[qadr[6]] / qsign[6]          # hip rotation r l (internal > 0)
+    row[19] = qpos[qadr[7]] / qsign[7]
     u0 = trunk_mat[0] * trunk_up[0] + trunk_mat[1] * trunk_up[1] + trunk_mat[2] * trunk_up[2]
     u1 = trunk_mat[3] * trunk_up[0] + trunk_mat[4] * trunk_up[1] + trunk_mat[5] * trunk_up[2]
     u2 = trunk_mat[6] * trunk_up[0] + trunk_mat[7] * trunk_up[1] + trunk_mat[8] * trunk_up[2]
@@ -275,14 +277,30 @@ def _rate(buf, i, nbuf, lo, tick_dt, out):
 
 
 @njit(cache=True)
+def excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, drot, p):
+    """Each grouped muscle's excitation: its group's stimulation plus the hip-rotation reflex, by
+    the muscle's rotation moment arm ``w_rot`` (signed, canonical: > 0 rotates the hip internally;
+    0 for a muscle that barely rotates it), against the rotation from ``rot_tgt`` (short delay)."""
+    K, Kd, tgt = p[Q.K_hip_rot], p[Q.Kd_hip_rot], p[Q.rot_tgt]
+    for j in range(ctrl_grouped.shape[0]):
+        g = group_idx[j]
+        u = stim[g]
+        w = w_rot[j]
+        if w != 0.0 and (K != 0.0 or Kd != 0.0):
+            s = 0 if g < NG else 1
+            u = _stim(u + _pos(-w * (K * (S[18 + s] - tgt) + Kd * drot[s])))
+        ctrl[ctrl_grouped[j]] = u
+
+
+@njit(cache=True)
 def tick(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates,
          xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qvel, root_dof, pelvis_pos,
          half_width, con_geom, con_adr, con_dim, efc_force, geom_side, elliptic, bw,
          act_force, act_length, muscles, grouped, group_idx, w_force, w_len, LT, L0,
-         ctrl, ctrl_grouped):
+         ctrl, ctrl_grouped, w_rot):
     """One control tick: sense into row ``n`` of the ring buffer ``buf``, run the circuits on the
     delayed rows, write the grouped muscles' excitations into ``ctrl``. ``info``: stance and load
-    (right, left) as the circuit saw them; ``rates``: scratch (3 x 2)."""
+    (right, left) as the circuit saw them; ``rates``: scratch (4 x 2)."""
     nbuf = buf.shape[0]
     row = buf[n % nbuf]
     sense(row, xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qvel, root_dof,
@@ -300,8 +318,8 @@ def tick(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates,
         for s in range(2):
             initial_phase(phase, s, S[s], S[2 + s], p[Q.alpha0])
     law(S, M, L, rates[0], rates[1], rates[2], p, speed, phase, stim)
-    for j in range(ctrl_grouped.shape[0]):
-        ctrl[ctrl_grouped[j]] = stim[group_idx[j]]
+    _rate(buf, n - ls, nbuf, 18, tick_dt, rates[3])     # hip rotation rates
+    excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, rates[3], p)
     info[0] = phase[0, ST]
     info[1] = phase[1, ST]
     info[2] = S[0]

@@ -81,6 +81,11 @@ _TABLE = (
     ("K_hold_hip", "1/rad", 0.0, 1.0, 6.0, "hip PD holding the placed leg (HFL/GLU)"),
     ("K_hold_vas", "1/rad", 0.0, 1.0, 6.0, "VAS extending the knee to its landing angle"),
     ("K_hold_bfsh", "1/rad", 0.0, 1.0, 6.0, "BFSH flexing the knee to its landing angle"),
+    # hip rotation: myolegs' hips rotate (+-40 deg) and no group is a rotator, so the rotating
+    # muscles are excited by their own moment arms (0: off, as the circuit was first published)
+    ("K_hip_rot", "1/rad", 0.0, 0.0, 10.0, "hip rotators, by their moment arms, against rotation from rot_tgt"),
+    ("Kd_hip_rot", "s/rad", 0.0, 0.0, 2.0, "the same on the hip's rotation rate"),
+    ("rot_tgt", "rad", -0.3, 0.0, 0.3, "hip rotation the rotators hold (internal > 0)"),
 )
 
 NAMES = tuple(r[0] for r in _TABLE)
