@@ -227,6 +227,16 @@ def test_run_config_typed_round_trip_and_one_line_errors():
                      ({"episode": {"duration": -1}}, "duration"), ({"episode": {"warmup": -1}}, "--warmup"),
                      ({"episode": {"speed": 1}}, "unknown episode entry"), ({"step0": 0.9}, "step0"),
                      ({"strategy": "co", "stage1_budget": 3}, "staged strategy only"),
-                     ({"workers": 0}, "--workers")):
+                     ({"workers": 0}, "--workers"), ({"popsize": 2}, "--popsize"), ({"popsize": 8.5}, "--popsize")):
         with pytest.raises(CodesignError, match=msg):
             RunConfig.from_dict({**stored, **bad})
+    assert RunConfig.from_dict({**stored, "popsize": 24}).to_dict()["popsize"] == 24
+
+
+def test_popsize_sets_cma_candidates_per_generation():
+    """``popsize`` reaches CMA: 24 candidates per generation instead of nevergrad's 4 + 3 ln(k)."""
+    from codesign.optimize.engine import _make_optimizer
+    for popsize, expect in ((None, 4 + int(3 * np.log(59))), (24, 24)):
+        opt = _make_optimizer(59, 0, 2, init=np.full(59, 0.5), step0=0.05, popsize=popsize)
+        opt.tell(opt.ask(), 1.0)
+        assert opt.es.popsize == expect

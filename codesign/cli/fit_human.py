@@ -32,6 +32,8 @@ def add_parser(sub) -> None:
     sp.add_argument("--budget", type=int, default=None, help=f"evaluations, the start included (default {FIT_HUMAN_BUDGET})")
     sp.add_argument("--step", type=float, default=0.05,
                     help="CMA's initial step per parameter, as a fraction of its range (default 0.05)")
+    sp.add_argument("--popsize", type=int, default=None,
+                    help="CMA's candidates per generation (default: 4 + 3 ln(parameters); SCONE-size fits use 16-40)")
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--joint", action="store_true",
                     help="search the device's design together with the human's parameters")
@@ -68,6 +70,7 @@ def config(args) -> dict:
     return {"spec": dataclasses.asdict(spec), "strategy": "joint" if args.joint else "human",
             "budget": FIT_HUMAN_BUDGET if args.budget is None else args.budget, "workers": args.workers,
             "scheduler": args.scheduler, "seed": args.seed, "step0": args.step,
+            **({"popsize": args.popsize} if args.popsize is not None else {}),
             "episode": {"duration": args.duration, "warmup": args.warmup, "t0": 0.0, "trials": args.trials,
                         "record_every": args.record_every},
             "objective": args.objective, "objective_options": json_object(args.objective_options, "--objective-options"),

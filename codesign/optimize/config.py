@@ -60,7 +60,7 @@ _EPISODE_KEYS = ("duration", "cycles", "warmup", "t0", "trials", "record_every")
 @dataclasses.dataclass
 class RunConfig:
     """One optimization: the setup (``spec``, a SetupSpec as a dict), the search (``strategy``,
-    ``budget``, ``seed``, ``step0``, ``stage1_budget``), the execution (``workers``, ``scheduler``),
+    ``budget``, ``seed``, ``step0``, ``popsize``, ``stage1_budget``), the execution (``workers``, ``scheduler``),
     the episodes, the objective, and the optional ``pareto`` / ``population`` variants."""
     spec: dict
     strategy: str = "co"
@@ -72,6 +72,8 @@ class RunConfig:
     objective: str | None = None
     objective_options: dict = dataclasses.field(default_factory=dict)
     step0: float | None = None
+    #: CMA's population (candidates per generation); None: nevergrad's 4 + 3 ln(dimensions)
+    popsize: int | None = None
     stage1_budget: int | None = None
     pareto: dict | None = None
     population: dict | None = None
@@ -79,7 +81,7 @@ class RunConfig:
     #: entries fixed when the run started, and any other key of run.json, kept as they are
     fixed: dict = dataclasses.field(default_factory=dict)
 
-    _OPTIONAL = ("step0", "stage1_budget", "pareto", "population", "command")
+    _OPTIONAL = ("step0", "popsize", "stage1_budget", "pareto", "population", "command")
 
     @classmethod
     def from_dict(cls, d: dict) -> "RunConfig":
@@ -126,6 +128,9 @@ class RunConfig:
             _positive_int(self.workers, "--workers")
         if self.step0 is not None and not (_number(self.step0) and 0 < self.step0 <= 0.5):
             raise CodesignError(f"step0 must be within (0, 0.5] of each dimension's range, got {self.step0!r}")
+        if self.popsize is not None and not (isinstance(self.popsize, int) and not isinstance(self.popsize, bool)
+                                             and 4 <= self.popsize <= 10000):
+            raise CodesignError(f"--popsize must be an integer within 4-10000, got {self.popsize!r}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool):
             raise CodesignError(f"--seed must be an integer, got {self.seed!r}")
         self.episode.check()

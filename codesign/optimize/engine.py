@@ -64,7 +64,8 @@ def _vec_key(u) -> tuple:
     return tuple(np.round(np.asarray(u, float), 12).tolist())
 
 
-def _make_optimizer(k: int, seed: int, workers: int, init=None, step0: float | None = None):
+def _make_optimizer(k: int, seed: int, workers: int, init=None, step0: float | None = None,
+                    popsize: int | None = None):
     """CMA over the unit box, its mean starting at ``init`` (the default design, normalized).  Left at
     nevergrad's default, the mean started at the box centre: the gains (defaults at 0.2 of their
     ranges) were searched around 2.5x their defaults, so control-only and co started off the design
@@ -72,8 +73,8 @@ def _make_optimizer(k: int, seed: int, workers: int, init=None, step0: float | N
     x0 = np.full(k, 0.5) if init is None else np.clip(np.asarray(init, float), 0.0, 1.0)
     param = ng.p.Array(init=x0, lower=0.0, upper=1.0)
     param.random_state = np.random.RandomState(seed)
-    return ng.optimizers.ParametrizedCMA(scale=_cma_scale(k, step0))(parametrization=param, budget=None,
-                                                              num_workers=max(1, workers))
+    return ng.optimizers.ParametrizedCMA(scale=_cma_scale(k, step0), popsize=popsize)(
+        parametrization=param, budget=None, num_workers=max(1, workers))
 
 
 #: initial CMA step per coordinate, as a fraction of each dimension's range (every strategy alike)
@@ -338,7 +339,8 @@ class _Search:
         """A fresh optimizer for the stage, told what the store holds of it (the asks replayed batch by
         batch); returns the next ask's index."""
         opt = self.opt = _make_optimizer(len(idx), _stage_seed(self.seed, self.stage_no), self.workers,
-                                         init=centre[idx], step0=self.cfg.get("step0"))
+                                         init=centre[idx], step0=self.cfg.get("step0"),
+                                         popsize=self.cfg.get("popsize"))
         if self.pareto:
             mo.tell_reference(opt, len(self.pareto["terms"]), self.pareto["reference"])
         if self.stage_no == 0:
