@@ -433,6 +433,9 @@ class Objective(abc.ABC):
     """Maps an episode record (keys in :mod:`codesign.analysis.metrics`) to named cost terms and a
     total.  ``baseline`` is the default design's terms (the optimizer's first evaluation)."""
     name: str = "objective"
+    #: terms that add up over an evaluation's trials (e.g. the distance walked) instead of being
+    #: averaged: an evaluation of several trials reports their sum
+    summed_terms: tuple[str, ...] = ()
 
     @abc.abstractmethod
     def terms(self, record: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> dict[str, float]: ...

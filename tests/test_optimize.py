@@ -240,3 +240,18 @@ def test_popsize_sets_cma_candidates_per_generation():
         opt = _make_optimizer(59, 0, 2, init=np.full(59, 0.5), step0=0.05, popsize=popsize)
         opt.tell(opt.ask(), 1.0)
         assert opt.es.popsize == expect
+
+
+def test_summed_terms_add_up_over_trials_and_grade_a_longer_walk_better():
+    """An objective's ``summed_terms`` (the gait cost's distance) add up over an evaluation's
+    trials; the others are averaged.  So a candidate that walks its first trial through and falls
+    early in the second is credited with both trials' metres, and beats one that falls in the first."""
+    from codesign.optimize.evaluate import _mean_terms
+    from codesign_objectives.gait import Gait
+    per = [{"distance_m": 10.0, "CoT": 4.0}, {"distance_m": 2.0, "CoT": 6.0}]
+    assert _mean_terms(per, Gait.summed_terms) == {"distance_m": 12.0, "CoT": 5.0}
+    assert _mean_terms(per) == {"distance_m": 6.0, "CoT": 5.0}
+    g = Gait()
+    through_then_fell = g.failure_total(_mean_terms(per, Gait.summed_terms), 12.0 / 17.0)
+    fell_in_first = g.failure_total({"distance_m": 9.0}, 7.0 / 17.0)
+    assert through_then_fell < fell_in_first

@@ -71,7 +71,7 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
                 out["reason"] = f"trial {i}: {meta['reason']}"
                 break
         out["survived"] = sim / (n * duration) if duration > 0 else 0.0
-        out["terms"] = _mean_terms(per)
+        out["terms"] = _mean_terms(per, getattr(objective, "summed_terms", ()))
     except Exception as exc:  # noqa: BLE001 - an evaluation must never take the optimizer down
         out.update(status="error", reason=one_line(exc), survived=0.0)
         if os.environ.get("CODESIGN_DEBUG"):
@@ -80,12 +80,16 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
     return out
 
 
-def _mean_terms(per: list[dict]) -> dict:
-    """Mean of each term over the trials that have a finite value (NaN where none has)."""
+def _mean_terms(per: list[dict], summed=()) -> dict:
+    """Mean of each term over the trials that have a finite value (NaN where none has); the
+    ``summed`` terms (the objective's ``summed_terms``) are added up instead."""
     if not per:
         return {}
     out = {}
     for k in per[0]:
         vals = [p.get(k, np.nan) for p in per]
-        out[k] = float(np.nanmean(vals)) if any(np.isfinite(v) for v in vals) else float("nan")
+        if not any(np.isfinite(v) for v in vals):
+            out[k] = float("nan")
+        else:
+            out[k] = float(np.nansum(vals) if k in summed else np.nanmean(vals))
     return out

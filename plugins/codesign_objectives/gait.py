@@ -18,8 +18,9 @@ gains only (it rewards the reference's kinematics); a fit that reports a gait mu
 at ``w_track`` 0 (docs/reflex-human.md).
 
 A fall ends the episode with a cost above any walking total (``penalty``), lowered by the time
-walked and by ``w_distance`` per metre walked forward before it (``failure_total``): between walkers
-that all fall, one that makes progress beats one that shuffles in place for as long."""
+walked and by ``w_distance`` per metre walked forward before it (``failure_total``; over all the
+evaluation's trials, ``summed_terms``): between walkers that all fall, one that makes progress beats
+one that shuffles in place for as long."""
 from __future__ import annotations
 
 import math
@@ -39,9 +40,10 @@ INFO = {"CoT": ("net metabolic cost of transport", "J/(kg m)"),
         "head_acc": ("head acceleration RMS", "m/s^2")}
 DIAGNOSTICS = {"speed": ("mean forward speed", "m/s"), "C_metabolic": ("net metabolic rate", "W/kg"),
                "track_rms": ("sagittal angles from the reference, RMS", "rad"),
-               "distance_m": ("distance walked forward", "m")}
-#: the most distance a failed episode is credited with (m): keeps every failure above any walk
-MAX_CREDIT_M = 30.0
+               "distance_m": ("distance walked forward (over an evaluation's trials, in all)", "m")}
+#: the most distance a failed evaluation is credited with (m): keeps every failure above any walk
+#: (3000 - 10 x 100 = 2000, above standing still's 1210 and any walking total)
+MAX_CREDIT_M = 100.0
 
 
 def head_acceleration_rms(record: Mapping[str, Any]) -> float:
@@ -70,6 +72,9 @@ def sagittal_rms(record: Mapping[str, Any], meta: Mapping[str, Any]) -> float:
 
 class Gait(Objective):
     name = "gait"
+    #: an evaluation's distance is what its trials walked in all: a candidate that walks one trial
+    #: through and falls early in the next has walked further than one that falls in the first
+    summed_terms = ("distance_m",)
 
     def __init__(self, speed_band=(1.1, 1.4), w_speed: float = 10.0, w_limit: float = 10.0,
                  w_head: float = 0.5, head_free: float = 1.0, min_speed: float = 0.3, w_distance: float = 10.0,
