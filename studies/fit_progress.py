@@ -46,10 +46,13 @@ def plot(p: dict, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 3.6))
     ax.plot(n, w, ".", ms=2, alpha=0.3, label="each evaluation")
     ax.plot(n, np.maximum.accumulate(w), "-", lw=2, label="best so far")
-    ax.axhline(p["episode_s"], color="k", ls=":", lw=1, label=f"episode ({p['episode_s']:g} s)")
+    for k in range(1, p["trials"] + 1):      # the end of each trial (an evaluation walks them in turn)
+        ax.axhline(k * p["episode_s"], color="k", ls=":", lw=1,
+                   label=f"end of a trial ({p['episode_s']:g} s each)" if k == 1 else None)
     ax.set_xlabel("evaluation")
     ax.set_ylabel("time walked before a fall (s)")
-    ax.set_title(f"fit-human: {p['walked_all']} of {p['evaluations']} evaluations walked the whole episode", fontsize=9)
+    ax.set_title(f"fit-human: {p['walked_all']} of {p['evaluations']} evaluations walked all "
+                 f"{p['trials']} trial{'s' if p['trials'] > 1 else ''}", fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
