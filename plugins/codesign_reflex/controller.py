@@ -32,7 +32,6 @@ the stretch reflexes that hold a full body's trunk and arms: ``POSTURE``), and `
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import mujoco
@@ -41,11 +40,11 @@ import numpy as np
 from codesign.errors import CodesignError
 from codesign.humankit import subtree_bodies
 from codesign.api import muscle_fibres
-from codesign.interfaces import Controller, Pose
+from codesign.interfaces import Controller
 
 from . import law as LAW
 from . import params as P
-from .law import LOAD_OFF, LOAD_ON, PRE_STIM  # noqa: F401  (the circuit's constants, re-exported)
+from .law import PRE_STIM
 from .groups import GROUPS, assign
 
 #: the fitted parameters shipped with the plugin (``codesign fit-human`` writes such files)

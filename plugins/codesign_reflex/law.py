@@ -150,7 +150,6 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
     if contact0 and contact1:
         trail = 0 if (S[2] - a_tgt) < (S[3] - a_tgt) else 1
     for s in range(2):
-        c = 1 - s
         load_s = load0 if s == 0 else load1
         load_c = load1 if s == 0 else load0
         _update_phase(phase, s, contact0 if s == 0 else contact1, S[2 + s], dS[s], M[8 + s], a_tgt,
