@@ -392,7 +392,6 @@ def test_hip_rotation_reflex_excites_the_rotators_that_turn_the_hip_back(setup):
 
     def excitations(deg, **gains):
         ctrl.p.update(gains)
-        ctrl._pvec = ctrl._param_vector()
         d.qpos[rot] = sign * np.radians(deg)
         mujoco.mj_forward(m, d)
         for _ in range(2 * ctrl._nbuf):          # longer than every delay

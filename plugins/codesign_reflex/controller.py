@@ -112,12 +112,14 @@ class ReflexController(Controller):
         if params is None and SHIPPED.exists():
             params = SHIPPED
         if params is None or params == "start":
-            self.p, self.provenance = dict(P.START), {"source": "starting values (unfitted)"}
+            values, self.provenance = dict(P.START), {"source": "starting values (unfitted)"}
         elif isinstance(params, dict):
-            self.p, self.provenance = P.check(params), {"source": "given values"}
+            values, self.provenance = P.check(params), {"source": "given values"}
         else:
-            self.p, self.provenance = P.load(params)
+            values, self.provenance = P.load(params)
             self.provenance = {"file": str(params), **self.provenance}
+        #: the parameters by name; ``self.p.vec`` is what the compiled circuit reads
+        self.p = P.Values(values)
 
     # -- the Controller contract --------------------------------------------------------------
     def parameter_space(self):
@@ -127,11 +129,6 @@ class ReflexController(Controller):
     def set_parameters(self, values):
         # only the given ones change (a fit over some parameters keeps the others)
         self.p.update(P.check({k: v for k, v in values.items() if k in P.NAMES}, fill=False))
-        self._pvec = self._param_vector()
-
-    def _param_vector(self) -> np.ndarray:
-        """The parameters as the compiled circuit reads them (``params.NAMES`` order)."""
-        return np.array([self.p[n] for n in P.NAMES], float)
 
     def aid(self) -> np.ndarray:
         return self._aid.copy()
@@ -224,7 +221,6 @@ class ReflexController(Controller):
         self._k = 0          # physics steps so far
         self._phase = None   # set at the first tick from the state itself (LAW.PHASE flags)
         self._stim = np.full(2 * NG, PRE_STIM)
-        self._pvec = self._param_vector()
         self._info = np.zeros(4)           # stance and load (right, left) at the last tick
         self._rates = np.zeros((4, 2))
         self._lags = np.array(self._lag, np.int64)
@@ -284,16 +280,6 @@ class ReflexController(Controller):
                    self._group_idx, self._w_force, self._w_len, self._LT, self._L0)
         return row
 
-    def _delayed(self, lag: int) -> np.ndarray:
-        return self._buf[max(self._n - lag, 0) % self._nbuf]
-
-    def _rate(self, lag: int, sl) -> np.ndarray:
-        i = self._n - lag
-        if i < 2:
-            return np.zeros(sl.stop - sl.start)
-        a, b = self._buf[i % self._nbuf, sl], self._buf[(i - 2) % self._nbuf, sl]
-        return (a - b) / (2 * self._tick_dt)
-
     # -- the control step -----------------------------------------------------------------------
     def _upright_aid(self, data) -> None:
         """The fitting curriculum's aid (``fit_aid_nm`` > 0 only): a moment on the trunk towards
@@ -318,11 +304,9 @@ class ReflexController(Controller):
         self._k += 1
         if k % self._every:
             return
-        init = self._phase is None
-        if init:
-            self._phase = np.zeros((2, len(LAW.PHASE)), np.int8)
+        init = self._start_phase()
         con = data.contact
-        LAW.tick(self._buf, self._n, self._lags, self._tick_dt, self._pvec, self.speed, self._phase,
+        LAW.tick(self._buf, self._n, self._lags, self._tick_dt, self.p.vec, self.speed, self._phase,
                  init, self._stim, self._info, self._rates,
                  data.xanchor, self._hip_j, self._ank_j, data.qpos, self._qadr, self._qsign,
                  data.xmat[self._trunk], self._trunk_up, data.qvel, self._root_dof,
@@ -349,23 +333,15 @@ class ReflexController(Controller):
         """The stimulations (22: right groups, then left) for a recorded sensor row, as one tick
         would compute them after ``reset``: how ``fit.py`` fits the reflexes to a recorded gait."""
         self._buf[self._n % self._nbuf] = row
-        self._pvec = self._param_vector()     # ``p`` may have been edited in place
-        self._law()
+        init = self._start_phase()
+        LAW.circuits(self._buf, self._n, self._lags, self._tick_dt, self.p.vec, self.speed, self._phase, init,
+                     self._stim, self._info, self._rates)
+        self._n += 1
         return self._stim
 
-    def _law(self) -> None:
-        """The reflex circuits (``law.py``) on the delayed sensor rows: updates the phases and
-        ``self._stim``."""
-        ls, lm, ll = self._lag
-        S, M, L = self._delayed(ls), self._delayed(lm), self._delayed(ll)
-        dS = self._rate(ls, slice(2, 4))   # leg angle rates
-        dK = self._rate(lm, slice(8, 10))  # knee rates
-        dT = self._rate(ls, slice(12, 14)) # trunk pitch, roll rates
-        self._n += 1
-        if self._phase is None:
+    def _start_phase(self) -> bool:
+        """True at the first tick, whose circuits set each leg's phase from the state itself."""
+        init = self._phase is None
+        if init:
             self._phase = np.zeros((2, len(LAW.PHASE)), np.int8)
-            for s in (0, 1):
-                LAW.initial_phase(self._phase, s, S[s], S[2 + s], self.p["alpha0"])
-        LAW.law(S, M, L, dS, dK, dT, self._pvec, self.speed, self._phase, self._stim)
-        self._info[:] = (self._phase[0, LAW.ST], self._phase[1, LAW.ST], S[0], S[1])
-
+        return init

@@ -292,6 +292,29 @@ def excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, drot, p):
 
 
 @njit(cache=True)
+def circuits(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates):
+    """The circuits on the ring buffer's delayed rows (row ``n`` the newest; ``lags``: short,
+    medium, long, in ticks), the first tick (``init``) setting each leg's phase from the state;
+    writes the groups' stimulations into ``stim`` and stance and load (right, left) into ``info``."""
+    nbuf = buf.shape[0]
+    ls, lm, ll = lags[0], lags[1], lags[2]
+    S = buf[max(n - ls, 0) % nbuf]
+    M = buf[max(n - lm, 0) % nbuf]
+    L = buf[max(n - ll, 0) % nbuf]
+    _rate(buf, n - ls, nbuf, 2, tick_dt, rates[0])      # leg angle rates
+    _rate(buf, n - lm, nbuf, 8, tick_dt, rates[1])      # knee rates
+    _rate(buf, n - ls, nbuf, 12, tick_dt, rates[2])     # trunk pitch, roll rates
+    if init:
+        for s in range(2):
+            initial_phase(phase, s, S[s], S[2 + s], p[Q.alpha0])
+    law(S, M, L, rates[0], rates[1], rates[2], p, speed, phase, stim)
+    info[0] = phase[0, ST]
+    info[1] = phase[1, ST]
+    info[2] = S[0]
+    info[3] = S[1]
+
+
+@njit(cache=True)
 def tick(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates,
          xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qvel, root_dof, pelvis_pos,
          half_width, con_geom, con_adr, con_dim, efc_force, geom_side, elliptic, bw,
@@ -306,20 +329,8 @@ def tick(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates,
           pelvis_pos, half_width)
     loads(row[0:2], con_geom, con_adr, con_dim, efc_force, geom_side, elliptic, bw)
     groups(row, act_force, act_length, muscles, grouped, group_idx, w_force, w_len, LT, L0)
-    ls, lm, ll = lags[0], lags[1], lags[2]
+    circuits(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates)
+    ls = lags[0]
     S = buf[max(n - ls, 0) % nbuf]
-    M = buf[max(n - lm, 0) % nbuf]
-    L = buf[max(n - ll, 0) % nbuf]
-    _rate(buf, n - ls, nbuf, 2, tick_dt, rates[0])      # leg angle rates
-    _rate(buf, n - lm, nbuf, 8, tick_dt, rates[1])      # knee rates
-    _rate(buf, n - ls, nbuf, 12, tick_dt, rates[2])     # trunk pitch, roll rates
-    if init:
-        for s in range(2):
-            initial_phase(phase, s, S[s], S[2 + s], p[Q.alpha0])
-    law(S, M, L, rates[0], rates[1], rates[2], p, speed, phase, stim)
     _rate(buf, n - ls, nbuf, 18, tick_dt, rates[3])     # hip rotation rates
     excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, rates[3], p)
-    info[0] = phase[0, ST]
-    info[1] = phase[1, ST]
-    info[2] = S[0]
-    info[3] = S[1]

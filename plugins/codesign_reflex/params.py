@@ -14,6 +14,8 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
+
 from codesign.errors import CodesignError
 from codesign.interfaces import Dimension
 
@@ -90,6 +92,33 @@ _TABLE = (
 
 NAMES = tuple(r[0] for r in _TABLE)
 START = {r[0]: r[3] for r in _TABLE}
+_INDEX = {n: k for k, n in enumerate(NAMES)}
+
+
+class Values(dict):
+    """Parameter values by name, with ``vec``: the same values in ``NAMES`` order, the array the
+    compiled circuit reads, kept in step on every assignment (so an edit of one value, a fit's
+    ``set_parameters`` or a test's, reaches the next tick)."""
+
+    def __init__(self, values=()):
+        super().__init__()
+        self.vec = np.zeros(len(NAMES))
+        self.update(values)
+
+    def __setitem__(self, name, value):
+        self.vec[_INDEX[name]] = value            # KeyError for a name the controller has not
+        super().__setitem__(name, float(value))
+
+    def update(self, *args, **kw):
+        for k, v in dict(*args, **kw).items():
+            self[k] = v
+
+    def _fixed(self, *_args, **_kw):
+        raise TypeError("reflex parameters: names cannot be removed or added this way")
+    __delitem__ = pop = popitem = setdefault = clear = _fixed
+
+    def __reduce__(self):                          # pickled (process pools) as a plain mapping
+        return (Values, (dict(self),))
 
 
 def dimensions(current=None) -> list[Dimension]:
