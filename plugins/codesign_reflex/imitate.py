@@ -65,7 +65,7 @@ def replay_loss(reflex, ctx, scratch, rows, target, values) -> float:
     the initial activations), so the loss of given values is always the same."""
     work = mujoco.MjData(ctx.model)
     mujoco.mj_copyData(work, ctx.model, scratch)
-    reflex.p = dict(values)
+    reflex.p.update(values)
     reflex.reset(ctx, work, 0.0)
     out = np.empty_like(target)
     for i, row in enumerate(rows):
