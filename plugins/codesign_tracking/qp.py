@@ -100,6 +100,16 @@ def _initial_sets(x0, warm, lo, hi):
     return at_lo, at_hi, fixed
 
 
+def _start(x0, warm, lo, hi):
+    """The loop's start: (x, at_lower, at_upper, fixed), x clipped to the box and on its working
+    set's bounds."""
+    at_lo, at_hi, fixed = _initial_sets(x0, warm, lo, hi)
+    x = clip(np.zeros(len(lo)) if x0 is None else np.asarray(x0, float), lo, hi)
+    x[at_lo] = lo[at_lo]
+    x[at_hi] = hi[at_hi]
+    return x, at_lo, at_hi, fixed
+
+
 class _Dense:
     def __init__(self, H, f):
         self.H, self.f = H, f
@@ -120,10 +130,7 @@ class _Dense:
 
 def _active_set(prob, lo, hi, x0, warm, max_iter, tol) -> QPResult:
     n = len(lo)
-    at_lo, at_hi, fixed = _initial_sets(x0, warm, lo, hi)
-    x = clip(np.zeros(n) if x0 is None else np.asarray(x0, float), lo, hi)
-    x[at_lo] = lo[at_lo]
-    x[at_hi] = hi[at_hi]
+    x, at_lo, at_hi, fixed = _start(x0, warm, lo, hi)
     single = False
     converged = False
     it = 0
@@ -198,10 +205,7 @@ def solve_box_lsq(A, b, d, lo, hi, x0=None, warm=None, max_iter: int = 200, tol:
     lo, hi = np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float)
     if np.any(d <= 0):
         raise ValueError("solve_box_lsq: every d_i must be > 0")
-    at_lo, at_hi, fixed = _initial_sets(x0, warm, lo, hi)
-    x = clip(np.zeros(len(lo)) if x0 is None else np.asarray(x0, float), lo, hi)
-    x[at_lo] = lo[at_lo]
-    x[at_hi] = hi[at_hi]
+    x, at_lo, at_hi, fixed = _start(x0, warm, lo, hi)
     it, converged = active_set(np.ascontiguousarray(A.T), b, d, lo, hi, x, at_lo, at_hi, fixed,
                                int(max_iter), float(tol))
     return QPResult(x=x, iterations=int(it), converged=bool(converged), at_lower=at_lo, at_upper=at_hi)
