@@ -214,8 +214,9 @@ class ReflexController(Controller):
         dt = float(m.opt.timestep)
         self._every = max(1, int(round(self.period_ms * 1e-3 / dt)))
         self._tick_dt = self._every * dt
-        self._lag = [int(round(d * 1e-3 / self._tick_dt)) for d in self.delays_ms]
-        self._nbuf = max(self._lag) + 3
+        #: the sensory delays in ticks (short, medium, long)
+        self._lags = np.array([int(round(d * 1e-3 / self._tick_dt)) for d in self.delays_ms], np.int64)
+        self._nbuf = int(self._lags.max()) + 3
         self._buf = np.zeros((self._nbuf, 20 + 4 * NG))
         self._n = 0          # ticks so far
         self._k = 0          # physics steps so far
@@ -223,7 +224,6 @@ class ReflexController(Controller):
         self._stim = np.full(2 * NG, PRE_STIM)
         self._info = np.zeros(4)           # stance and load (right, left) at the last tick
         self._rates = np.zeros((4, 2))
-        self._lags = np.array(self._lag, np.int64)
         if self.start_at_speed:
             v = data.qvel[self._root_dof:self._root_dof + 2]
             n = float(np.hypot(v[0], v[1]))
