@@ -255,3 +255,17 @@ def test_summed_terms_add_up_over_trials_and_grade_a_longer_walk_better():
     through_then_fell = g.failure_total(_mean_terms(per, Gait.summed_terms), 12.0 / 17.0)
     fell_in_first = g.failure_total({"distance_m": 9.0}, 7.0 / 17.0)
     assert through_then_fell < fell_in_first
+
+
+def test_a_fall_pays_the_walks_posture_terms_and_stays_above_any_walk():
+    """Two fallers that walked as far: the one that leaned on its joint limits (and shook its head
+    more) costs more, by the walking total's own weights; both stay above a walk's total."""
+    from codesign_objectives.gait import Gait
+    g = Gait()
+    light = {"distance_m": 8.0, "limit_torque": 0.2, "head_acc": 1.5}
+    heavy = {"distance_m": 8.0, "limit_torque": 2.6, "head_acc": 14.6}
+    assert g.failure_total(heavy, 0.3) - g.failure_total(light, 0.3) == pytest.approx(
+        10 * (2.6 - 0.2) + 0.5 * (13.6 - 0.5))
+    assert g.failure_total({"distance_m": 8.0}, 0.3) == g.failure_total({"distance_m": 8.0, "limit_torque": float("nan")}, 0.3)
+    walk = {"CoT": 40.0, "speed_violation": 0.5, "limit_torque": 3.0, "head_acc": 20.0}
+    assert g.failure_total({"distance_m": 1e3, "limit_torque": 0.0, "head_acc": 0.0}, 1.0) > g.total(walk)

@@ -101,6 +101,9 @@ def test_alignment_trials_start_at_validates_phases():
     assert all(j.duration == pytest.approx(1.2) for j in jobs)
     warm = trial_jobs(refs, {}, trials=n, cycles=1.0, warmup=0.3)     # the run's warmup comes first
     assert [j.t0 for j in warm] == [j.t0 for j in jobs] and all(j.duration == pytest.approx(1.5) for j in warm)
+    same = trial_jobs(refs, {}, trials=n, cycles=2.0, same_start=True)   # validate --same-start
+    assert [j.t0 for j in same] == [0.0] * n and [j.trial for j in same] == list(range(n))
+    assert all(j.duration == pytest.approx(2.4) for j in same)
 
 
 def test_task_episodes_simulate_the_warmup_and_cut_it(monkeypatch):

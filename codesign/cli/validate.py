@@ -34,6 +34,10 @@ def add_parser(sub) -> None:
             vp.add_argument("--grf", action="append", default=[], metavar="FILE.mot",
                             help="a force-plate file (OpenSim .mot) to compare the vertical GRF with "
                                  "(grf.png; repeatable)")
+            vp.add_argument("--same-start", action="store_true",
+                            help="every trial starts at its reference variant's start instead of at phase i / TRIALS: "
+                                 "trials differ by the variant's initial state (cadence, stride, amplitudes), as a "
+                                 "walker that walks by itself (reflex) is fitted")
         else:
             vp.add_argument("--forces", type=_forces, default=_forces("-200,-150,-100,-50,50,100,150,200"),
                             help="comma-separated push forces, N (+ forward)")
@@ -58,7 +62,7 @@ def run(args) -> int:
         if args.cycles <= 0:
             raise CodesignError("--cycles must be > 0")
         s = validate_tracking(spec, args.trials, args.cycles, out, workers=args.workers, scheduler=args.scheduler,
-                              grf_files=args.grf)
+                              grf_files=args.grf, same_start=args.same_start)
         keys = ("trials", "fell_trials", "joint_rms_rad", "balance_aid_force_rms_bw", "balance_aid_force_peak_bw",
                 "balance_aid_forward_mean_bw", "balance_aid_power_mean_w", "grf_peak_vertical_bw", "wall_s_per_sim_s")
         print(json.dumps({k: s[k] for k in keys}, default=float))

@@ -47,11 +47,15 @@ def start_time(ref, fraction: float) -> float:
     return ((fraction - float(ref.phase)) % 1.0) * period
 
 
-def trial_jobs(refs, design: dict, trials: int, cycles: float, warmup: float = 0.0) -> list[Job]:
+def trial_jobs(refs, design: dict, trials: int, cycles: float, warmup: float = 0.0,
+               same_start: bool = False) -> list[Job]:
     """Trial i starts at cycle phase i / trials of reference variant i (:func:`start_time`: file
     references already carry a phase offset) and runs ``warmup`` s (cut before measuring) plus
-    ``cycles`` periods."""
-    return [Job(trial=i, t0=start_time(refs[i % len(refs)], i / trials),
+    ``cycles`` periods.  ``same_start``: every trial starts at its variant's own start (t0 = 0), so
+    trials differ by the variant's initial state only (a walker that walks by itself, e.g.
+    ``reflex``, is fitted from such starts; starting it mid-stride in a reference's pose is gait
+    initiation from a foreign state)."""
+    return [Job(trial=i, t0=0.0 if same_start else start_time(refs[i % len(refs)], i / trials),
                 duration=warmup + cycles * refs[i % len(refs)].period, design=design) for i in range(trials)]
 
 
@@ -68,14 +72,14 @@ def _trial_summary(record, meta, joints):
 
 
 def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, workers=None,
-                      scheduler=None, grf_files=()) -> dict:
+                      scheduler=None, grf_files=(), same_start: bool = False) -> dict:
     """``trials`` episodes of ``cycles`` gait cycles from evenly spread start phases; summary.json,
     tracking.png, and with ``grf_files`` (force-plate .mot files) grf.png: the simulated vertical
     GRF per foot over the gait cycle beside the measured one."""
     measured = [forceplates.measured_cycles(f) for f in grf_files]   # bad files fail before simulating
     setup = setup_for(spec)
     refs = setup.references
-    jobs = trial_jobs(refs, {}, trials, cycles)
+    jobs = trial_jobs(refs, {}, trials, cycles, same_start=same_start)
     bar = Progress(trials, "validate tracking", unit="trial")
     done = []
     t_wall = time.perf_counter()
@@ -89,7 +93,8 @@ def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, wo
         "human": spec.human, "device": spec.device, "human_controller": spec.human_controller,
         "reference": spec.task_options.get("reference") or "built-in normative gait",
         "reference_variants": sorted({r.name for r in refs}),
-        "trials": trials, "cycles": cycles, "fell_trials": int(sum(p["fell"] for p in per)),
+        "trials": trials, "cycles": cycles, "starts": "variant starts" if same_start else "spread phases",
+        "fell_trials": int(sum(p["fell"] for p in per)),
         "joint_rms_rad": float(np.mean([p["joint_rms_rad"] for p in per])),
         "per_joint_rms_rad": {j: float(np.mean([p["per_joint_rms_rad"][j] for p in per])) for j in joints},
         "balance_aid_force_rms_bw": float(np.mean([p["aid_force_rms_bw"] for p in per])),

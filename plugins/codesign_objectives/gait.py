@@ -20,7 +20,9 @@ at ``w_track`` 0 (docs/reflex-human.md).
 A fall ends the episode with a cost above any walking total (``penalty``), lowered by the time
 walked and by ``w_distance`` per metre walked forward before it (``failure_total``; over all the
 evaluation's trials, ``summed_terms``): between walkers that all fall, one that makes progress beats
-one that shuffles in place for as long."""
+one that shuffles in place for as long.  A fall also pays the walking total's posture terms
+(joint-limit torque, head acceleration) over what it walked, so that leaning on the joint limits is
+not free for a candidate that falls."""
 from __future__ import annotations
 
 import math
@@ -130,7 +132,23 @@ class Gait(Objective):
         except (TypeError, ValueError):
             d = float("nan")
         credit = min(max(d, 0.0), MAX_CREDIT_M) if math.isfinite(d) else 0.0
-        return self.penalty(fraction_survived) - self.w["distance"] * credit + self._track(terms)
+        return (self.penalty(fraction_survived) - self.w["distance"] * credit + self._track(terms)
+                + self._posture_price(terms))
+
+    def _posture_price(self, terms) -> float:
+        """What a fall's walk paid in the walking total's own posture terms (joint-limit torque,
+        head acceleration), as far as it was measured: without it, standing on the joint limits
+        was free for every candidate that fell, and the fits' fallers lean on them (ankles at the
+        plantarflexion stop, knees locked, hips at the external-rotation stop: 2.6 N m/kg)."""
+        out = 0.0
+        for key, w, free in (("limit_torque", self.w["limit"], 0.0), ("head_acc", self.w["head"], self.head_free)):
+            try:
+                v = float(terms.get(key, float("nan")))
+            except (TypeError, ValueError):
+                continue
+            if math.isfinite(v):
+                out += w * max(0.0, v - free)
+        return out
 
     def _track(self, terms) -> float:
         if not self.w["track"]:
