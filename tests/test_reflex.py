@@ -13,6 +13,7 @@ from codesign.sim.setup import Setup, SetupSpec
 from codesign_reflex import params as P
 from codesign_reflex.controller import SHIPPED, ReflexController
 from codesign_reflex.groups import GROUPS, assign
+from codesign_reflex.law import GF
 
 from conftest import run_cli
 
@@ -104,25 +105,37 @@ def test_positive_force_feedback_raises_soleus_excitation(setup):
     assert excitation(0.8, True) == pytest.approx(excitation(0.05, True), abs=1e-9)
 
 
-def _replayed(setup, row_updates, **params):
-    """The right soleus group's stimulation after a sensor row held longer than every delay."""
+def _replayed(setup, row_updates, group="SOL", **params):
+    """The right ``group``'s stimulation after a sensor row held longer than every delay."""
     _, _, ctrl = _fresh(setup)
     ctrl.p.update(params)
     ctrl._phase, ctrl._n = None, 0
     ctrl._buf[:] = 0.0
     row = np.zeros(ctrl._buf.shape[1])
-    row[20 + 2 * len(GROUPS):] = 1.0                  # every group at its optimal fibre length
+    row[GF + 2 * len(GROUPS):] = 1.0                  # every group at its optimal fibre length
     for k, v in row_updates.items():
         row[k] = v
     for _ in range(ctrl._nbuf + 2):
         stim = ctrl.replay(row)
-    return float(stim[GROUPS.index("SOL")])
+    return float(stim[GROUPS.index(group)])
+
+
+def test_swing_placement_moves_ahead_with_the_pelvis_over_the_stance_foot(setup):
+    """Sagittal placement (Song & Geyer's d term): the right leg swinging, the pelvis d m ahead of
+    the left (stance) ankle, its hip flexors drive towards alpha0 + c_d d; c_d = 0 ignores d."""
+    gains = dict(tone_hip=0.05, Kp_swing_hfl=1.0, Kd_swing_hfl=0.0, alpha0=0.3, c_v=0.0)
+    swing_r = {0: 0.0, 1: 1.0, 2: 0.0, 3: -0.2}
+    base = _replayed(setup, swing_r, group="HFL", c_d=1.0, **gains)
+    ahead = _replayed(setup, {**swing_r, 20: 0.2}, group="HFL", c_d=1.0, **gains)
+    assert base == pytest.approx(0.05 + 1.0 * 0.3, abs=1e-9)
+    assert ahead == pytest.approx(0.05 + 1.0 * (0.3 + 1.0 * 0.2), abs=1e-9)
+    assert _replayed(setup, {**swing_r, 20: 0.2}, group="HFL", c_d=0.0, **gains) == pytest.approx(base, abs=1e-12)
 
 
 def test_stance_stretch_reflex_excites_a_lengthened_soleus(setup):
     """Length feedback: in stance the soleus group is excited in proportion to its stretch beyond
     L_SOL0 (per optimal fibre length); not below it, and not in swing."""
-    sol_len = 20 + 2 * len(GROUPS) + GROUPS.index("SOL")
+    sol_len = GF + 2 * len(GROUPS) + GROUPS.index("SOL")
     gains = dict(G_SOL=0.0, tone_SOL=0.05, K_SOL_L=4.0, L_SOL0=1.0, K_SOL_push=0.0)   # above the floor
     stance = {0: 1.0, 1: 1.0}
     long = _replayed(setup, {**stance, sol_len: 1.1}, **gains)
@@ -137,7 +150,7 @@ def test_sensed_soleus_length_grows_with_dorsiflexion(setup):
     m, d, ctrl = _fresh(setup, setup.human.default_pose())
     ank = m.jnt_qposadr[setup.comp.ctx.human_joints["ankle_angle_r"]]
     sign = setup.human.joint_sign("ankle_angle_r")
-    col = 20 + 2 * len(GROUPS) + GROUPS.index("SOL")
+    col = GF + 2 * len(GROUPS) + GROUPS.index("SOL")
     lengths = []
     for deg in (-20, -10, 0, 10, 20):
         d.qpos[ank] = sign * np.radians(deg)
@@ -145,6 +158,22 @@ def test_sensed_soleus_length_grows_with_dorsiflexion(setup):
         lengths.append(ctrl._sense(d)[col])
     assert 0.8 < lengths[2] < 1.3, lengths
     assert np.all(np.diff(lengths) > 0), lengths
+
+
+def test_sensed_pelvis_offset_over_the_stance_foot_is_sagittal(setup):
+    """The d sensor: standing, the pelvis frame (its origin 6.5 cm ahead of the ankles) is within
+    10 cm of either ankle, fore-aft; both hips flexed 0.3 rad put the ankles about leg length x
+    sin(0.3) further ahead (the pelvis behind them)."""
+    m, d, ctrl = _fresh(setup, setup.human.default_pose())
+    mujoco.mj_forward(m, d)
+    stand = ctrl._sense(d)[20:22].copy()
+    assert np.all(np.abs(stand) < 0.1), stand
+    for side in "rl":
+        j = setup.comp.ctx.human_joints[f"hip_flexion_{side}"]
+        d.qpos[m.jnt_qposadr[j]] = setup.human.joint_sign(f"hip_flexion_{side}") * 0.3
+    mujoco.mj_forward(m, d)
+    flexed = ctrl._sense(d)[20:22]
+    assert np.all(flexed - stand < -0.2), (stand, flexed)      # legs about 0.85 m: 0.25 m
 
 
 def test_push_off_grows_as_the_stance_leg_goes_behind(setup):

@@ -217,7 +217,7 @@ class ReflexController(Controller):
         #: the sensory delays in ticks (short, medium, long)
         self._lags = np.array([int(round(d * 1e-3 / self._tick_dt)) for d in self.delays_ms], np.int64)
         self._nbuf = int(self._lags.max()) + 3
-        self._buf = np.zeros((self._nbuf, 20 + 4 * NG))
+        self._buf = np.zeros((self._nbuf, LAW.ROW))
         self._n = 0          # ticks so far
         self._k = 0          # physics steps so far
         self._phase = None   # set at the first tick from the state itself (LAW.PHASE flags)

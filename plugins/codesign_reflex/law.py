@@ -14,8 +14,9 @@ Layouts shared with ``controller.py``:
 
 * a sensor row (``ROW``): foot loads 0-1, sagittal leg angles 2-3, frontal leg angles 4-5, hip /
   knee / ankle angles 6-11 (right, left), trunk pitch 12 and roll 13, pelvis forward and rightward
-  speed 14-15, pelvis offsets over each foot 16-17, hip rotations 18-19, group forces ``20 : 20 + 2 NG``
-  (right groups, then left) and group fibre lengths ``20 + 2 NG : 20 + 4 NG``;
+  speed 14-15, pelvis offsets over each foot 16-17, hip rotations 18-19, the pelvis ahead of each
+  leg's stance foot 20-21 (the other leg's ankle), group forces ``GF : GF + 2 NG`` (right groups,
+  then left) and group fibre lengths ``GF + 2 NG : GF + 4 NG``;
 * the phase of each leg, one row of 0/1 flags (``PHASE``);
 * the parameters, one array in ``params.NAMES`` order.
 """
@@ -30,7 +31,9 @@ from . import params as P
 from .groups import GROUPS
 
 NG = len(GROUPS)
-ROW = 20 + 4 * NG
+#: the first group column of a sensor row
+GF = 22
+ROW = GF + 4 * NG
 #: phase flags per leg, in this column order
 PHASE = ("contact", "st", "sw", "flex_k", "hold_k", "stop_l", "hold_l")
 CONTACT, ST, SW, FLEX_K, HOLD_K, STOP_L, HOLD_L = range(len(PHASE))
@@ -89,6 +92,9 @@ def sense(row, xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qv
     # pelvis offset towards each side over the other (stance) foot, minus half the hip width
     row[16] = (pelvis_pos[0] - a1[0]) * rx + (pelvis_pos[1] - a1[1]) * ry - half_width
     row[17] = (a0[0] - pelvis_pos[0]) * rx + (a0[1] - pelvis_pos[1]) * ry - half_width
+    # pelvis ahead of the other (stance) leg's ankle, forward: the sagittal placement's offset
+    row[20] = (pelvis_pos[0] - a1[0]) * fx + (pelvis_pos[1] - a1[1]) * fy
+    row[21] = (pelvis_pos[0] - a0[0]) * fx + (pelvis_pos[1] - a0[1]) * fy
 
 
 @njit(cache=True)
@@ -149,9 +155,13 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
     trail = -1
     if contact0 and contact1:
         trail = 0 if (S[2] - a_tgt) < (S[3] - a_tgt) else 1
+    a_common = a_tgt
     for s in range(2):
         load_s = load0 if s == 0 else load1
         load_c = load1 if s == 0 else load0
+        # this leg's placement: further ahead the further the pelvis is ahead of the stance foot
+        # (Song & Geyer 2015's d term; 0: the velocity term alone)
+        a_tgt = a_common + p[Q.c_d] * L[20 + s]
         _update_phase(phase, s, contact0 if s == 0 else contact1, S[2 + s], dS[s], M[8 + s], a_tgt,
                       p[Q.knee_sw_tgt], p[Q.alpha_delta])
         st, sw = phase[s, ST] == 1, phase[s, SW] == 1
@@ -165,8 +175,8 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
         roll = S[13] if s == 0 else -S[13]      # trunk leaning towards this leg's side > 0
         droll = dT[1] if s == 0 else -dT[1]
         knee, dknee, ankle = M[8 + s], dK[s], L[10 + s]
-        f0 = 20 + s * NG                        # group forces, medium (F) and long (FL) delay
-        l0 = 20 + (2 + s) * NG                  # group fibre lengths (L0): long (LL), medium (LM)
+        f0 = GF + s * NG                        # group forces, medium (F) and long (FL) delay
+        l0 = GF + (2 + s) * NG                  # group fibre lengths (L0): long (LL), medium (LM)
         af_tgt = p[Q.alpha_f0] + p[Q.c_fv] * (L[15] if s == 0 else -L[15]) \
             + p[Q.c_fd] * L[16 + s]
         e_a = a_tgt - alpha                     # > 0: the leg is behind its placement target
@@ -254,13 +264,13 @@ def loads(out, con_geom, con_adr, con_dim, efc_force, geom_side, elliptic, bw):
 def groups(row, act_force, act_length, muscles, grouped, group_idx, w_force, w_len, LT, L0):
     """Group forces (summed force over the group's summed peak isometric force) and group fibre
     lengths (the F0-weighted mean of (length - tendon) / L0) into the row."""
-    row[20:20 + 4 * NG] = 0.0
+    row[GF:GF + 4 * NG] = 0.0
     for j in range(grouped.shape[0]):
         k = grouped[j]
         a = muscles[k]
         g = group_idx[j]
-        row[20 + g] += -act_force[a] * w_force[j]
-        row[20 + 2 * NG + g] += w_len[j] * ((act_length[a] - LT[k]) / L0[k])
+        row[GF + g] += -act_force[a] * w_force[j]
+        row[GF + 2 * NG + g] += w_len[j] * ((act_length[a] - LT[k]) / L0[k])
 
 
 @njit(cache=True)
