@@ -102,6 +102,11 @@ _FRICTION = (int(_T.mjCNSTR_FRICTION_DOF), int(_T.mjCNSTR_FRICTION_TENDON))
 _ELLIPTIC = int(_T.mjCNSTR_CONTACT_ELLIPTIC)
 
 
+def _clamp(x: float, lo: float, hi: float) -> float:
+    """``np.clip`` of one float (the same value; a numpy call per scalar costs microseconds)."""
+    return lo if x < lo else (hi if x > hi else x)
+
+
 def _quadratic_rows(p, J, qacc):
     """Constraint rows in their quadratic (soft, linear-force) zone at ``qacc``.
 
@@ -608,15 +613,15 @@ class TrackingController(Controller):
         for i, side in enumerate("rl"):
             if side not in self._fp_joints:
                 continue
-            w = float(np.clip((lows[i] - o["fp_h0"]) / o["fp_h1"], 0.0, 1.0))
+            w = _clamp(float((lows[i] - o["fp_h0"]) / o["fp_h1"]), 0.0, 1.0)
             if w <= 0.0:
                 continue
             qf, sf, rf, qa, sa, ra = self._fp_joints[side]
-            dflex = np.clip(w * sag, -cap, cap)
+            dflex = _clamp(w * sag, -cap, cap)
             # COM drifting to the walker's right: the right swing leg abducts, the left one adducts
-            dadd = np.clip(w * lat * (-1.0 if side == "r" else 1.0), -cap, cap)
-            qref[qf] = np.clip(qref[qf] + sf * dflex, *rf)
-            qref[qa] = np.clip(qref[qa] + sa * dadd, *ra)
+            dadd = _clamp(w * lat * (-1.0 if side == "r" else 1.0), -cap, cap)
+            qref[qf] = _clamp(float(qref[qf] + sf * dflex), float(rf[0]), float(rf[1]))
+            qref[qa] = _clamp(float(qref[qa] + sa * dadd), float(ra[0]), float(ra[1]))
             offsets[2 * i:2 * i + 2] = dflex, dadd
         self._fp_offsets = offsets
 

@@ -47,6 +47,8 @@ class ReferenceCache:
         self.static = ref is None
         self.samples: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._qdots: dict[int, np.ndarray] = {}   # qpos time derivative per sample (see _qdot_at)
+        self._last = None                         # (cell, its interpolation data): see _cell
+        self._x = np.zeros(_XLEN + 6)
         self.periodic = False
         self.h = h
         root = self.m.joint(ctx.human.root_joint)
@@ -91,6 +93,7 @@ class ReferenceCache:
             x[_XLOW:_XLOW + 2] += dz
             self.samples[k] = (q, v, x)
         self.height_shift = dz
+        self._last = None
 
     def _pose(self, t: float) -> Pose:
         if self.static:
@@ -157,17 +160,30 @@ class ReferenceCache:
         u = (t - self.t0) / self.h
         j = int(np.floor(u))
         s = u - j
-        qs, vs, xs = zip(*(self._sample(k) for k in (j - 1, j, j + 1, j + 2)))
-        a0 = (vs[2] - vs[0]) / (2 * self.h)
-        a1 = (vs[3] - vs[1]) / (2 * self.h)
+        cell = self._cell(j)
+        q1, qd1, q2, qd2, v1, v2, a0, a1, x1, x2, tail = cell
         h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
         hh = self.h
-        q = (h00 * qs[1] + h10 * hh * self._qdot_at(j, qs[1], vs[1]) + h01 * qs[2]
-             + h11 * hh * self._qdot_at(j + 1, qs[2], vs[2]))
+        q = h00 * q1 + h10 * hh * qd1 + h01 * q2 + h11 * hh * qd2
         for qa, _ in self.quats:
             q[qa:qa + 4] /= np.linalg.norm(q[qa:qa + 4])
-        v = h00 * vs[1] + h10 * hh * a0 + h01 * vs[2] + h11 * hh * a1
+        v = h00 * v1 + h10 * hh * a0 + h01 * v2 + h11 * hh * a1
         a = (1 - s) * a0 + s * a1
-        x = (1 - s) * xs[1] + s * xs[2]
-        # the feet's reference velocities (finite difference over the grid cell), appended
-        return q, v, a, np.r_[x, (xs[2] - xs[1])[_XFOOT:_XFOOT + 6] / self.h]
+        x = self._x
+        x[:_XLEN] = (1 - s) * x1 + s * x2
+        x[_XLEN:] = tail
+        return q, v, a, x.copy()
+
+    def _cell(self, j: int):
+        """What the Hermite interpolation of grid cell ``j`` (between samples j and j + 1) needs, kept
+        for the last cell asked for: the controller asks for the same cell at every physics step
+        within it (five at 2 ms on a 10 ms grid)."""
+        if self._last is not None and self._last[0] == j:
+            return self._last[1]
+        qs, vs, xs = zip(*(self._sample(k) for k in (j - 1, j, j + 1, j + 2)))
+        cell = (qs[1], self._qdot_at(j, qs[1], vs[1]), qs[2], self._qdot_at(j + 1, qs[2], vs[2]), vs[1], vs[2],
+                (vs[2] - vs[0]) / (2 * self.h), (vs[3] - vs[1]) / (2 * self.h), xs[1], xs[2],
+                # the feet's reference velocities (finite difference over the grid cell), appended
+                (xs[2] - xs[1])[_XFOOT:_XFOOT + 6] / self.h)
+        self._last = (j, cell)
+        return cell
