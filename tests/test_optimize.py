@@ -269,3 +269,18 @@ def test_a_fall_pays_the_walks_posture_terms_and_stays_above_any_walk():
     assert g.failure_total({"distance_m": 8.0}, 0.3) == g.failure_total({"distance_m": 8.0, "limit_torque": float("nan")}, 0.3)
     walk = {"CoT": 40.0, "speed_violation": 0.5, "limit_torque": 3.0, "head_acc": 20.0}
     assert g.failure_total({"distance_m": 1e3, "limit_torque": 0.0, "head_acc": 0.0}, 1.0) > g.total(walk)
+
+
+def test_all_trials_walks_every_trial_after_a_fall():
+    """By default an evaluation stops at its first fall; with ``all_trials`` every trial is walked,
+    so the time survived and the distance (a summed term) cover them all, and the status still says
+    it fell (with the first failing trial's reason)."""
+    spec = dataclasses.asdict(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
+                                        human_controller_options={"params": "start"}, task_options={"trials": 2}))
+    ep = {"duration": 2.0, "warmup": 0.0, "trials": 2, "objective": "gait", "record_every": 10}
+    first = evaluate(spec, {}, ep)
+    every = evaluate(spec, {}, {**ep, "all_trials": True})
+    assert first["status"] == every["status"] == "fell"
+    assert first["reason"].startswith("trial 0:") and every["reason"].startswith("trial 0:")
+    assert first["survived"] < 0.5 and every["survived"] > first["survived"] + 0.2
+    assert every["terms"]["distance_m"] > first["terms"]["distance_m"]

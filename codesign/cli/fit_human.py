@@ -29,6 +29,9 @@ def add_parser(sub) -> None:
     sp.add_argument("--warmup", type=float, default=2.0,
                     help="seconds simulated first and left out of the cost (default 2)")
     sp.add_argument("--trials", type=int, default=1, help="reference variants (start states) per evaluation (default 1)")
+    sp.add_argument("--all-trials", action="store_true",
+                    help="walk every trial even after one falls, so a fall is graded by the time and distance "
+                         "walked over all of them (default: an evaluation stops at its first fall)")
     sp.add_argument("--budget", type=int, default=None, help=f"evaluations, the start included (default {FIT_HUMAN_BUDGET})")
     sp.add_argument("--step", type=float, default=0.05,
                     help="CMA's initial step per parameter, as a fraction of its range (default 0.05)")
@@ -72,7 +75,7 @@ def config(args) -> dict:
             "scheduler": args.scheduler, "seed": args.seed, "step0": args.step,
             **({"popsize": args.popsize} if args.popsize is not None else {}),
             "episode": {"duration": args.duration, "warmup": args.warmup, "t0": 0.0, "trials": args.trials,
-                        "record_every": args.record_every},
+                        "record_every": args.record_every, **({"all_trials": True} if args.all_trials else {})},
             "objective": args.objective, "objective_options": json_object(args.objective_options, "--objective-options"),
             "command": "codesign fit-human " + " ".join(sys.argv[2:] if sys.argv[1:2] == ["fit-human"] else [])}
 

@@ -32,13 +32,16 @@ def _number(v) -> bool:
 class EpisodeConfig:
     """One evaluation's episodes: ``duration`` measured seconds per trial (None: ``cycles`` gait
     cycles, else the task's default), after ``warmup`` simulated seconds left out of the cost (None:
-    the task's), from reference time ``t0``, over ``trials`` reference variants."""
+    the task's), from reference time ``t0``, over ``trials`` reference variants; ``all_trials``: walk
+    every trial even after one fails (the failure is then graded over all of them: robustness to
+    the start state, not one start's walk)."""
     duration: float | None = None
     cycles: float | None = None
     warmup: float | None = None
     t0: float = 0.0
     trials: int | None = 1
     record_every: int | None = None
+    all_trials: bool = False
 
     def check(self) -> None:
         d, c, w = self.duration, self.cycles, self.warmup
@@ -52,9 +55,11 @@ class EpisodeConfig:
             _positive_int(self.trials, "--trials")
         if self.record_every is not None:
             _positive_int(self.record_every, "--record-every")
+        if not isinstance(self.all_trials, bool):
+            raise CodesignError(f"all_trials must be true or false, got {self.all_trials!r}")
 
 
-_EPISODE_KEYS = ("duration", "cycles", "warmup", "t0", "trials", "record_every")
+_EPISODE_KEYS = ("duration", "cycles", "warmup", "t0", "trials", "record_every", "all_trials")
 
 
 @dataclasses.dataclass

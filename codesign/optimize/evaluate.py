@@ -44,7 +44,8 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
 
     ``episode``: duration (s, the measured part), warmup (s simulated before it and left out of the
     objective; default 0), t0 (s, default 0), trials (how many of the task's references to
-    average over; default all), objective, objective_options, bodies (a population run's number of
+    average over; default all), all_trials (walk every trial even after one fails; default: stop at
+    the first failure), objective, objective_options, bodies (a population run's number of
     bodies: how many setups a worker keeps).  Returns terms, status ("ok", "fell",
     "diverged", "error"), reason, survived (fraction of the simulated time survived), wall_s, worker."""
     wall0 = time.perf_counter()
@@ -66,10 +67,11 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
                                                          record_every=int(episode.get("record_every") or 5)))
             sim += float(meta["duration_s"])
             per.append(objective.terms(metrics.after_warmup(record, meta, warmup), meta))
-            if meta["fell"] or meta["diverged"]:
+            if (meta["fell"] or meta["diverged"]) and out["status"] == "ok":
                 out["status"] = "diverged" if meta["diverged"] else "fell"
                 out["reason"] = f"trial {i}: {meta['reason']}"
-                break
+                if not episode.get("all_trials"):
+                    break
         out["survived"] = sim / (n * duration) if duration > 0 else 0.0
         out["terms"] = _mean_terms(per, getattr(objective, "summed_terms", ()))
     except Exception as exc:  # noqa: BLE001 - an evaluation must never take the optimizer down
