@@ -185,6 +185,18 @@ def test_push_off_grows_as_the_stance_leg_goes_behind(setup):
     assert behind == pytest.approx(ahead + 3.0 * 0.2, abs=1e-9)
 
 
+def test_trailing_leg_plantarflexor_drive_is_cut_by_the_other_legs_load(setup):
+    """In double support the trailing leg's stance plantarflexor drive is scaled by 1 - k_ds_push x
+    the other leg's load (so a leg far behind can unload and swing); the leading leg's is not, and
+    k_ds_push 0 leaves it whole."""
+    gains = dict(G_SOL=0.0, tone_SOL=0.05, K_SOL_L=0.0, K_SOL_push=2.0, alpha_push=0.0)
+    trailing = {0: 0.3, 1: 0.6, 2: -0.3, 3: 0.2}             # right behind, both feet loaded
+    leading = {0: 0.3, 1: 0.6, 2: -0.1, 3: -0.3}              # right ahead of the left, both behind the hip
+    assert _replayed(setup, trailing, k_ds_push=0.0, **gains) == pytest.approx(0.05 + 2.0 * 0.3, abs=1e-9)
+    assert _replayed(setup, trailing, k_ds_push=1.0, **gains) == pytest.approx(0.05 + 2.0 * 0.3 * 0.4, abs=1e-9)
+    assert _replayed(setup, leading, k_ds_push=1.0, **gains) == pytest.approx(0.05 + 2.0 * 0.1, abs=1e-9)
+
+
 def test_parameter_file_errors(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")

@@ -216,11 +216,15 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
         # ankle: stance plantarflexors by positive force feedback plus a stretch (length) reflex,
         # which gives the ankle a stable stance equilibrium where force feedback alone runs away,
         # and push-off driven by the leg angle: excited once the stance leg is behind alpha_push
+        # A trailing leg's drive is cut by k_ds_push x the other leg's load in double support: else a
+        # leg far behind pins its toes with saturated plantarflexors, its load never falls below
+        # LOAD_OFF and its swing never starts (k_ds_push 0: the circuit as before, bit for bit)
         push = _pos(p[Q.alpha_push] - alpha)
-        sol = p[Q.G_SOL] * L[f0 + SOL] + p[Q.K_SOL_L] * _pos(L[l0 + SOL] - p[Q.L_SOL0]) \
-            + p[Q.K_SOL_push] * push if st else 0.0
-        gas = p[Q.G_GAS] * L[f0 + GAS] + p[Q.K_GAS_L] * _pos(L[l0 + GAS] - p[Q.L_GAS0]) \
-            + p[Q.K_GAS_push] * push if st else 0.0
+        unload = 1.0 - p[Q.k_ds_push] * load_c if sw0 else 1.0
+        sol = (p[Q.G_SOL] * L[f0 + SOL] + p[Q.K_SOL_L] * _pos(L[l0 + SOL] - p[Q.L_SOL0])
+               + p[Q.K_SOL_push] * push) * unload if st else 0.0
+        gas = (p[Q.G_GAS] * L[f0 + GAS] + p[Q.K_GAS_L] * _pos(L[l0 + GAS] - p[Q.L_GAS0])
+               + p[Q.K_GAS_push] * push) * unload if st else 0.0
         ta = _pos(p[Q.K_TA] * (p[Q.ankle_tgt] - ankle)) - (p[Q.G_TA_SOL] * sol if st else 0.0)
         o = s * NG
         hip0, ank0 = p[Q.tone_hip], p[Q.tone_SOL]

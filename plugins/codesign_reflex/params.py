@@ -53,6 +53,7 @@ _TABLE = (
     ("alpha_push", "rad", -0.5, -0.1, 0.3, "stance leg angle behind which the plantarflexors push off"),
     ("K_SOL_push", "1/rad", 0.0, 0.0, 8.0, "soleus group excitation per rad of the leg behind alpha_push"),
     ("K_GAS_push", "1/rad", 0.0, 0.0, 8.0, "gastrocnemius excitation per rad of the leg behind alpha_push"),
+    ("k_ds_push", "1", 0.0, 0.0, 1.0, "share of the other leg's load by which a trailing leg's plantarflexor stance drive is cut in double support"),
     ("G_TA_SOL", "1", 0.0, 0.5, 3.0, "soleus stimulation inhibiting tibialis anterior in stance"),
     ("K_TA", "1/rad", 0.0, 1.5, 6.0, "tibialis anterior length (ankle angle) feedback"),
     ("K_VAS_knee", "1/rad", 0.0, 2.0, 10.0, "vasti inhibition near knee extension"),
