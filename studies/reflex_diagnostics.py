@@ -8,9 +8,15 @@
   speed, the deepest foot-ground penetration at the reset, and the peak total foot load over the
   first 50 ms with the unfitted reflexes (an episode that starts in the floor starts with a landing
   transient).
+* ``placement``: where the feet land. From each of the first ``--trials`` start states (the
+  built-in gait's variants, at their start phase), the time walked, the mean forward speed, the
+  median sagittal leg angle (hip to ankle, foot ahead > 0) at touch-down and at lift-off, and the
+  touch-downs per minute; ``--set`` changes some parameters first (a JSON object).  A walker's
+  foot lands ahead of its hip, at about the placement target ``alpha0``.
 
     python studies/reflex_diagnostics.py frontal --params FILE [--seconds 8]
     python studies/reflex_diagnostics.py starts
+    python studies/reflex_diagnostics.py placement --params FILE [--set JSON] [--seconds 8] [--trials 3]
 """
 from __future__ import annotations
 
@@ -102,6 +108,43 @@ def starts(samples: int = 10) -> list[dict]:
     return rows
 
 
+def placement(params, changes: dict, seconds: float, trials: int) -> list[dict]:
+    s = Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
+                        human_controller_options={"params": params}, task_options={"trials": trials}))
+    m, ctx, c = s.comp.model, s.comp.ctx, s.human_ctrl
+    c.set_parameters(changes)
+    d = mujoco.MjData(m)
+    rows = []
+    for i, ref in enumerate(s.references[:trials]):
+        s.comp.reset(d, ref.pose(0.0))
+        c.reset(ctx, d, 0.0)
+        x0 = d.qpos[:2].copy()
+        before = c.extras()
+        prev = [before["stance_r"] == 1.0, before["stance_l"] == 1.0]
+        down, up = [], []
+        for k in range(int(round(seconds / m.opt.timestep))):
+            c(ctx, d, k * m.opt.timestep)
+            mujoco.mj_step(m, d)
+            ex = c.extras()
+            now = [ex["stance_r"] == 1.0, ex["stance_l"] == 1.0]
+            row = c._buf[(c._n - 1) % c._nbuf]          # the newest sensor row: leg angles 2-3
+            for side in range(2):
+                if now[side] != prev[side]:
+                    (down if now[side] else up).append(float(np.degrees(row[2 + side])))
+            prev = now
+            if fallen(ctx, d):
+                break
+        t = float(d.time)
+        out = {"trial": i, "walked_s": round(t, 2),
+               "speed_mps": round(float(np.linalg.norm(d.qpos[:2] - x0)) / max(t, 1e-9), 2),
+               "touch_down_leg_angle_deg": round(float(np.median(down)), 1) if down else None,
+               "lift_off_leg_angle_deg": round(float(np.median(up)), 1) if up else None,
+               "touch_downs_per_min": round(60.0 * len(down) / max(t, 1e-9))}
+        rows.append(out)
+        print(json.dumps(out), flush=True)
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -109,9 +152,25 @@ def main(argv=None) -> int:
     f.add_argument("--params", required=True)
     f.add_argument("--seconds", type=float, default=8.0)
     sub.add_parser("starts")
+    pl = sub.add_parser("placement")
+    pl.add_argument("--params", required=True)
+    pl.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
+    pl.add_argument("--seconds", type=float, default=8.0)
+    pl.add_argument("--trials", type=int, default=3)
     a = ap.parse_args(argv)
     try:
-        frontal(a.params, a.seconds) if a.what == "frontal" else starts()
+        if a.what == "frontal":
+            frontal(a.params, a.seconds)
+        elif a.what == "placement":
+            try:
+                changes = json.loads(a.set)
+            except json.JSONDecodeError:
+                raise CodesignError("--set: not a JSON object") from None
+            if not isinstance(changes, dict):
+                raise CodesignError("--set: not a JSON object")
+            placement(a.params, changes, a.seconds, a.trials)
+        else:
+            starts()
     except CodesignError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
