@@ -284,3 +284,19 @@ def test_all_trials_walks_every_trial_after_a_fall():
     assert first["reason"].startswith("trial 0:") and every["reason"].startswith("trial 0:")
     assert first["survived"] < 0.5 and every["survived"] > first["survived"] + 0.2
     assert every["terms"]["distance_m"] > first["terms"]["distance_m"]
+
+
+def test_a_fall_pays_its_cost_of_transport_with_fall_pays_effort():
+    """With ``fall_pays`` "effort" a fall also pays the cost of transport of what it walked: of two
+    fallers that walked as far on the same posture terms, the costlier gait costs more, by its CoT;
+    the default leaves the CoT out; an unknown value is a one-line error."""
+    from codesign_objectives.gait import Gait
+    cheap = {"distance_m": 8.0, "limit_torque": 0.5, "head_acc": 2.0, "CoT": 5.0}
+    dear = {**cheap, "CoT": 40.0}
+    g = Gait(fall_pays="effort")
+    assert g.failure_total(dear, 0.3) - g.failure_total(cheap, 0.3) == pytest.approx(35.0)
+    assert Gait().failure_total(dear, 0.3) == Gait().failure_total(cheap, 0.3)
+    assert g.failure_total(cheap, 0.3) > g.total({"CoT": 40.0, "speed_violation": 0.5, "limit_torque": 3.0,
+                                                   "head_acc": 20.0})
+    with pytest.raises(CodesignError, match="fall_pays"):
+        Gait(fall_pays="everything")

@@ -22,7 +22,9 @@ walked and by ``w_distance`` per metre walked forward before it (``failure_total
 evaluation's trials, ``summed_terms``): between walkers that all fall, one that makes progress beats
 one that shuffles in place for as long.  A fall also pays the walking total's posture terms
 (joint-limit torque, head acceleration) over what it walked, so that leaning on the joint limits is
-not free for a candidate that falls."""
+not free for a candidate that falls; with ``fall_pays`` "effort" it pays the cost of transport of
+what it walked as well (SCONE's effort measure counts whatever was walked), so that among fallers
+that walk as long the cheaper gait wins."""
 from __future__ import annotations
 
 import math
@@ -46,6 +48,10 @@ DIAGNOSTICS = {"speed": ("mean forward speed", "m/s"), "C_metabolic": ("net meta
 #: the most distance a failed evaluation is credited with (m): keeps every failure above any walk
 #: (3000 - 10 x 100 = 2000, above standing still's 1210 and any walking total)
 MAX_CREDIT_M = 100.0
+#: what a fall pays besides its penalty, over what it walked: the posture terms (joint-limit torque,
+#: head acceleration), or those and the cost of transport ("effort", as SCONE's effort measure counts
+#: whatever was walked), so that between fallers that walked as long the cheaper gait wins
+FALL_PAYS = ("posture", "effort")
 
 
 def head_acceleration_rms(record: Mapping[str, Any]) -> float:
@@ -80,7 +86,7 @@ class Gait(Objective):
 
     def __init__(self, speed_band=(1.1, 1.4), w_speed: float = 10.0, w_limit: float = 10.0,
                  w_head: float = 0.5, head_free: float = 1.0, min_speed: float = 0.3, w_distance: float = 10.0,
-                 w_track: float = 0.0,
+                 w_track: float = 0.0, fall_pays: str = "posture",
                  metabolic_model: str = "umberger2010", warmup: float = 0.0):
         try:
             lo, hi = (float(v) for v in speed_band)
@@ -90,6 +96,9 @@ class Gait(Objective):
         except (TypeError, ValueError):
             raise CodesignError("gait objective: speed_band is two numbers; the weights, head_free, "
                                 "min_speed and warmup are numbers") from None
+        if fall_pays not in FALL_PAYS:
+            raise CodesignError(f"gait objective: fall_pays must be one of {', '.join(FALL_PAYS)}, got {fall_pays!r}")
+        self.fall_pays = fall_pays
         if not (0 < lo < hi) or min(self.w.values()) < 0 or self.min_speed <= 0:
             raise CodesignError(f"gait objective: need 0 < speed_band low < high, weights >= 0, min_speed > 0")
         if metabolic_model not in metabolics.MODELS:
@@ -141,7 +150,10 @@ class Gait(Objective):
         was free for every candidate that fell, and the fits' fallers lean on them (ankles at the
         plantarflexion stop, knees locked, hips at the external-rotation stop: 2.6 N m/kg)."""
         out = 0.0
-        for key, w, free in (("limit_torque", self.w["limit"], 0.0), ("head_acc", self.w["head"], self.head_free)):
+        paid = [("limit_torque", self.w["limit"], 0.0), ("head_acc", self.w["head"], self.head_free)]
+        if self.fall_pays == "effort":
+            paid.append(("CoT", 1.0, 0.0))
+        for key, w, free in paid:
             try:
                 v = float(terms.get(key, float("nan")))
             except (TypeError, ValueError):
