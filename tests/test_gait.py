@@ -104,3 +104,13 @@ def test_limit_torque_carries_a_torque_that_pushes_a_joint_into_its_limit():
     assert limit[ki] > 0.5 * tau
     others = np.delete(limit, ki)
     assert np.all(others >= 0.0)
+
+
+def test_emg_on_timing_names_shown_muscles_within_the_cycle():
+    """The figure's people's-EMG bars: one entry per muscle shown, each interval inside 0-100 % of
+    the cycle and in order; soleus is on in mid-stance, tibialis anterior in swing."""
+    from codesign.analysis.gait import EMG_MUSCLES, EMG_ON
+    assert set(EMG_ON) == set(EMG_MUSCLES)
+    for spans in EMG_ON.values():
+        assert all(0 <= a < b <= 100 for a, b in spans)
+    assert any(a <= 30 <= b for a, b in EMG_ON["soleus"]) and any(a <= 80 <= b for a, b in EMG_ON["tibant"])

@@ -134,6 +134,12 @@ def excitation_cycles(record, meta, side: str = "r") -> dict[str, np.ndarray]:
 
 #: muscles shown in the figure's excitation panel (those with published EMG timing in walking)
 EMG_MUSCLES = ("glmax1", "glmed1", "iliacus", "recfem", "vaslat", "bflh", "bfsh", "gasmed", "soleus", "tibant")
+#: when each is on in people's level walking (% of the gait cycle from heel strike), approximately as
+#: Perry & Burnfield (2010, Gait Analysis, 2nd ed.) chart the surface and wire EMG of normal walking;
+#: drawn over the simulated excitation for the timing, not fitted to
+EMG_ON = {"glmax1": ((0, 12), (95, 100)), "glmed1": ((0, 30), (95, 100)), "iliacus": ((50, 75),),
+          "recfem": ((55, 65),), "vaslat": ((0, 15), (95, 100)), "bflh": ((0, 5), (80, 100)),
+          "bfsh": ((65, 82),), "gasmed": ((10, 50),), "soleus": ((8, 52),), "tibant": ((0, 12), (55, 100))}
 
 
 def plot_gait(episodes, path, title: str) -> bool:
@@ -182,8 +188,11 @@ def plot_gait(episodes, path, title: str) -> bool:
         img = np.stack([np.mean([e[f"{n}_r"] for e in ex], axis=0) for n in names])
         im = ax.imshow(img, aspect="auto", extent=(0, 100, len(names) - 0.5, -0.5), vmin=0, vmax=1, cmap="viridis")
         ax.set_yticks(range(len(names)), names, fontsize=7)
+        for row, n in enumerate(names):
+            for a, b in EMG_ON.get(n, ()):
+                ax.plot((a, b), (row + 0.32, row + 0.32), color="red", lw=2.2, solid_capstyle="butt")
         fig.colorbar(im, ax=ax, fraction=0.05, label="excitation")
-    ax.set_title("excitation over the gait cycle (right)", fontsize=9)
+    ax.set_title("excitation over the gait cycle (right)\nred: people's EMG on (Perry & Burnfield 2010)", fontsize=9)
     ax.set_xlabel("gait cycle (%)")
     ax = axes[1, 2]
     summaries = [gait_summary(r, m, min(1.0, 0.25 * float(m.get("duration_s", 4.0)))) for r, m in episodes]
