@@ -300,3 +300,13 @@ def test_a_fall_pays_its_cost_of_transport_with_fall_pays_effort():
                                                    "head_acc": 20.0})
     with pytest.raises(CodesignError, match="fall_pays"):
         Gait(fall_pays="everything")
+
+
+def test_a_falls_distance_credit_is_capped_at_the_speed_bands_top():
+    """Two fallers that covered 8 m: the one that did it at 2.0 m/s (a forward fall) is credited as if
+    at 1.4 m/s, the band's top, so it costs more than one at 1.2 m/s; cap_credit false credits both."""
+    from codesign_objectives.gait import Gait
+    fast, paced = {"distance_m": 8.0, "speed": 2.0}, {"distance_m": 8.0, "speed": 1.2}
+    g = Gait()
+    assert g.failure_total(fast, 0.3) - g.failure_total(paced, 0.3) == pytest.approx(10 * 8.0 * (1 - 1.4 / 2.0))
+    assert Gait(cap_credit=False).failure_total(fast, 0.3) == Gait(cap_credit=False).failure_total(paced, 0.3)

@@ -20,7 +20,8 @@ at ``w_track`` 0 (docs/reflex-human.md).
 A fall ends the episode with a cost above any walking total (``penalty``), lowered by the time
 walked and by ``w_distance`` per metre walked forward before it (``failure_total``; over all the
 evaluation's trials, ``summed_terms``): between walkers that all fall, one that makes progress beats
-one that shuffles in place for as long.  A fall also pays the walking total's posture terms
+one that shuffles in place for as long.  The metres are credited at most at the speed band's top
+(``cap_credit``, default on): a faster forward fall is not more progress.  A fall also pays the walking total's posture terms
 (joint-limit torque, head acceleration) over what it walked, so that leaning on the joint limits is
 not free for a candidate that falls; with ``fall_pays`` "effort" it pays the cost of transport of
 what it walked as well (SCONE's effort measure counts whatever was walked), so that among fallers
@@ -86,7 +87,7 @@ class Gait(Objective):
 
     def __init__(self, speed_band=(1.1, 1.4), w_speed: float = 10.0, w_limit: float = 10.0,
                  w_head: float = 0.5, head_free: float = 1.0, min_speed: float = 0.3, w_distance: float = 10.0,
-                 w_track: float = 0.0, fall_pays: str = "posture",
+                 w_track: float = 0.0, fall_pays: str = "posture", cap_credit: bool = True,
                  metabolic_model: str = "umberger2010", warmup: float = 0.0):
         try:
             lo, hi = (float(v) for v in speed_band)
@@ -99,6 +100,9 @@ class Gait(Objective):
         if fall_pays not in FALL_PAYS:
             raise CodesignError(f"gait objective: fall_pays must be one of {', '.join(FALL_PAYS)}, got {fall_pays!r}")
         self.fall_pays = fall_pays
+        if not isinstance(cap_credit, bool):
+            raise CodesignError("gait objective: cap_credit must be true or false")
+        self.cap_credit = cap_credit
         if not (0 < lo < hi) or min(self.w.values()) < 0 or self.min_speed <= 0:
             raise CodesignError(f"gait objective: need 0 < speed_band low < high, weights >= 0, min_speed > 0")
         if metabolic_model not in metabolics.MODELS:
@@ -141,6 +145,15 @@ class Gait(Objective):
         except (TypeError, ValueError):
             d = float("nan")
         credit = min(max(d, 0.0), MAX_CREDIT_M) if math.isfinite(d) else 0.0
+        if self.cap_credit:
+            # progress is credited up to the speed band's top: a faster forward fall covers more
+            # ground in the time it lasts, and uncapped the fits' best fallers ran at 1.6-2.0 m/s
+            try:
+                v = float(terms.get("speed", float("nan")))
+            except (TypeError, ValueError):
+                v = float("nan")
+            if math.isfinite(v) and v > self.band[1]:
+                credit *= self.band[1] / v
         return (self.penalty(fraction_survived) - self.w["distance"] * credit + self._track(terms)
                 + self._posture_price(terms))
 
