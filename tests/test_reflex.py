@@ -197,6 +197,21 @@ def test_trailing_leg_plantarflexor_drive_is_cut_by_the_other_legs_load(setup):
     assert _replayed(setup, leading, k_ds_push=1.0, **gains) == pytest.approx(0.05 + 2.0 * 0.1, abs=1e-9)
 
 
+def test_early_swing_knee_flexion_ends_near_placement_even_if_the_knee_lags():
+    """The swing's knee-flexion phase ends at the knee target, or once the leg is within flex_lead of
+    its placement target; at flex_lead -0.5 (the starting value) only the knee ends it."""
+    from codesign_reflex import law as LAW
+    def after(alpha, knee, flex_lead):
+        phase = np.zeros((2, len(LAW.PHASE)), np.int8)
+        phase[0, LAW.SW] = phase[0, LAW.FLEX_K] = 1
+        LAW._update_phase(phase, 0, False, alpha, 1.0, knee, 0.3, 1.0, 0.08, flex_lead)
+        return bool(phase[0, LAW.FLEX_K]), bool(phase[0, LAW.HOLD_K])
+    assert after(0.25, 0.4, 0.1) == (False, True)          # within 0.1 of the 0.3 target
+    assert after(0.15, 0.4, 0.1) == (True, False)          # not yet
+    assert after(0.25, 0.4, -0.5) == (True, False)         # the circuit as first written
+    assert after(-0.2, 1.1, -0.5) == (False, True)         # the knee target reached
+
+
 def test_parameter_file_errors(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")

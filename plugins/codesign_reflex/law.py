@@ -118,7 +118,7 @@ def initial_phase(phase, s, load, alpha, alpha0):
 
 
 @njit(cache=True)
-def _update_phase(phase, s, contact, alpha, dalpha, knee, a_tgt, knee_sw_tgt, alpha_delta):
+def _update_phase(phase, s, contact, alpha, dalpha, knee, a_tgt, knee_sw_tgt, alpha_delta, flex_lead):
     if contact and not phase[s, ST]:            # touch-down: stance
         phase[s, :] = 0
         phase[s, CONTACT] = 1
@@ -129,7 +129,11 @@ def _update_phase(phase, s, contact, alpha, dalpha, knee, a_tgt, knee_sw_tgt, al
         phase[s, FLEX_K] = 1
     if phase[s, SW]:
         if phase[s, FLEX_K]:
-            if knee > knee_sw_tgt:
+            # early-swing knee flexion ends at its target, or once the leg is within flex_lead of its
+            # placement: a knee that never reaches the target (the vasti's tone against the short
+            # head) would else keep the swing in flexion to touch-down, without its braking and
+            # landing phases (flex_lead -0.5, the starting value: 0.5 rad past the target, never)
+            if knee > knee_sw_tgt or alpha > a_tgt - flex_lead:
                 phase[s, FLEX_K] = 0
                 phase[s, HOLD_K] = 1
         else:
@@ -163,7 +167,7 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
         # (Song & Geyer 2015's d term; 0: the velocity term alone)
         a_tgt = a_common + p[Q.c_d] * L[20 + s]
         _update_phase(phase, s, contact0 if s == 0 else contact1, S[2 + s], dS[s], M[8 + s], a_tgt,
-                      p[Q.knee_sw_tgt], p[Q.alpha_delta])
+                      p[Q.knee_sw_tgt], p[Q.alpha_delta], p[Q.flex_lead])
         st, sw = phase[s, ST] == 1, phase[s, SW] == 1
         sw0 = st and trail == s
         st_st = st and not sw0

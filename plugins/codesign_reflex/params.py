@@ -31,6 +31,7 @@ _TABLE = (
     ("c_fv", "rad s/m", -0.5, 0.2, 1.0, "frontal placement per m/s of sideways pelvis speed"),
     ("c_fd", "rad/m", -2.0, 0.5, 4.0, "frontal placement per m of pelvis offset over the stance foot"),
     ("knee_sw_tgt", "rad", 0.4, 1.0, 1.5, "knee flexion that ends early-swing flexion"),
+    ("flex_lead", "rad", -0.5, -0.5, 0.6, "leg angle before the target at which early-swing knee flexion ends, if the knee has not reached knee_sw_tgt"),
     ("knee_tgt", "rad", 0.0, 0.1, 0.5, "knee flexion held for landing"),
     ("knee_off_st", "rad", -0.05, 0.1, 0.35, "stance knee flexion below which extension is resisted"),
     ("ankle_tgt", "rad", -0.45, -0.05, 0.3, "ankle angle below which tibialis anterior is stretched"),
