@@ -212,6 +212,16 @@ def test_early_swing_knee_flexion_ends_near_placement_even_if_the_knee_lags():
     assert after(-0.2, 1.1, -0.5) == (False, True)         # the knee target reached
 
 
+def test_vasti_tone_in_swing_is_its_share_of_the_stance_tone(setup):
+    """tone_VAS acts in stance; in swing only vas_sw of it (people's vasti are silent in swing); at
+    vas_sw 1 the tone is the same in every phase."""
+    gains = dict(tone_VAS=0.2, G_VAS=0.0, K_VAS_L=0.0, K_VAS_knee=0.0, K_hold_vas=0.0)
+    stance, swing = {0: 1.0, 1: 1.0, 8: 0.3, 9: 0.3}, {8: 0.3, 9: 0.3}
+    assert _replayed(setup, swing, group="VAS", vas_sw=0.25, **gains) == pytest.approx(0.05, abs=1e-9)
+    assert _replayed(setup, swing, group="VAS", vas_sw=1.0, **gains) == pytest.approx(0.2, abs=1e-9)
+    assert _replayed(setup, stance, group="VAS", vas_sw=0.25, **gains) == pytest.approx(0.2, abs=1e-9)
+
+
 def test_parameter_file_errors(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")

@@ -238,7 +238,9 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
         stim[o + GLU] = _stim(hip0 + glu3 + glu6 + glu10)
         stim[o + HAM] = _stim(hip0 + ham)
         stim[o + RF] = _stim(PRE_STIM + rf)
-        stim[o + VAS] = _stim(p[Q.tone_VAS] + vas)
+        # the vasti are silent in people's swing; tone_VAS x vas_sw there (1: the same tone in every phase)
+        tone_vas = p[Q.tone_VAS] if st else p[Q.tone_VAS] * p[Q.vas_sw]
+        stim[o + VAS] = _stim(tone_vas + vas)
         stim[o + BFSH] = _stim(PRE_STIM + bfsh)
         stim[o + GAS] = _stim(ank0 + gas)
         stim[o + SOL] = _stim(ank0 + sol)

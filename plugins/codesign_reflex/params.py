@@ -37,6 +37,7 @@ _TABLE = (
     ("ankle_tgt", "rad", -0.45, -0.05, 0.3, "ankle angle below which tibialis anterior is stretched"),
     # tonic stimulation (Geyer & Herr 2010's pre-stimulations), added in every phase
     ("tone_VAS", "1", 0.0, 0.09, 0.3, "vasti"),
+    ("vas_sw", "1", 0.0, 1.0, 1.0, "share of the vasti's tone kept in swing"),
     ("tone_SOL", "1", 0.0, 0.02, 0.3, "soleus and gastrocnemius groups"),
     ("tone_hip", "1", 0.0, 0.05, 0.3, "GLU, HFL and HAM"),
     # stance: positive force feedback
