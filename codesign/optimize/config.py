@@ -113,6 +113,8 @@ class RunConfig:
                                "objective_options": self.objective_options}
         if out["episode"]["record_every"] is None:
             del out["episode"]["record_every"]
+        if not out["episode"]["all_trials"]:
+            del out["episode"]["all_trials"]
         for k in self._OPTIONAL:
             if getattr(self, k) is not None:
                 out[k] = getattr(self, k)
