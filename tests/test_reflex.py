@@ -204,7 +204,7 @@ def test_early_swing_knee_flexion_ends_near_placement_even_if_the_knee_lags():
     def after(alpha, knee, flex_lead):
         phase = np.zeros((2, len(LAW.PHASE)), np.int8)
         phase[0, LAW.SW] = phase[0, LAW.FLEX_K] = 1
-        LAW._update_phase(phase, 0, False, alpha, 1.0, knee, 0.3, 1.0, 0.08, flex_lead)
+        LAW._update_phase(phase, 0, False, alpha, 1.0, knee, 0.3, 1.0, 0.08, flex_lead, 2.0)
         return bool(phase[0, LAW.FLEX_K]), bool(phase[0, LAW.HOLD_K])
     assert after(0.25, 0.4, 0.1) == (False, True)          # within 0.1 of the 0.3 target
     assert after(0.15, 0.4, 0.1) == (True, False)          # not yet
@@ -220,6 +220,20 @@ def test_vasti_tone_in_swing_is_its_share_of_the_stance_tone(setup):
     assert _replayed(setup, swing, group="VAS", vas_sw=0.25, **gains) == pytest.approx(0.05, abs=1e-9)
     assert _replayed(setup, swing, group="VAS", vas_sw=1.0, **gains) == pytest.approx(0.2, abs=1e-9)
     assert _replayed(setup, stance, group="VAS", vas_sw=0.25, **gains) == pytest.approx(0.2, abs=1e-9)
+
+
+def test_touch_down_starts_stance_only_near_placement_with_alpha_land():
+    """A swinging leg whose foot touches the ground starts stance once it is within alpha_land of its
+    placement target (0.3 rad here); at alpha_land 2 (the starting value) any touch-down does."""
+    from codesign_reflex import law as LAW
+    def stance_after(alpha, alpha_land):
+        phase = np.zeros((2, len(LAW.PHASE)), np.int8)
+        phase[0, LAW.SW] = phase[0, LAW.HOLD_K] = phase[0, LAW.CONTACT] = 1
+        LAW._update_phase(phase, 0, True, alpha, 1.0, 0.2, 0.3, 1.0, 0.08, -0.5, alpha_land)
+        return bool(phase[0, LAW.ST]), bool(phase[0, LAW.SW])
+    assert stance_after(-0.3, 2.0) == (True, False)
+    assert stance_after(-0.3, 0.2) == (False, True)        # scuffing behind the hip: still swinging
+    assert stance_after(0.15, 0.2) == (True, False)
 
 
 def test_parameter_file_errors(tmp_path):

@@ -118,8 +118,12 @@ def initial_phase(phase, s, load, alpha, alpha0):
 
 
 @njit(cache=True)
-def _update_phase(phase, s, contact, alpha, dalpha, knee, a_tgt, knee_sw_tgt, alpha_delta, flex_lead):
-    if contact and not phase[s, ST]:            # touch-down: stance
+def _update_phase(phase, s, contact, alpha, dalpha, knee, a_tgt, knee_sw_tgt, alpha_delta, flex_lead,
+                  alpha_land):
+    # touch-down: stance, once the swing has brought the leg within alpha_land of its placement
+    # (a toe that scuffs the ground behind the hip does not end the swing; alpha_land 2, the
+    # starting value, accepts any touch-down, as first written)
+    if contact and not phase[s, ST] and alpha > a_tgt - alpha_land:
         phase[s, :] = 0
         phase[s, CONTACT] = 1
         phase[s, ST] = 1
@@ -167,7 +171,7 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
         # (Song & Geyer 2015's d term; 0: the velocity term alone)
         a_tgt = a_common + p[Q.c_d] * L[20 + s]
         _update_phase(phase, s, contact0 if s == 0 else contact1, S[2 + s], dS[s], M[8 + s], a_tgt,
-                      p[Q.knee_sw_tgt], p[Q.alpha_delta], p[Q.flex_lead])
+                      p[Q.knee_sw_tgt], p[Q.alpha_delta], p[Q.flex_lead], p[Q.alpha_land])
         st, sw = phase[s, ST] == 1, phase[s, SW] == 1
         sw0 = st and trail == s
         st_st = st and not sw0

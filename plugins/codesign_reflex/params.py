@@ -26,6 +26,7 @@ _TABLE = (
     ("alpha0", "rad", 0.05, 0.33, 0.6, "swing-leg placement angle at the target speed"),
     ("c_v", "rad s/m", -0.4, 0.1, 0.6, "placement change per m/s above the target speed"),
     ("c_d", "rad/m", -1.0, 0.0, 2.0, "placement change per m of the pelvis ahead of the stance foot"),
+    ("alpha_land", "rad", 0.0, 2.0, 2.0, "leg angle before the placement target from which a swinging leg's touch-down starts stance"),
     ("alpha_delta", "rad", 0.0, 0.08, 0.3, "leg angle before the target at which the swing is braked"),
     ("alpha_f0", "rad", -0.1, 0.03, 0.2, "frontal placement angle (foot outward > 0)"),
     ("c_fv", "rad s/m", -0.5, 0.2, 1.0, "frontal placement per m/s of sideways pelvis speed"),
