@@ -32,6 +32,7 @@ warnings.filterwarnings("ignore")
 from codesign.errors import CodesignError  # noqa: E402
 from codesign.humankit import fallen  # noqa: E402
 from codesign.sim.setup import Setup, SetupSpec  # noqa: E402
+from reflexkit import parse_changes, run_main  # noqa: E402
 
 SUPPORTS = ((0.0, 0.0), (300.0, 0.0), (0.0, 300.0), (300.0, 300.0), (1000.0, 1000.0))
 
@@ -158,24 +159,15 @@ def main(argv=None) -> int:
     pl.add_argument("--seconds", type=float, default=8.0)
     pl.add_argument("--trials", type=int, default=3)
     a = ap.parse_args(argv)
-    try:
+
+    def body():
         if a.what == "frontal":
             frontal(a.params, a.seconds)
         elif a.what == "placement":
-            try:
-                changes = json.loads(a.set)
-            except json.JSONDecodeError:
-                raise CodesignError("--set: not a JSON object") from None
-            if not isinstance(changes, dict):
-                raise CodesignError("--set: not a JSON object")
-            placement(a.params, changes, a.seconds, a.trials)
+            placement(a.params, parse_changes(a.set), a.seconds, a.trials)
         else:
             starts()
-    except CodesignError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    return 0
-
+    return run_main(body)
 
 if __name__ == "__main__":
     raise SystemExit(main())

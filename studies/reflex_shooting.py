@@ -21,9 +21,9 @@ import mujoco
 import numpy as np
 
 warnings.filterwarnings("ignore")
-from codesign.errors import CodesignError  # noqa: E402
 from codesign.humankit import fallen  # noqa: E402
 from codesign.sim.setup import Setup, SetupSpec  # noqa: E402
+from reflexkit import bounded_cma, run_main  # noqa: E402
 
 JOINTS = ("hip_flexion", "knee_angle", "ankle_angle", "hip_adduction")
 PELVIS = ("pelvis_tilt", "pelvis_list")
@@ -90,25 +90,18 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", required=True)
     a = ap.parse_args(argv)
-    try:
+
+    def body():
         from codesign_reflex import params as P
-        import nevergrad as ng
         base, _ = P.load(a.params)
         sh = Shooting(a.params, a.phases, a.horizon, a.variants)
-        names = [d.name for d in P.dimensions(base)]
-        dims = {d.name: d for d in P.dimensions(base)}
-        lo = np.array([dims[n].lower for n in names])
-        hi = np.array([dims[n].upper for n in names])
-        x0 = (np.array([base[n] for n in names]) - lo) / (hi - lo)
-        par = ng.p.Array(init=x0).set_bounds(0.0, 1.0).set_mutation(sigma=a.step)
-        par.random_state = np.random.RandomState(a.seed)
-        opt = ng.optimizers.ParametrizedCMA(popsize=a.popsize)(parametrization=par, budget=a.budget)
+        opt, decode = bounded_cma(P.NAMES, base, a.budget, a.step, a.popsize, a.seed)
         start, info0 = sh.run(base)
         best = (start, dict(base), info0)
         t0 = time.time()
         for i in range(a.budget):
             cand = opt.ask()
-            vals = dict(zip(names, (lo + (hi - lo) * np.clip(cand.value, 0, 1)).tolist()))
+            vals = decode(cand)
             cost, info = sh.run(vals)
             opt.tell(cand, cost)
             if cost < best[0]:
@@ -120,11 +113,7 @@ def main(argv=None) -> int:
                                         "from": a.params, "cost": best[0], "terms": best[2], "start_cost": start,
                                         "evaluations": i + 1, "note": "closed-loop imitation over short horizons: a start for fit-human, not a walker"})
         print(f"wrote {a.out}")
-    except CodesignError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    return 0
-
+    return run_main(body)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -19,8 +19,8 @@ import mujoco
 import numpy as np
 
 warnings.filterwarnings("ignore")
-from codesign.errors import CodesignError  # noqa: E402
 from codesign.sim.setup import Setup, SetupSpec  # noqa: E402
+from reflexkit import bounded_cma, parse_changes, run_main  # noqa: E402
 
 #: the parameters that act only in swing (the stance and tone parameters are left as they are)
 SWING = ("vas_sw", "alpha_delta", "knee_sw_tgt", "flex_lead", "knee_tgt", "ankle_tgt", "K_TA", "Kp_swing_hfl",
@@ -100,32 +100,20 @@ def main(argv=None) -> int:
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--out", required=True)
     a = ap.parse_args(argv)
-    try:
+
+    def body():
         from codesign_reflex import params as P
-        base, prov = P.load(a.params)
+        base, _ = P.load(a.params)
         bench = SwingBench(a.params)
         if a.what == "show":
-            try:
-                changes = json.loads(a.set)
-            except json.JSONDecodeError:
-                raise CodesignError("--set: not a JSON object") from None
-            if not isinstance(changes, dict):
-                raise CodesignError("--set: not a JSON object")
-            _show(bench, {**base, **P.check(changes, "--set", fill=False)})
+            _show(bench, {**base, **P.check(parse_changes(a.set), "--set", fill=False)})
             return 0
-        import nevergrad as ng
-        dims = {d.name: d for d in P.dimensions(base)}
-        lo = np.array([dims[n].lower for n in SWING])
-        hi = np.array([dims[n].upper for n in SWING])
-        x0 = (np.array([base[n] for n in SWING]) - lo) / (hi - lo)
-        par = ng.p.Array(init=x0).set_bounds(0.0, 1.0).set_mutation(sigma=0.1)
-        opt = ng.optimizers.CMA(parametrization=par, budget=a.budget)
-        opt.parametrization.random_state = np.random.RandomState(a.seed)
+        opt, decode = bounded_cma(SWING, base, a.budget, 0.1, seed=a.seed)
         start = bench.cost(base)
         best = (start, dict(base))
         for i in range(a.budget):
             cand = opt.ask()
-            vals = {**base, **dict(zip(SWING, (lo + (hi - lo) * np.clip(cand.value, 0, 1)).tolist()))}
+            vals = decode(cand)
             cost = bench.cost(vals)
             opt.tell(cand, cost)
             if cost < best[0]:
@@ -137,11 +125,7 @@ def main(argv=None) -> int:
                                 "note": "swing parameters fitted with the pelvis held in the air; not a walker"})
         print(f"wrote {a.out}")
         _show(bench, best[1])
-    except CodesignError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    return 0
-
+    return run_main(body)
 
 if __name__ == "__main__":
     raise SystemExit(main())

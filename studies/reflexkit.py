@@ -1,0 +1,49 @@
+"""Helpers the reflex studies share: a ``--set`` JSON object of parameter changes, CMA-ES (nevergrad)
+over some reflex parameters scaled to their bounds, and the one-line-error exit."""
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+from codesign.errors import CodesignError
+
+
+def parse_changes(text: str) -> dict:
+    """``--set``: a JSON object of parameter values (checked against the parameters' bounds later)."""
+    try:
+        changes = json.loads(text)
+    except json.JSONDecodeError:
+        raise CodesignError("--set: not a JSON object") from None
+    if not isinstance(changes, dict):
+        raise CodesignError("--set: not a JSON object")
+    return changes
+
+
+def bounded_cma(names, base: dict, budget: int, step: float, popsize: int | None = None, seed: int = 0):
+    """(optimizer, decode): CMA-ES over ``names`` scaled to [0, 1] by their bounds, started at
+    ``base``; ``decode(candidate)`` gives ``base`` with those names set."""
+    import nevergrad as ng
+    from codesign_reflex import params as P
+    dims = {d.name: d for d in P.dimensions(base)}
+    lo = np.array([dims[n].lower for n in names])
+    hi = np.array([dims[n].upper for n in names])
+    x0 = (np.array([base[n] for n in names]) - lo) / (hi - lo)
+    par = ng.p.Array(init=x0).set_bounds(0.0, 1.0).set_mutation(sigma=step)
+    cma = ng.optimizers.ParametrizedCMA(popsize=popsize) if popsize else ng.optimizers.CMA
+    opt = cma(parametrization=par, budget=budget)
+    opt.parametrization.random_state = np.random.RandomState(seed)
+
+    def decode(cand) -> dict:
+        return {**base, **dict(zip(names, (lo + (hi - lo) * np.clip(cand.value, 0.0, 1.0)).tolist()))}
+    return opt, decode
+
+
+def run_main(body) -> int:
+    """``body()``'s exit status, a CodesignError as one line on stderr and exit 2."""
+    try:
+        return int(body() or 0)
+    except CodesignError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
