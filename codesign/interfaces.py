@@ -360,6 +360,11 @@ class Controller(abc.ABC):
     def set_parameters(self, values: Mapping[str, float]) -> None:
         pass
 
+    def parameter_values(self) -> dict[str, float]:
+        """Every parameter's current value, the searched ones (``parameter_space``) and any held
+        fixed: what a parameter file must hold to reproduce this controller."""
+        return {d.name: float(d.default) for d in self.parameter_space()}
+
     @abc.abstractmethod
     def reset(self, ctx: SimContext, data, t0: float) -> None: ...
 

@@ -299,6 +299,19 @@ def test_fit_human_writes_a_loadable_parameter_file_and_resumes(tmp_path):
     ReflexController(params=tmp_path / "copy.json")      # the file drives the controller
 
 
+def test_fit_human_with_a_free_subset_writes_the_fixed_parameters_too(tmp_path):
+    """A fit over some parameters (``free``) writes every parameter: the ones it held fixed keep
+    the init file's values, so the file reproduces the walker without the run's options."""
+    init = tmp_path / "init.json"
+    P.save(init, {**P.START, "alpha_land": 0.3, "K_TA": 2.5})
+    out = tmp_path / "fit"
+    run_cli("fit-human", "--init", init, "--human-controller-options", json.dumps({"free": ["alpha0", "c_v"]}),
+            "--budget", "3", "--duration", "0.3", "--warmup", "0.1", "--workers", "1", "--quiet", "--out", out)
+    written = json.loads((out / "params.json").read_text())["parameters"]
+    assert set(written) == set(P.NAMES)
+    assert written["alpha_land"] == 0.3 and written["K_TA"] == 2.5
+
+
 def test_simulate_summary_has_gait_figures_as_strict_json(tmp_path):
     run_cli("simulate", "--human", "myolegs", "--device", "none", "--human-controller", "reflex",
             "--human-controller-options", '{"params": "start"}', "--duration", "0.6", "--out", tmp_path)

@@ -111,7 +111,9 @@ def write_parameters(out: Path, cfg: dict, extra: str | None) -> list[Path]:
     setup_human = registry.create("controllers", cfg["spec"]["human_controller"],
                                   **cfg["spec"]["human_controller_options"])
     names = [d.name for d in setup_human.parameter_space()]
-    values = {k: best["design"][k] for k in names if k in best["design"]}
+    # the parameters the fit held fixed (a controller's ``free`` subset) are written too: the file
+    # must reproduce the walker without the run's options
+    values = {**setup_human.parameter_values(), **{k: best["design"][k] for k in names if k in best["design"]}}
     doc = {"parameters": values,
            "provenance": {"command": cfg.get("command", "codesign fit-human"), "run": str(out),
                           "evaluation": best["id"], "status": best["status"], "cost": best["total"],

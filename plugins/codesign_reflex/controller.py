@@ -130,6 +130,9 @@ class ReflexController(Controller):
         # only the given ones change (a fit over some parameters keeps the others)
         self.p.update(P.check({k: v for k, v in values.items() if k in P.NAMES}, fill=False))
 
+    def parameter_values(self) -> dict[str, float]:
+        return dict(self.p)
+
     def aid(self) -> np.ndarray:
         return self._aid.copy()
 
