@@ -20,16 +20,17 @@ def progress(run: Path) -> dict:
         raise CodesignError(f"{run}: no evaluations stored")
     cfg = read_config(run)
     length = float(cfg["episode"]["duration"]) + float(cfg["episode"].get("warmup") or 0.0)
-    # an evaluation walks its trials one after the other and stops at the first fall, and
-    # ``survived`` is the simulated time over all trials' length: times the trials, it is the time
-    # walked in all (the first trial's walk, unless that one was walked through)
+    # an evaluation walks its trials one after the other and stops at the first fall (unless
+    # ``all_trials``), and ``survived`` is the simulated time over all trials' length: times the
+    # trials, it is the time walked in all (without all_trials: the first trial's walk, unless that
+    # one was walked through)
     trials = int(cfg["episode"].get("trials") or 1)
     walked = np.array([float(r.get("survived") or 0.0) * length * trials for r in rows])
     cost = np.array([float(r["total"]) for r in rows])
     best = min(rows, key=lambda r: r["total"])
     marks = [n for n in (1, 10, 100, 250, 500, 1000, 2000, 4000, 6000, 10000) if n <= len(rows)] + [len(rows)]
     return {"run": str(run), "command": cfg.get("command"), "evaluations": len(rows),
-            "episode_s": length, "trials": trials, "walked_s": walked.round(3).tolist(), "cost": cost.round(4).tolist(),
+            "episode_s": length, "trials": trials, "all_trials": bool(cfg["episode"].get("all_trials")), "walked_s": walked.round(3).tolist(), "cost": cost.round(4).tolist(),
             "best_walked_s_at": {str(n): float(walked[:n].max()) for n in sorted(set(marks))},
             "walked_all": int((np.array([r["status"] for r in rows]) == "ok").sum()),
             "best": {"id": best["id"], "total": best["total"], "status": best["status"],
@@ -48,9 +49,10 @@ def plot(p: dict, path: Path) -> None:
     ax.plot(n, np.maximum.accumulate(w), "-", lw=2, label="best so far")
     for k in range(1, p["trials"] + 1):      # the end of each trial (an evaluation walks them in turn)
         ax.axhline(k * p["episode_s"], color="k", ls=":", lw=1,
-                   label=f"end of a trial ({p['episode_s']:g} s each)" if k == 1 else None)
+                   label=f"{'k trials walked through' if p.get('all_trials') else 'end of a trial'} "
+                         f"({p['episode_s']:g} s each)" if k == 1 else None)
     ax.set_xlabel("evaluation")
-    ax.set_ylabel("time walked before a fall (s)")
+    ax.set_ylabel("time walked over all trials (s)" if p.get("all_trials") else "time walked before a fall (s)")
     ax.set_title(f"fit-human: {p['walked_all']} of {p['evaluations']} evaluations walked all "
                  f"{p['trials']} trial{'s' if p['trials'] > 1 else ''}", fontsize=9)
     ax.legend(fontsize=8)
