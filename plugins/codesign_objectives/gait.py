@@ -21,8 +21,8 @@ A fall ends the episode with a cost above any walking total (``penalty``), lower
 walked and by ``w_distance`` per metre walked forward before it (``failure_total``; over all the
 evaluation's trials, ``summed_terms``): between walkers that all fall, one that makes progress beats
 one that shuffles in place for as long.  The metres are credited at most at the speed band's top
-(``cap_credit``, default on): a faster forward fall is not more progress.  A fall also pays the walking total's posture terms
-(joint-limit torque, head acceleration) over what it walked, so that leaning on the joint limits is
+(``cap_credit``, default on): a faster forward fall is not more progress.  A fall also pays the
+walking total's posture terms (joint-limit torque, head acceleration) over what it walked, so that leaning on the joint limits is
 not free for a candidate that falls; with ``fall_pays`` "effort" it pays the cost of transport of
 what it walked as well (SCONE's effort measure counts whatever was walked), so that among fallers
 that walk as long the cheaper gait wins."""
@@ -33,7 +33,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from codesign.objectivekit import graded_penalty
+from codesign.objectivekit import graded_penalty, term_value
 from codesign.api import metabolics, metrics
 from codesign.errors import CodesignError
 from codesign.interfaces import Objective
@@ -140,18 +140,12 @@ class Gait(Objective):
         return graded_penalty(100.0, 30, fraction_survived)
 
     def failure_total(self, terms, fraction_survived: float) -> float:
-        try:
-            d = float(terms.get("distance_m", float("nan")))
-        except (TypeError, ValueError):
-            d = float("nan")
+        d = term_value(terms.get("distance_m"))
         credit = min(max(d, 0.0), MAX_CREDIT_M) if math.isfinite(d) else 0.0
         if self.cap_credit:
             # progress is credited up to the speed band's top: a faster forward fall covers more
             # ground in the time it lasts, and uncapped the fits' best fallers ran at 1.6-2.0 m/s
-            try:
-                v = float(terms.get("speed", float("nan")))
-            except (TypeError, ValueError):
-                v = float("nan")
+            v = term_value(terms.get("speed"))
             if math.isfinite(v) and v > self.band[1]:
                 credit *= self.band[1] / v
         return (self.penalty(fraction_survived) - self.w["distance"] * credit + self._track(terms)
@@ -159,18 +153,16 @@ class Gait(Objective):
 
     def _posture_price(self, terms) -> float:
         """What a fall's walk paid in the walking total's own posture terms (joint-limit torque,
-        head acceleration), as far as it was measured: without it, standing on the joint limits
-        was free for every candidate that fell, and the fits' fallers lean on them (ankles at the
-        plantarflexion stop, knees locked, hips at the external-rotation stop: 2.6 N m/kg)."""
+        head acceleration), and with ``fall_pays`` "effort" its cost of transport, as far as they
+        were measured: without it, standing on the joint limits was free for every candidate that
+        fell, and the fits' fallers lean on them (ankles at the plantarflexion stop, knees locked,
+        hips at the external-rotation stop: 2.6 N m/kg)."""
         out = 0.0
         paid = [("limit_torque", self.w["limit"], 0.0), ("head_acc", self.w["head"], self.head_free)]
         if self.fall_pays == "effort":
             paid.append(("CoT", 1.0, 0.0))
         for key, w, free in paid:
-            try:
-                v = float(terms.get(key, float("nan")))
-            except (TypeError, ValueError):
-                continue
+            v = term_value(terms.get(key))
             if math.isfinite(v):
                 out += w * max(0.0, v - free)
         return out

@@ -48,7 +48,6 @@ class ReferenceCache:
         self.samples: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._qdots: dict[int, np.ndarray] = {}   # qpos time derivative per sample (see _qdot_at)
         self._last = None                         # (cell, its interpolation data): see _cell
-        self._x = np.zeros(_XLEN + 6)
         self.periodic = False
         self.h = h
         root = self.m.joint(ctx.human.root_joint)
@@ -169,10 +168,7 @@ class ReferenceCache:
             q[qa:qa + 4] /= np.linalg.norm(q[qa:qa + 4])
         v = h00 * v1 + h10 * hh * a0 + h01 * v2 + h11 * hh * a1
         a = (1 - s) * a0 + s * a1
-        x = self._x
-        x[:_XLEN] = (1 - s) * x1 + s * x2
-        x[_XLEN:] = tail
-        return q, v, a, x.copy()
+        return q, v, a, np.concatenate(((1 - s) * x1 + s * x2, tail))
 
     def _cell(self, j: int):
         """What the Hermite interpolation of grid cell ``j`` (between samples j and j + 1) needs, kept
