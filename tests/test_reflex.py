@@ -497,3 +497,37 @@ def test_hip_rotation_reflex_excites_the_rotators_that_turn_the_hip_back(setup):
     assert np.all(u[external] > group[external] + 1e-3) and np.allclose(u[internal], group[internal])
     u, group = excitations(-20.0, K_hip_rot=0.0)
     assert np.array_equal(u, group)
+
+
+def test_foot_roll_reflex_everts_an_inverted_foot(setup):
+    """The foot-roll reflex: with the right foot inverted, the muscles that evert it (the
+    peroneals, by MuJoCo's subtalar moment arms) are excited above their group's stimulation and
+    the invertors (tibialis posterior) are not; everted, the other way round; at gain 0 nothing
+    changes. Without it the SOL group's invertors outweigh its peroneals: the walkers stood on the
+    foot's outer edge at the subtalar limit."""
+    m, d, ctrl = _fresh(setup, setup.human.default_pose())
+    ctx = setup.comp.ctx
+    sub = m.jnt_qposadr[m.joint("subtalar_angle_r").id]
+    sign = 1.0
+    w = ctrl._w_sub
+    right = ctrl._group_idx < len(GROUPS)
+    names = [m.actuator(a).name for a in ctrl._ctrl_grouped]
+    evertors = np.flatnonzero(right & (w < 0))
+    invertors = np.flatnonzero(right & (w > 0))
+    assert {names[k] for k in evertors} >= {"perlong_r", "perbrev_r"}
+    assert "tibpost_r" in {names[k] for k in invertors}
+
+    def excitations(deg, **gains):
+        ctrl.p.update(gains)
+        d.qpos[sub] = sign * np.radians(deg)
+        mujoco.mj_forward(m, d)
+        for _ in range(2 * ctrl._nbuf):          # longer than every delay
+            ctrl(ctx, d, 0.0)
+        return d.ctrl[ctrl._ctrl_grouped].copy(), ctrl._stim[ctrl._group_idx].copy()
+
+    u, group = excitations(15.0, K_sub=2.0, Kd_sub=0.0, sub_tgt=0.0)
+    assert np.all(u[evertors] > group[evertors] + 1e-3) and np.allclose(u[invertors], group[invertors])
+    u, group = excitations(-15.0)
+    assert np.all(u[invertors] > group[invertors] + 1e-3) and np.allclose(u[evertors], group[evertors])
+    u, group = excitations(15.0, K_sub=0.0)
+    assert np.array_equal(u, group)

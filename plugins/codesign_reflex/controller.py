@@ -57,6 +57,20 @@ G = {g: i for i, g in enumerate(GROUPS)}
 NG = len(GROUPS)
 
 
+
+def _body_hinge(m, body: str | None) -> int | None:
+    """The first hinge joint of ``body`` (None without the body or a hinge)."""
+    if body is None:
+        return None
+    try:
+        b = m.body(body).id
+    except KeyError:
+        return None
+    for j in range(int(m.body_jntadr[b]), int(m.body_jntadr[b] + m.body_jntnum[b])):
+        if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
+            return j
+    return None
+
 class ReflexController(Controller):
     role = "human"
     name = "reflex"
@@ -181,11 +195,17 @@ class ReflexController(Controller):
         # hip rotation, where the body has it (else the reflex has nothing to do: no weights)
         has_rot = all(f"hip_rotation_{s}" in jmap for s in "rl")
         rot_j = [jid(f"hip_rotation_{s}") for s in "rl"] if has_rot else list(self._hip_j)
+        # the foot's roll: the calcaneus' own hinge (OpenSim's subtalar joint, inversion > 0; not a
+        # canonical joint, so found by the body it moves), where the body has one on each foot
+        sub_j = [_body_hinge(m, h.segment_map.get(f"calcn_{s}")) for s in "rl"]
+        has_sub = all(j is not None for j in sub_j)
+        sub_j = sub_j if has_sub else list(self._ank_j)
         self._qadr = np.array([m.jnt_qposadr[j] for j in
-                               (*self._hip_j, *knee_j, *self._ank_j, *rot_j)], int)
+                               (*self._hip_j, *knee_j, *self._ank_j, *rot_j, *sub_j)], int)
         self._qsign = np.array([h.joint_sign(f"{n}_{s}") for n in
                                 ("hip_flexion", "knee_angle", "ankle_angle",
-                                     "hip_rotation" if has_rot else "hip_flexion") for s in "rl"], float)
+                                 "hip_rotation" if has_rot else "hip_flexion") for s in "rl"]
+                               + [1.0 if has_sub else h.joint_sign(f"ankle_angle_{s}") for s in "rl"], float)
         seg = h.segment_map
         self._trunk = m.body(seg.get("torso", seg["pelvis"])).id
         self._pelvis = m.body(seg["pelvis"]).id
@@ -197,7 +217,9 @@ class ReflexController(Controller):
         self._others_act = muscles[self._others]
         mujoco.mj_forward(m, scratch)
         self._others_len0 = scratch.actuator_length[self._others_act].copy()
-        self._w_rot = (self._rotation_weights(m, scratch, rot_j) if has_rot
+        self._w_rot = (self._arm_weights(m, scratch, rot_j, 6) if has_rot
+                       else np.zeros(self._grouped.size))
+        self._w_sub = (self._arm_weights(m, scratch, sub_j, 8) if has_sub
                        else np.zeros(self._grouped.size))
         self._others_L0 = fibre["L0"][self._others]
         hips = scratch.xanchor[self._hip_j]
@@ -226,7 +248,7 @@ class ReflexController(Controller):
         self._phase = None   # set at the first tick from the state itself (LAW.PHASE flags)
         self._stim = np.full(2 * NG, PRE_STIM)
         self._info = np.zeros(4)           # stance and load (right, left) at the last tick
-        self._rates = np.zeros((4, 2))
+        self._rates = np.zeros((5, 2))
         if self.start_at_speed:
             v = data.qvel[self._root_dof:self._root_dof + 2]
             n = float(np.hypot(v[0], v[1]))
@@ -243,23 +265,24 @@ class ReflexController(Controller):
         mujoco.mj_forward(m, data)
 
     # -- sensors --------------------------------------------------------------------------------
-    def _rotation_weights(self, m, standing, rot_j) -> np.ndarray:
-        """Per grouped muscle, its hip-rotation leverage in the standing pose: the canonical torque
-        direction of its pull (> 0: internal rotation) times its moment arm over the largest of its
-        leg's; 0 below a fifth of that (the rotation reflex leaves such a muscle to its group)."""
+    def _arm_weights(self, m, standing, joints, sign_col: int) -> np.ndarray:
+        """Per grouped muscle, its leverage on ``joints`` (right, left; hip rotation or subtalar) in
+        the standing pose: the canonical torque direction of its pull (> 0: internal rotation,
+        inversion) times its moment arm over the largest of its leg's; 0 below a fifth of that (the
+        reflex leaves such a muscle to its group). ``sign_col``: the joints' first ``_qsign`` entry."""
         R = np.zeros((m.nu, m.nv))
         mujoco.mju_sparse2dense(R, standing.actuator_moment, standing.moment_rownnz, standing.moment_rowadr,
                                 standing.moment_colind)
         acts = self._muscles[self._grouped]
         leg = (self._group_idx >= NG).astype(int)
         w = np.zeros(acts.size)
-        for s, j in enumerate(rot_j):
+        for s, j in enumerate(joints):
             on = leg == s
             # MuJoCo: generalized force = moment arm x actuator force, and a muscle's force is < 0
             arm = R[acts[on], m.jnt_dofadr[j]]
             big = np.abs(arm).max(initial=0.0)
             if big > 0:
-                ws = -arm / big / self._qsign[6 + s]
+                ws = -arm / big / self._qsign[sign_col + s]
                 ws[np.abs(arm) < 0.2 * big] = 0.0
                 w[on] = ws
         return w
@@ -317,7 +340,7 @@ class ReflexController(Controller):
                  con.geom, con.efc_address, con.dim, data.efc_force, self._geom_side, self._elliptic,
                  self._bw, data.actuator_force, data.actuator_length, self._muscles, self._grouped,
                  self._group_idx, self._w_force, self._w_len, self._LT, self._L0,
-                 data.ctrl, self._ctrl_grouped, self._w_rot)
+                 data.ctrl, self._ctrl_grouped, self._w_rot, self._w_sub)
         self._n += 1
         if self._others.size:
             self._posture(data)

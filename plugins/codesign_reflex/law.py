@@ -15,8 +15,8 @@ Layouts shared with ``controller.py``:
 * a sensor row (``ROW``): foot loads 0-1, sagittal leg angles 2-3, frontal leg angles 4-5, hip /
   knee / ankle angles 6-11 (right, left), trunk pitch 12 and roll 13, pelvis forward and rightward
   speed 14-15, pelvis offsets over each foot 16-17, hip rotations 18-19, the pelvis ahead of each
-  leg's stance foot 20-21 (the other leg's ankle), group forces ``GF : GF + 2 NG`` (right groups,
-  then left) and group fibre lengths ``GF + 2 NG : GF + 4 NG``;
+  leg's stance foot 20-21 (the other leg's ankle), subtalar angles 22-23 (inversion > 0), group
+  forces ``GF : GF + 2 NG`` (right groups, then left) and group fibre lengths ``GF + 2 NG : GF + 4 NG``;
 * the phase of each leg, one row of 0/1 flags (``PHASE``);
 * the parameters, one array in ``params.NAMES`` order.
 """
@@ -32,7 +32,7 @@ from .groups import GROUPS
 
 NG = len(GROUPS)
 #: the first group column of a sensor row
-GF = 22
+GF = 24
 ROW = GF + 4 * NG
 #: phase flags per leg, in this column order
 PHASE = ("contact", "st", "sw", "flex_k", "hold_k", "stop_l", "hold_l")
@@ -81,6 +81,8 @@ def sense(row, xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qv
         row[6 + k] = qpos[qadr[k]] / qsign[k]
     row[18] = qpos[qadr[6]] / qsign[6]          # hip rotation r l (internal > 0)
     row[19] = qpos[qadr[7]] / qsign[7]
+    row[22] = qpos[qadr[8]] / qsign[8]          # subtalar r l (inversion > 0)
+    row[23] = qpos[qadr[9]] / qsign[9]
     u0 = trunk_mat[0] * trunk_up[0] + trunk_mat[1] * trunk_up[1] + trunk_mat[2] * trunk_up[2]
     u1 = trunk_mat[3] * trunk_up[0] + trunk_mat[4] * trunk_up[1] + trunk_mat[5] * trunk_up[2]
     u2 = trunk_mat[6] * trunk_up[0] + trunk_mat[7] * trunk_up[1] + trunk_mat[8] * trunk_up[2]
@@ -300,18 +302,24 @@ def _rate(buf, i, nbuf, lo, tick_dt, out):
 
 
 @njit(cache=True)
-def excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, drot, p):
+def excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, drot, p, w_sub, L, dsub):
     """Each grouped muscle's excitation: its group's stimulation plus the hip-rotation reflex, by
     the muscle's rotation moment arm ``w_rot`` (signed, canonical: > 0 rotates the hip internally;
-    0 for a muscle that barely rotates it), against the rotation from ``rot_tgt`` (short delay)."""
+    0 for a muscle that barely rotates it), against the rotation from ``rot_tgt`` (short delay),
+    and the foot-roll reflex, by its subtalar arm ``w_sub`` (> 0 inverts the foot), against the
+    roll from ``sub_tgt`` (long delay, as the ankle)."""
     K, Kd, tgt = p[Q.K_hip_rot], p[Q.Kd_hip_rot], p[Q.rot_tgt]
+    Ks, Kds, stgt = p[Q.K_sub], p[Q.Kd_sub], p[Q.sub_tgt]
     for j in range(ctrl_grouped.shape[0]):
         g = group_idx[j]
         u = stim[g]
+        s = 0 if g < NG else 1
         w = w_rot[j]
         if w != 0.0 and (K != 0.0 or Kd != 0.0):
-            s = 0 if g < NG else 1
             u = _stim(u + _pos(-w * (K * (S[18 + s] - tgt) + Kd * drot[s])))
+        w = w_sub[j]
+        if w != 0.0 and (Ks != 0.0 or Kds != 0.0):
+            u = _stim(u + _pos(-w * (Ks * (L[22 + s] - stgt) + Kds * dsub[s])))
         ctrl[ctrl_grouped[j]] = u
 
 
@@ -343,10 +351,10 @@ def tick(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates,
          xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qvel, root_dof, pelvis_pos,
          half_width, con_geom, con_adr, con_dim, efc_force, geom_side, elliptic, bw,
          act_force, act_length, muscles, grouped, group_idx, w_force, w_len, LT, L0,
-         ctrl, ctrl_grouped, w_rot):
+         ctrl, ctrl_grouped, w_rot, w_sub):
     """One control tick: sense into row ``n`` of the ring buffer ``buf``, run the circuits on the
     delayed rows, write the grouped muscles' excitations into ``ctrl``. ``info``: stance and load
-    (right, left) as the circuit saw them; ``rates``: scratch (4 x 2)."""
+    (right, left) as the circuit saw them; ``rates``: scratch (5 x 2)."""
     nbuf = buf.shape[0]
     row = buf[n % nbuf]
     sense(row, xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qvel, root_dof,
@@ -357,4 +365,7 @@ def tick(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates,
     ls = lags[0]
     S = buf[max(n - ls, 0) % nbuf]
     _rate(buf, n - ls, nbuf, 18, tick_dt, rates[3])     # hip rotation rates
-    excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, rates[3], p)
+    ll = lags[2]
+    L = buf[max(n - ll, 0) % nbuf]
+    _rate(buf, n - ll, nbuf, 22, tick_dt, rates[4])     # subtalar rates
+    excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, rates[3], p, w_sub, L, rates[4])

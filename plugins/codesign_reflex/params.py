@@ -93,6 +93,13 @@ _TABLE = (
     ("K_hip_rot", "1/rad", 0.0, 0.0, 10.0, "hip rotators, by their moment arms, against rotation from rot_tgt"),
     ("Kd_hip_rot", "s/rad", 0.0, 0.0, 2.0, "the same on the hip's rotation rate"),
     ("rot_tgt", "rad", -0.3, 0.0, 0.3, "hip rotation the rotators hold (internal > 0)"),
+    # foot roll: the shank's plantarflexors that the SOL group merges invert the foot more than its
+    # peroneals evert it, so with the group on in stance every fitted walker stood on the foot's
+    # outer edge at the subtalar limit; the muscles are excited by their own subtalar moment arms
+    # against the roll (0: off, the circuit as before)
+    ("K_sub", "1/rad", 0.0, 0.0, 10.0, "shank muscles, by their subtalar moment arms, against the foot's roll from sub_tgt"),
+    ("Kd_sub", "s/rad", 0.0, 0.0, 2.0, "the same on the roll rate"),
+    ("sub_tgt", "rad", -0.2, 0.0, 0.2, "subtalar angle the foot-roll reflex holds (inversion > 0)"),
 )
 
 NAMES = tuple(r[0] for r in _TABLE)
