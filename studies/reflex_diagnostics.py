@@ -13,10 +13,16 @@
   median sagittal leg angle (hip to ankle, foot ahead > 0) at touch-down and at lift-off, and the
   touch-downs per minute; ``--set`` changes some parameters first (a JSON object).  A walker's
   foot lands ahead of its hip, at about the placement target ``alpha0``.
+* ``posture``: how the right leg's joints sit in stance and in swing. From each start state, the
+  median (5th-95th percentile) of the hip flexion, adduction and rotation, knee, ankle, subtalar
+  (inversion > 0) and mtp angles in stance and in swing (deg), and each joint's share of the time
+  within 2 deg of a range limit: every fitted walker stood on the foot's outer edge (subtalar at
+  +12 to +16 deg, its limit +20), which the foot-roll reflex (``K_sub``) addresses.
 
     python studies/reflex_diagnostics.py frontal --params FILE [--seconds 8]
     python studies/reflex_diagnostics.py starts
     python studies/reflex_diagnostics.py placement --params FILE [--set JSON] [--seconds 8] [--trials 3]
+    python studies/reflex_diagnostics.py posture --params FILE [--set JSON] [--seconds 8] [--trials 3]
 """
 from __future__ import annotations
 
@@ -146,6 +152,43 @@ def placement(params, changes: dict, seconds: float, trials: int) -> list[dict]:
     return rows
 
 
+POSTURE_JOINTS = ("hip_flexion_r", "hip_adduction_r", "hip_rotation_r", "knee_angle_r", "ankle_angle_r",
+                  "subtalar_angle_r", "mtp_angle_r")
+
+
+def posture(params, changes: dict, seconds: float, trials: int) -> list[dict]:
+    s = Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
+                        human_controller_options={"params": params}, task_options={"trials": trials}))
+    m, ctx, c = s.comp.model, s.comp.ctx, s.human_ctrl
+    c.set_parameters(changes)
+    d = mujoco.MjData(m)
+    joints = [m.joint(n) for n in POSTURE_JOINTS]
+    rows = []
+    for i, ref in enumerate(s.references[:trials]):
+        s.comp.reset(d, ref.pose(0.0))
+        c.reset(ctx, d, 0.0)
+        q, stance = [], []
+        for k in range(int(round(seconds / m.opt.timestep))):
+            c(ctx, d, k * m.opt.timestep)
+            mujoco.mj_step(m, d)
+            q.append([float(d.qpos[j.qposadr[0]]) for j in joints])
+            stance.append(c.extras()["stance_r"] == 1.0)
+            if fallen(ctx, d):
+                break
+        q, stance = np.degrees(np.array(q)), np.array(stance)
+        out = {"trial": i, "walked_s": round(float(d.time), 2)}
+        for col, j in enumerate(joints):
+            lo, hi = np.degrees(j.range)
+            for name, sel in (("stance", stance), ("swing", ~stance)):
+                v = q[sel, col]
+                if v.size:
+                    out[f"{j.name}/{name}_deg"] = [round(float(x), 1) for x in np.percentile(v, (50, 5, 95))]
+            out[f"{j.name}/at_limit"] = round(float(np.mean((q[:, col] < lo + 2) | (q[:, col] > hi - 2))), 2)
+        rows.append(out)
+        print(json.dumps(out), flush=True)
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -158,6 +201,11 @@ def main(argv=None) -> int:
     pl.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
     pl.add_argument("--seconds", type=float, default=8.0)
     pl.add_argument("--trials", type=int, default=3)
+    po = sub.add_parser("posture")
+    po.add_argument("--params", required=True)
+    po.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
+    po.add_argument("--seconds", type=float, default=8.0)
+    po.add_argument("--trials", type=int, default=3)
     a = ap.parse_args(argv)
 
     def body():
@@ -165,6 +213,8 @@ def main(argv=None) -> int:
             frontal(a.params, a.seconds)
         elif a.what == "placement":
             placement(a.params, parse_changes(a.set), a.seconds, a.trials)
+        elif a.what == "posture":
+            posture(a.params, parse_changes(a.set), a.seconds, a.trials)
         else:
             starts()
     return run_main(body)
