@@ -115,12 +115,16 @@ def starts(samples: int = 10) -> list[dict]:
     return rows
 
 
-def placement(params, changes: dict, seconds: float, trials: int) -> list[dict]:
+def _walker(params, changes: dict, trials: int):
+    """(setup, model, ctx, controller, data): myolegs + reflex with ``params`` and ``changes``."""
     s = Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
                         human_controller_options={"params": params}, task_options={"trials": trials}))
-    m, ctx, c = s.comp.model, s.comp.ctx, s.human_ctrl
-    c.set_parameters(changes)
-    d = mujoco.MjData(m)
+    s.human_ctrl.set_parameters(changes)
+    return s, s.comp.model, s.comp.ctx, s.human_ctrl, mujoco.MjData(s.comp.model)
+
+
+def placement(params, changes: dict, seconds: float, trials: int) -> list[dict]:
+    s, m, ctx, c, d = _walker(params, changes, trials)
     rows = []
     for i, ref in enumerate(s.references[:trials]):
         s.comp.reset(d, ref.pose(0.0))
@@ -157,11 +161,7 @@ POSTURE_JOINTS = ("hip_flexion_r", "hip_adduction_r", "hip_rotation_r", "knee_an
 
 
 def posture(params, changes: dict, seconds: float, trials: int) -> list[dict]:
-    s = Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
-                        human_controller_options={"params": params}, task_options={"trials": trials}))
-    m, ctx, c = s.comp.model, s.comp.ctx, s.human_ctrl
-    c.set_parameters(changes)
-    d = mujoco.MjData(m)
+    s, m, ctx, c, d = _walker(params, changes, trials)
     joints = [m.joint(n) for n in POSTURE_JOINTS]
     rows = []
     for i, ref in enumerate(s.references[:trials]):

@@ -467,6 +467,17 @@ def test_compiled_tick_is_its_python_source_bit_for_bit():
     assert hashes[0] == hashes[1]
 
 
+def _excitations_at(ctrl, ctx, m, d, qadr: int, sign: float, deg: float, **gains):
+    """The grouped muscles' excitations and their groups' stimulations with one joint held at
+    ``deg`` (canonical) for longer than every delay, after setting ``gains``."""
+    ctrl.p.update(gains)
+    d.qpos[qadr] = sign * np.radians(deg)
+    mujoco.mj_forward(m, d)
+    for _ in range(2 * ctrl._nbuf):
+        ctrl(ctx, d, 0.0)
+    return d.ctrl[ctrl._ctrl_grouped].copy(), ctrl._stim[ctrl._group_idx].copy()
+
+
 def test_hip_rotation_reflex_excites_the_rotators_that_turn_the_hip_back(setup):
     """The hip-rotation reflex: with the right hip rotated externally, the muscles that rotate it
     internally (by MuJoCo's moment arms) are excited above their group's stimulation, the external
@@ -484,12 +495,7 @@ def test_hip_rotation_reflex_excites_the_rotators_that_turn_the_hip_back(setup):
     assert any(names[k].startswith("glmax") for k in external)     # gluteus maximus: an external rotator
 
     def excitations(deg, **gains):
-        ctrl.p.update(gains)
-        d.qpos[rot] = sign * np.radians(deg)
-        mujoco.mj_forward(m, d)
-        for _ in range(2 * ctrl._nbuf):          # longer than every delay
-            ctrl(ctx, d, 0.0)
-        return d.ctrl[ctrl._ctrl_grouped].copy(), ctrl._stim[ctrl._group_idx].copy()
+        return _excitations_at(ctrl, ctx, m, d, rot, sign, deg, **gains)
 
     u, group = excitations(-20.0, K_hip_rot=2.0, Kd_hip_rot=0.0, rot_tgt=0.0)
     assert np.all(u[internal] > group[internal] + 1e-3) and np.allclose(u[external], group[external])
@@ -507,8 +513,7 @@ def test_foot_roll_reflex_everts_an_inverted_foot(setup):
     foot's outer edge at the subtalar limit."""
     m, d, ctrl = _fresh(setup, setup.human.default_pose())
     ctx = setup.comp.ctx
-    sub = m.jnt_qposadr[m.joint("subtalar_angle_r").id]
-    sign = 1.0
+    sub = m.jnt_qposadr[m.joint("subtalar_angle_r").id]     # myo-sim: inversion > 0
     w = ctrl._w_sub
     right = ctrl._group_idx < len(GROUPS)
     names = [m.actuator(a).name for a in ctrl._ctrl_grouped]
@@ -518,12 +523,7 @@ def test_foot_roll_reflex_everts_an_inverted_foot(setup):
     assert "tibpost_r" in {names[k] for k in invertors}
 
     def excitations(deg, **gains):
-        ctrl.p.update(gains)
-        d.qpos[sub] = sign * np.radians(deg)
-        mujoco.mj_forward(m, d)
-        for _ in range(2 * ctrl._nbuf):          # longer than every delay
-            ctrl(ctx, d, 0.0)
-        return d.ctrl[ctrl._ctrl_grouped].copy(), ctrl._stim[ctrl._group_idx].copy()
+        return _excitations_at(ctrl, ctx, m, d, sub, 1.0, deg, **gains)
 
     u, group = excitations(15.0, K_sub=2.0, Kd_sub=0.0, sub_tgt=0.0)
     assert np.all(u[evertors] > group[evertors] + 1e-3) and np.allclose(u[invertors], group[invertors])
