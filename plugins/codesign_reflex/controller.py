@@ -57,7 +57,6 @@ G = {g: i for i, g in enumerate(GROUPS)}
 NG = len(GROUPS)
 
 
-
 def _body_hinge(m, body: str | None) -> int | None:
     """The first hinge joint of ``body`` (None without the body or a hinge)."""
     if body is None:
@@ -70,6 +69,7 @@ def _body_hinge(m, body: str | None) -> int | None:
         if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
             return j
     return None
+
 
 class ReflexController(Controller):
     role = "human"
@@ -217,10 +217,12 @@ class ReflexController(Controller):
         self._others_act = muscles[self._others]
         mujoco.mj_forward(m, scratch)
         self._others_len0 = scratch.actuator_length[self._others_act].copy()
-        self._w_rot = (self._arm_weights(m, scratch, rot_j, 6) if has_rot
-                       else np.zeros(self._grouped.size))
-        self._w_sub = (self._arm_weights(m, scratch, sub_j, 8) if has_sub
-                       else np.zeros(self._grouped.size))
+        # the moment arms in the standing pose, once for both arm-weighted reflexes
+        R = np.zeros((m.nu, m.nv))
+        mujoco.mju_sparse2dense(R, scratch.actuator_moment, scratch.moment_rownnz, scratch.moment_rowadr,
+                                scratch.moment_colind)
+        self._w_rot = self._arm_weights(m, R, rot_j, 6) if has_rot else np.zeros(self._grouped.size)
+        self._w_sub = self._arm_weights(m, R, sub_j, 8) if has_sub else np.zeros(self._grouped.size)
         self._others_L0 = fibre["L0"][self._others]
         hips = scratch.xanchor[self._hip_j]
         self._half_width = 0.5 * float(np.linalg.norm((hips[0] - hips[1])[:2]))
@@ -265,14 +267,12 @@ class ReflexController(Controller):
         mujoco.mj_forward(m, data)
 
     # -- sensors --------------------------------------------------------------------------------
-    def _arm_weights(self, m, standing, joints, sign_col: int) -> np.ndarray:
+    def _arm_weights(self, m, R, joints, sign_col: int) -> np.ndarray:
         """Per grouped muscle, its leverage on ``joints`` (right, left; hip rotation or subtalar) in
-        the standing pose: the canonical torque direction of its pull (> 0: internal rotation,
-        inversion) times its moment arm over the largest of its leg's; 0 below a fifth of that (the
-        reflex leaves such a muscle to its group). ``sign_col``: the joints' first ``_qsign`` entry."""
-        R = np.zeros((m.nu, m.nv))
-        mujoco.mju_sparse2dense(R, standing.actuator_moment, standing.moment_rownnz, standing.moment_rowadr,
-                                standing.moment_colind)
+        the standing pose (``R``: its dense moment matrix): the canonical torque direction of its
+        pull (> 0: internal rotation, inversion) times its moment arm over the largest of its leg's;
+        0 below a fifth of that (the reflex leaves such a muscle to its group). ``sign_col``: the
+        joints' first ``_qsign`` entry."""
         acts = self._muscles[self._grouped]
         leg = (self._group_idx >= NG).astype(int)
         w = np.zeros(acts.size)
