@@ -392,6 +392,21 @@ class Reference(abc.ABC):
     def pose(self, t: float) -> Pose:
         """Pose (angles and velocities) at time t (s); periodic with ``period``."""
 
+    def mid_stance_time(self, samples: int = 100) -> float:
+        """Reference time (s, within the first period) at which the pelvis is highest: mid-stance,
+        single support on a flat foot, with no vertical speed.  An episode started there carries
+        its weight from the first step; one started at a heel strike starts with the swing heel
+        above the floor and the body in the air, and lands at up to 1.8 BW.  0 when the
+        reference has no period or no pelvis height (``pelvis_ty``, canonical: vertical)."""
+        period = float(getattr(self, "period", 0.0) or 0.0)
+        if period <= 0:
+            return 0.0
+        ts = [period * k / samples for k in range(samples)]
+        heights = [self.pose(t).pelvis.get("pelvis_ty") for t in ts]
+        if any(h is None for h in heights):
+            return 0.0
+        return ts[max(range(samples), key=heights.__getitem__)]
+
     def accelerations(self, t: float) -> dict[str, float]:
         """Canonical joint accelerations at t (rad/s^2); default by central differences."""
         h = 1e-3

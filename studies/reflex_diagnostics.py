@@ -18,11 +18,17 @@
   (inversion > 0) and mtp angles in stance and in swing (deg), and each joint's share of the time
   within 2 deg of a range limit: every fitted walker stood on the foot's outer edge (subtalar at
   +12 to +16 deg, its limit +20), which the foot-roll reflex (``K_sub``) addresses.
+* ``limits``: what leans on the joints' range limits. From each start state, the joints' range-limit
+  torque averaged over the walk (N m/kg, the gait cost's ``limit_torque`` term per joint, the largest
+  first), and in the right leg's stance the median knee moment of the muscles, of passive tissue and
+  of the limit (N m, extension < 0) with the knee's median angle: a knee on its extension stop
+  held there by its own extensors is a muscle-made strut, not a passive lock.
 
     python studies/reflex_diagnostics.py frontal --params FILE [--seconds 8]
     python studies/reflex_diagnostics.py starts
     python studies/reflex_diagnostics.py placement --params FILE [--set JSON] [--seconds 8] [--trials 3]
     python studies/reflex_diagnostics.py posture --params FILE [--set JSON] [--seconds 8] [--trials 3]
+    python studies/reflex_diagnostics.py limits --params FILE [--set JSON] [--seconds 8] [--trials 3]
 """
 from __future__ import annotations
 
@@ -189,6 +195,54 @@ def posture(params, changes: dict, seconds: float, trials: int) -> list[dict]:
     return rows
 
 
+def limits(params, changes: dict, seconds: float, trials: int, top: int = 6) -> list[dict]:
+    s, m, ctx, c, d = _walker(params, changes, trials)
+    ids = {name: int(j) for name, j in ctx.human_joints.items()}
+    row_of = np.full(m.njnt, -1, int)
+    for k, j in enumerate(ids.values()):
+        row_of[j] = k
+    names = list(ids)
+    knee = m.joint("knee_angle_r")
+    kq, kd = int(knee.qposadr[0]), int(knee.dofadr[0])
+    mass = float(np.sum(m.body_mass))
+    rows = []
+    for i, ref in enumerate(s.references[:trials]):
+        s.comp.reset(d, ref.pose(0.0))
+        c.reset(ctx, d, 0.0)
+        acc, n, stance = np.zeros(len(names)), 0, []
+        for k in range(int(round(seconds / m.opt.timestep))):
+            c(ctx, d, k * m.opt.timestep)
+            mujoco.mj_step(m, d)
+            per = np.zeros(len(names))
+            ne = d.nefc
+            if ne:
+                sel = d.efc_type[:ne] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT
+                r = row_of[d.efc_id[:ne][sel]]
+                ok = r >= 0
+                np.add.at(per, r[ok], np.abs(d.efc_force[:ne][sel][ok]))
+            acc += per
+            n += 1
+            if c.extras()["stance_r"] == 1.0:
+                # the limit's force acts towards flexion at the extension stop: report it as a moment
+                stance.append((float(d.qpos[kq]), float(d.qfrc_actuator[kd]), float(d.qfrc_passive[kd]),
+                               per[row_of[knee.id]]))
+            if fallen(ctx, d):
+                break
+        mean = acc / max(n, 1) / mass
+        out = {"trial": i, "walked_s": round(float(d.time), 2),
+               "limit_torque_n_m_per_kg": round(float(mean.sum()), 3),
+               "largest": {names[j]: round(float(mean[j]), 3) for j in np.argsort(-mean)[:top]}}
+        if stance:
+            st = np.median(np.array(stance), axis=0)
+            out.update({"stance_knee_deg": round(float(np.degrees(st[0])), 1),
+                        "stance_knee_muscle_n_m": round(float(st[1]), 1),
+                        "stance_knee_passive_n_m": round(float(st[2]), 1),
+                        "stance_knee_limit_n_m": round(float(st[3]), 1)})
+        rows.append(out)
+        print(json.dumps(out), flush=True)
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -206,6 +260,11 @@ def main(argv=None) -> int:
     po.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
     po.add_argument("--seconds", type=float, default=8.0)
     po.add_argument("--trials", type=int, default=3)
+    li = sub.add_parser("limits")
+    li.add_argument("--params", required=True)
+    li.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
+    li.add_argument("--seconds", type=float, default=8.0)
+    li.add_argument("--trials", type=int, default=3)
     a = ap.parse_args(argv)
 
     def body():
@@ -215,6 +274,8 @@ def main(argv=None) -> int:
             placement(a.params, parse_changes(a.set), a.seconds, a.trials)
         elif a.what == "posture":
             posture(a.params, parse_changes(a.set), a.seconds, a.trials)
+        elif a.what == "limits":
+            limits(a.params, parse_changes(a.set), a.seconds, a.trials)
         else:
             starts()
     return run_main(body)

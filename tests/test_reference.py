@@ -599,3 +599,27 @@ def test_trunk_lean_replaces_the_lumbar_offset_of_the_applied_adaptation():
     for bad in (True, "24", 90, float("nan")):
         with pytest.raises(CodesignError, match="trunk_lean_deg"):
             WalkTask(trunk_lean_deg=bad)
+
+
+# ----------------------------------------------------------------------------- the default start
+def test_mid_stance_time_is_where_the_pelvis_is_highest():
+    from codesign.interfaces import Reference
+
+    class Bob(Reference):
+        period = 1.0
+
+        def __init__(self, peak, with_height=True):
+            self.peak, self.with_height = peak, with_height
+
+        def pose(self, t):
+            h = {"pelvis_ty": 0.9 + 0.02 * math.cos(2 * math.pi * (t - self.peak))} if self.with_height else {}
+            return Pose(joints={}, pelvis=h)
+
+    assert Bob(0.37).mid_stance_time() == pytest.approx(0.37, abs=0.011)
+    assert Bob(0.9).mid_stance_time() == pytest.approx(0.9, abs=0.011)
+    assert Bob(0.5, with_height=False).mid_stance_time() == 0.0
+    # the built-in gait: its highest pelvis is in single support, a fifth to a third into the cycle
+    # (or half a cycle later, on the other leg)
+    ref = normative_reference(0)
+    frac = (ref.mid_stance_time() / ref.period) % 0.5
+    assert 0.2 < frac < 0.4, frac

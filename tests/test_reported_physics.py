@@ -102,3 +102,22 @@ def test_device_torque_is_applied_and_work_is_its_integral():
     reported = np.array([p["pairs"][n]["positive_work_j"] + p["pairs"][n]["negative_work_j"] for n in names])
     assert reported.shape == work.shape
     np.testing.assert_allclose(reported, work, rtol=0.05, atol=0.02)
+
+
+def test_the_default_start_carries_the_weight_without_a_landing_transient():
+    """An episode started at the reference's mid-stance (the default: Job t0 None) lands no harder
+    than the steady walk's peaks; one started at the cycle's phase 0 (a heel strike, the swing heel
+    above the floor) starts in the air and lands far harder (myolegs, tracking)."""
+    from codesign.sim.jobs import Job, run_job
+    spec = SetupSpec(human="myolegs", device=None, task="walk", human_controller="tracking",
+                     task_options={"trials": 1})
+    period = Setup(spec).references[0].period
+    out = {}
+    for name, t0 in (("mid", None), ("heel", 0.0)):
+        record, meta = run_job(spec, Job(t0=t0, duration=1.5 * period, record_every=1))
+        assert not meta["fell"]
+        steady = max(metrics.grf_peaks(record, meta, warmup=0.6 * period)["peak_vertical_bw"])
+        out[name] = (metrics.start_landing_bw(record, meta), steady)
+    (mid, steady), (heel, _) = out["mid"], out["heel"]
+    assert mid <= 1.05 * steady, out
+    assert heel > mid + 0.2, out

@@ -472,6 +472,18 @@ def grf_peaks(record, meta, warmup: float | None = None) -> dict[str, list[float
             "loading_rate_bw_per_s": [_fmax(rate[:, k]) for k in range(2)]}
 
 
+def start_landing_bw(record, meta, window: float = 0.3) -> float:
+    """The larger foot's peak vertical GRF (body weights) over the episode's first ``window`` s:
+    the landing after reset, to compare with the steady peaks of :func:`grf_peaks` (people walking
+    at 1.25 m/s: 1.1-1.3 BW); NaN without a GRF record."""
+    if "grf" not in record:
+        return float("nan")
+    t = _time(record, meta)
+    sel = t - (t[0] if t.size else 0.0) <= window
+    fz = np.asarray(record["grf"], float)[sel][:, :, 2] / float(meta.get("body_weight_n", float("nan")))
+    return _fmax(fz.ravel())
+
+
 def support_cost(record, meta, warmup: float = 0.0, lever_m: float = 1.0) -> float:
     """How much external support the human needed: RMS of the aid force magnitude (N) plus RMS of
     its moment magnitude over a ``lever_m`` lever (N m / m): 0 exactly when no aid acts."""
@@ -537,7 +549,8 @@ def summarize(record, meta, warmup: float = 0.0) -> dict[str, Any]:
     peak_strap_force_n, mean_strap_force_n, peak_strap_force_n/<cuff> (N), aid_force_rms_bw,
     aid_force_peak_bw, aid_moment_rms_nm, alignment_distance_mean_m / alignment_angle_mean_rad
     (over all pairs) and .../<type> and .../<pair>, device_positive_work_j, device_negative_work_j
-    (J), and joint_load_peak_bw/<joint>.  Sections whose inputs are missing are left out."""
+    (J), joint_load_peak_bw/<joint>, and start_landing_bw (the peak foot load in the first 0.3 s,
+    the landing after reset).  Sections whose inputs are missing are left out."""
     out: dict[str, Any] = {}
     t = _time(record, meta)
     out["duration_s"] = float(t[-1] - t[0]) if t.size else 0.0
@@ -580,6 +593,8 @@ def summarize(record, meta, warmup: float = 0.0) -> dict[str, Any]:
             out[f"joint_load_peak_bw/{j}"] = v["force_peak_bw"]
         for j, v in joint_loads_summary(record, meta, warmup, "joint_contact_load").items():
             out[f"joint_contact_peak_bw/{j}"] = v["force_peak_bw"]
+    if "grf" in record:
+        out["start_landing_bw"] = start_landing_bw(record, meta)
     return {k: (_json_float(v) if isinstance(v, (float, np.floating, int, np.integer))
                 and not isinstance(v, bool) else v) for k, v in out.items()}
 

@@ -64,7 +64,7 @@ def config(args, strategy: str, seed: int) -> dict:
     registry.apply_spec_defaults(spec)
     cfg = {"spec": dataclasses.asdict(spec), "strategy": strategy, "budget": args.budget,
            "workers": args.workers, "scheduler": args.scheduler, "seed": seed,
-           "episode": {"duration": args.duration, "cycles": args.cycles, "warmup": args.warmup, "t0": 0.0,
+           "episode": {"duration": args.duration, "cycles": args.cycles, "warmup": args.warmup, "t0": None,
                        "trials": args.trials},
            "objective": objective, "objective_options": opts}
     if population:

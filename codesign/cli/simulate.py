@@ -14,7 +14,9 @@ def add_parser(sub) -> None:
     add_setup_args(sp, "simulate")
     sp.add_argument("--params", default=None, help="design JSON {name: value} (or a best.json)")
     sp.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the task's)")
-    sp.add_argument("--t0", type=float, default=0.0, help="start phase: reference time, s")
+    sp.add_argument("--t0", type=float, default=None,
+                    help="start: reference time, s (default: the reference's mid-stance, where the body "
+                         "carries its weight on one flat foot)")
     sp.add_argument("--trial", type=int, default=0, help="reference variant index")
     sp.add_argument("--record-every", type=int, default=5, help="record every k physics steps")
     sp.add_argument("--out", required=True, help="output directory")
@@ -26,6 +28,7 @@ def run(args) -> int:
     from ..analysis import gait, metrics
     from ..design import load_params
     from ..progress import Progress
+    from ..sim.jobs import start_of
     from ..sim.rollout import rollout, save_episode
     from ..sim.setup import Setup, describe
 
@@ -36,8 +39,11 @@ def run(args) -> int:
     if duration <= 0:
         raise CodesignError("--duration must be > 0")
     setup.use_reference(args.trial)
+    if args.t0 is not None and not (math.isfinite(args.t0) and args.t0 >= 0):
+        raise CodesignError(f"--t0 must be >= 0 s, got {args.t0}")
+    t0 = args.t0 if args.t0 is not None else start_of(setup.comp.reference)
     bar = Progress(1.0, "simulate", unit="episode")
-    record, meta = rollout(setup.comp, setup.human_ctrl, setup.device_ctrl, duration, t0=args.t0,
+    record, meta = rollout(setup.comp, setup.human_ctrl, setup.device_ctrl, duration, t0=t0,
                            record_every=args.record_every, progress=bar.set)
     bar.close()
     meta["design"] = design
@@ -53,7 +59,8 @@ def run(args) -> int:
     save_episode(out, record, meta, summary)
     keys = ("duration_s", "fell", "wall_s", "realtime_factor", "joint_rms_rad", "muscle_effort",
             "peak_strap_force_n", "aid_force_rms_bw", "speed_m_s", "net_metabolic_w_per_kg",
-            "cost_of_transport_j_per_kg_m", "cadence_steps_per_min", "step_length_m", "grf_peak_bw")
+            "cost_of_transport_j_per_kg_m", "cadence_steps_per_min", "step_length_m", "grf_peak_bw",
+            "start_landing_bw")
     print(json.dumps({k: summary.get(k) for k in keys}, default=float))
     print(f"wrote {out / 'episode.npz'} and {out / 'summary.json'}")
     return 3 if meta["diverged"] else 0

@@ -32,13 +32,14 @@ def _number(v) -> bool:
 class EpisodeConfig:
     """One evaluation's episodes: ``duration`` measured seconds per trial (None: ``cycles`` gait
     cycles, else the task's default), after ``warmup`` simulated seconds left out of the cost (None:
-    the task's), from reference time ``t0``, over ``trials`` reference variants; ``all_trials``: walk
+    the task's), from reference time ``t0`` (None: each reference's mid-stance), over ``trials``
+    reference variants; ``all_trials``: walk
     every trial even after one fails (the failure is then graded over all of them: robustness to
     the start state, not one start's walk)."""
     duration: float | None = None
     cycles: float | None = None
     warmup: float | None = None
-    t0: float = 0.0
+    t0: float | None = 0.0
     trials: int | None = 1
     record_every: int | None = None
     all_trials: bool = False
@@ -51,6 +52,8 @@ class EpisodeConfig:
             raise CodesignError(f"--cycles must be > 0, got {c!r}")
         if w is not None and not (_number(w) and w >= 0):
             raise CodesignError(f"--warmup must be >= 0 s, got {w!r}")
+        if self.t0 is not None and not (_number(self.t0) and self.t0 >= 0):
+            raise CodesignError(f"episode t0 must be >= 0 s or null (mid-stance), got {self.t0!r}")
         if self.trials is not None:
             _positive_int(self.trials, "--trials")
         if self.record_every is not None:

@@ -43,7 +43,7 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
     """Simulate ``design`` on the setup ``spec`` and return its objective terms.  Never raises.
 
     ``episode``: duration (s, the measured part), warmup (s simulated before it and left out of the
-    objective; default 0), t0 (s, default 0), trials (how many of the task's references to
+    objective; default 0), t0 (s, default 0; None: each trial's reference at mid-stance), trials (how many of the task's references to
     average over; default all), all_trials (walk every trial even after one fails; default: stop at
     the first failure), objective, objective_options, bodies (a population run's number of
     bodies: how many setups a worker keeps).  Returns terms, status ("ok", "fell",
@@ -61,8 +61,9 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
         if episode.get("trials"):
             n = max(1, min(n, int(episode["trials"])))
         per, sim = [], 0.0
+        t0 = episode.get("t0", 0.0)
         for i in range(n):
-            record, meta = run_job(SetupSpec(**spec), Job(trial=i, t0=float(episode.get("t0", 0.0)),
+            record, meta = run_job(SetupSpec(**spec), Job(trial=i, t0=None if t0 is None else float(t0),
                                                          duration=duration, design=design,
                                                          record_every=int(episode.get("record_every") or 5)))
             sim += float(meta["duration_s"])

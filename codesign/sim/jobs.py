@@ -16,12 +16,18 @@ _KEEP = [1]
 @dataclasses.dataclass
 class Job:
     trial: int = 0
-    t0: float = 0.0
+    #: start: reference time (s); None: the trial's reference at mid-stance (Reference.mid_stance_time)
+    t0: float | None = 0.0
     duration: float = 2.0
     pushes: tuple[Push, ...] = ()
     design: dict = dataclasses.field(default_factory=dict)
     record_every: int = 5
     stop_on_fall: bool = True
+
+
+def start_of(reference) -> float:
+    """The default start: the reference's mid-stance (0 without a reference)."""
+    return reference.mid_stance_time() if reference is not None else 0.0
 
 
 def keep_setups(n: int) -> None:
@@ -49,7 +55,8 @@ def run_job(spec: SetupSpec, job: Job):
     setup = setup_for(spec)
     design = setup.design(job.design)
     setup.use_reference(job.trial)
-    record, meta = rollout(setup.comp, setup.human_ctrl, setup.device_ctrl, job.duration, t0=job.t0,
+    t0 = job.t0 if job.t0 is not None else start_of(setup.comp.reference)
+    record, meta = rollout(setup.comp, setup.human_ctrl, setup.device_ctrl, job.duration, t0=t0,
                            record_every=job.record_every, pushes=job.pushes, stop_on_fall=job.stop_on_fall)
     meta.update(trial=job.trial, design=design)
     return record, meta
