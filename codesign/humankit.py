@@ -64,11 +64,17 @@ def fallen(ctx, data, pelvis_fraction: float = 0.65, upper_fraction: float = 0.7
     pelvis below ``pelvis_fraction`` of its standing height, or the head (the torso if there is no
     body named ``head``) below ``upper_fraction`` of its standing height.  Standing heights come
     from the human's ``default_pose`` (myo_sim: pelvis 0.94 m -> fall below 0.61 m; head 1.55 m ->
-    below 1.08 m)."""
+    below 1.08 m).  Heights are measured from the floor under each body (``ctx.ground_height``
+    where a task lays a slope or a step)."""
     (pelvis, hp), upper = _standing_heights(ctx)
-    if data.xpos[pelvis, 2] < pelvis_fraction * hp:
+    floor = getattr(ctx, "ground_height", None)
+    p = data.xpos[pelvis]
+    if p[2] - (floor(p[0], p[1]) if floor else 0.0) < pelvis_fraction * hp:
         return True
-    return upper is not None and data.xpos[upper[0], 2] < upper_fraction * upper[1]
+    if upper is None:
+        return False
+    u = data.xpos[upper[0]]
+    return u[2] - (floor(u[0], u[1]) if floor else 0.0) < upper_fraction * upper[1]
 
 
 _HEIGHTS: dict[int, tuple] = {}

@@ -341,6 +341,8 @@ class SimContext:
     options: dict = dataclasses.field(default_factory=dict)
     #: task objects in this model: name -> (object, prefixed free body name); empty without objects
     objects: dict = dataclasses.field(default_factory=dict)
+    #: floor height (m) under a world point (x, y); None: the flat floor at z = 0
+    ground_height: Any = None
 
 
 class Controller(abc.ABC):
@@ -414,6 +416,30 @@ class Reference(abc.ABC):
         return {k: (a[k] - b[k]) / (2 * h) for k in a}
 
 
+@dataclasses.dataclass(frozen=True)
+class Ground:
+    """The floor a task lays for its episodes: flat at z = 0 up to ``at_m`` along the
+    walking direction (the human's forward, measured from the world origin, where the built-in
+    gait's pelvis is at t = 0), and beyond it ``step_m`` higher (< 0: a step down) and rising at
+    ``slope_deg`` (< 0: downhill).  Episodes start on the flat part.  Laid as boxes, also when
+    flat (``Ground()``: the baseline to compare a terrain with; see ``codesign.sim.compose``)."""
+    at_m: float = 2.0
+    step_m: float = 0.0
+    slope_deg: float = 0.0
+
+    def __post_init__(self):
+        for name, lo, hi in (("at_m", 0.0, 100.0), ("step_m", -0.3, 0.3), ("slope_deg", -20.0, 20.0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or not lo <= v <= hi:
+                raise CodesignError(f"ground: {name} must be a number in {lo:g}..{hi:g}, got {v!r}")
+
+    def height(self, s: float) -> float:
+        """Floor height (m) at ``s`` m along the walking direction."""
+        if s < self.at_m:
+            return 0.0
+        return self.step_m + (s - self.at_m) * float(np.tan(np.radians(self.slope_deg)))
+
+
 class Task(abc.ABC):
     """A task provides reference motions (trials) and episode settings."""
     name: str = "task"
@@ -439,6 +465,11 @@ class Task(abc.ABC):
     def objects(self, human: Human, geometry: "HumanGeometry") -> Sequence[TaskObject]:
         """Rigid objects of the task (a box to carry...) with their hand couplings; default none."""
         return ()
+
+    def ground(self, options: Mapping[str, Any] | None = None) -> Ground | None:
+        """The floor the task's episodes walk on with these task options (:class:`Ground`); None:
+        the human's own flat floor."""
+        return None
 
     def report_figures(self, episodes: Mapping[str, tuple[Mapping[str, np.ndarray], Mapping[str, Any]]],
                        out_dir) -> list[tuple[str, str]]:

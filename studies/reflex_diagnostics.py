@@ -23,12 +23,17 @@
   first), and in the right leg's stance the median knee moment of the muscles, of passive tissue and
   of the limit (N m, extension < 0) with the knee's median angle: a knee on its extension stop
   held there by its own extensors is a muscle-made strut, not a passive lock.
+* ``sensitivity``: how much a walk depends on its exact start. From each start state, the walk
+  time as it is and with ``--reps`` small random changes of the start's joint speeds (normal, SD
+  ``--eps`` rad/s or m/s per DoF, fixed seed): a robust gait walks as long from each; a fragile one
+  loses its longest walks to changes far below anything measurable.
 
     python studies/reflex_diagnostics.py frontal --params FILE [--seconds 8]
     python studies/reflex_diagnostics.py starts
     python studies/reflex_diagnostics.py placement --params FILE [--set JSON] [--seconds 8] [--trials 3]
     python studies/reflex_diagnostics.py posture --params FILE [--set JSON] [--seconds 8] [--trials 3]
     python studies/reflex_diagnostics.py limits --params FILE [--set JSON] [--seconds 8] [--trials 3]
+    python studies/reflex_diagnostics.py sensitivity --params FILE [--eps 1e-5] [--reps 5] [--seconds 12] [--trials 3]
 """
 from __future__ import annotations
 
@@ -243,6 +248,31 @@ def limits(params, changes: dict, seconds: float, trials: int, top: int = 6) -> 
     return rows
 
 
+def sensitivity(params, changes: dict, seconds: float, trials: int, eps: float, reps: int) -> list[dict]:
+    s, m, ctx, c, d = _walker(params, changes, trials)
+    rng = np.random.default_rng(0)
+    rows = []
+    for i, ref in enumerate(s.references[:trials]):
+        s.use_reference(i)
+        walked = []
+        for r in range(1 + reps):
+            s.comp.reset(d, ref.pose(0.0))
+            c.reset(ctx, d, 0.0)
+            if r:
+                d.qvel[:] += eps * rng.standard_normal(m.nv)
+            for k in range(int(round(seconds / m.opt.timestep))):
+                c(ctx, d, k * m.opt.timestep)
+                mujoco.mj_step(m, d)
+                if fallen(ctx, d):
+                    break
+            walked.append(round(float(d.time), 2))
+        out = {"trial": i, "walked_s": walked[0], "perturbed_walked_s": walked[1:],
+               "perturbed_mean_s": round(float(np.mean(walked[1:])), 2) if reps else None, "eps": eps}
+        rows.append(out)
+        print(json.dumps(out), flush=True)
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -265,6 +295,13 @@ def main(argv=None) -> int:
     li.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
     li.add_argument("--seconds", type=float, default=8.0)
     li.add_argument("--trials", type=int, default=3)
+    se = sub.add_parser("sensitivity")
+    se.add_argument("--params", required=True)
+    se.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
+    se.add_argument("--seconds", type=float, default=12.0)
+    se.add_argument("--trials", type=int, default=3)
+    se.add_argument("--eps", type=float, default=1e-5, help="SD of the start's joint-speed change")
+    se.add_argument("--reps", type=int, default=5)
     a = ap.parse_args(argv)
 
     def body():
@@ -276,6 +313,8 @@ def main(argv=None) -> int:
             posture(a.params, parse_changes(a.set), a.seconds, a.trials)
         elif a.what == "limits":
             limits(a.params, parse_changes(a.set), a.seconds, a.trials)
+        elif a.what == "sensitivity":
+            sensitivity(a.params, parse_changes(a.set), a.seconds, a.trials, a.eps, a.reps)
         else:
             starts()
     return run_main(body)

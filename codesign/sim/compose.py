@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from ..humankit import subtree_bodies
-from ..interfaces import (CodesignError, Device, Human, HumanGeometry, Interface, Pose, Reference,
+from ..interfaces import (CodesignError, Device, Ground, Human, HumanGeometry, Interface, Pose, Reference,
                          SimContext, Task)
 from ..modeltools import fit_weld
 
@@ -67,11 +67,14 @@ class Composition:
 
     def __init__(self, human: Human, device: Device | None = None, interface: Interface | None = None,
                  structure: Mapping[str, float] | None = None, reference: Reference | None = None,
-                 task: Task | None = None):
+                 task: Task | None = None, ground: Ground | None = None):
         if device is not None and interface is None:
             raise CodesignError("a device needs an interface (e.g. --interface straps)")
         self.human, self.device, self.interface, self.reference = human, device, interface, reference
         self.task = task
+        #: the floor when a task lays its own (Task.ground: boxes, a slope or a step ahead); None:
+        #: the human's floor plane
+        self.ground = ground
         self.prefix = f"{device.name}_" if device is not None else ""
         self.geometry = measure_geometry(human)
         # task objects (a box with handles) and their hand couplings: none for a task without objects
@@ -85,6 +88,8 @@ class Composition:
 
     def _build(self) -> None:
         spec = self.human.build_spec()
+        if self.ground is not None:
+            _lay_ground(spec, self.ground, self.geometry.forward, self.geometry.up)
         if self.device is not None:
             built = self.device.build(self.geometry, self.structure)
             child = built if isinstance(built, mujoco.MjSpec) else mujoco.MjSpec.from_string(built)
@@ -131,7 +136,8 @@ class Composition:
                           human_actuators=human_act, device_actuators=device_act,
                           human_dofs=human_dofs, device_dofs=device_dofs, pairs=pairs,
                           body_weight=self.human.body_weight(m),
-                          objects={o.name: (o, f"{o.name}_{o.body}") for o in self.objects})
+                          objects={o.name: (o, f"{o.name}_{o.body}") for o in self.objects},
+                          ground_height=_height_under(self.ground, self.geometry.forward))
 
     def apply_structure(self, structure: Mapping[str, float]) -> str:
         """Set structural values; returns "in-place" or "recompiled"."""
@@ -204,6 +210,58 @@ class Composition:
             data.qpos[m.jnt_qposadr[dj]] = data.qpos[m.jnt_qposadr[hj]]
             data.qvel[m.jnt_dofadr[dj]] = data.qvel[m.jnt_dofadr[hj]]
         mujoco.mj_kinematics(m, data)
+
+
+# -- the floor, when a task lays its own (a slope or a step) ---------------------------------------
+# Boxes, not planes: a plane is infinite, so a step down cannot be one.  MuJoCo collides the feet's
+# capsules and ellipsoids with a box by other routines than with a plane; the contacts agree (the
+# same depths at a reset) but the solver's rounding differs from the first steps on, and a
+# marginal walker's fall time moves with it: compare a terrain with the flat box floor
+# (``{"ground": {}}``), not with the plane (docs/reflex-human.md, "Ground").
+_GROUND_BACK, _GROUND_AHEAD, _GROUND_HALF_WIDTH, _GROUND_HALF_THICKNESS = 50.0, 100.0, 25.0, 1.0
+
+
+def _lay_ground(spec, ground: Ground, forward: np.ndarray, up: np.ndarray) -> None:
+    """Replace the human's floor plane(s) at z = 0 by two static boxes with the plane's contact
+    properties: flat up to ``ground.at_m`` along ``forward``, then the step and the slope beyond."""
+    planes = [g for g in spec.worldbody.geoms if g.type == mujoco.mjtGeom.mjGEOM_PLANE]
+    if not planes:
+        raise CodesignError("ground: the human's model has no floor plane to replace")
+    floor = planes[0]
+    props = {k: getattr(floor, k) for k in ("friction", "condim", "solref", "solimp", "priority", "margin",
+                                             "gap", "contype", "conaffinity", "rgba")}
+    for g in planes:
+        spec.delete(g)
+    f = np.asarray(forward, float) / np.linalg.norm(forward)
+    th = np.radians(ground.slope_deg)
+    left = np.cross(up, f)
+    T, W = _GROUND_HALF_THICKNESS, _GROUND_HALF_WIDTH
+    pieces = []
+    back = ground.at_m + _GROUND_BACK
+    pieces.append(("ground_flat", f * (ground.at_m - back / 2) - up * T, np.column_stack((f, left, up)), back / 2))
+    ex = np.cos(th) * f + np.sin(th) * up
+    ez = np.cross(ex, left)
+    top = f * ground.at_m + up * ground.step_m
+    pieces.append(("ground_ahead", top + ex * _GROUND_AHEAD / 2 - ez * T, np.column_stack((ex, left, ez)),
+                   _GROUND_AHEAD / 2))
+    for name, center, rot, half_length in pieces:
+        g = spec.worldbody.add_geom()
+        g.name, g.type = name, mujoco.mjtGeom.mjGEOM_BOX
+        g.size = [half_length, W, T]
+        g.pos = center
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rot).ravel())
+        g.quat = quat
+        for k, v in props.items():
+            setattr(g, k, v)
+
+
+def _height_under(ground: Ground | None, forward: np.ndarray):
+    """(x, y) -> floor height (m) for ``SimContext.ground_height``; None on the flat floor."""
+    if ground is None:
+        return None
+    f = np.asarray(forward, float)[:2] / np.linalg.norm(np.asarray(forward, float)[:2])
+    return lambda x, y: ground.height(float(x * f[0] + y * f[1]))
 
 
 # -- task objects and their hand couplings (only used when a task has objects) ---------------------

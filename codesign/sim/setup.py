@@ -39,7 +39,7 @@ class Setup:
         if self.device_ctrl is not None and getattr(self.device_ctrl, "role", "device") != "device":
             raise CodesignError(f"controller '{dc}' is not a device controller")
         self.comp = Composition(self.human, self.device, self.interface, reference=self.references[0],
-                                task=self.task)
+                                task=self.task, ground=self.task.ground(spec.task_options))
         dims = list(self.device.structure_space() if self.device else ())
         dims += list(self.device_ctrl.parameter_space() if self.device_ctrl else ())
         # the human controller's own parameters (kind "human": a reflex walker's gains), searched only

@@ -9,7 +9,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from codesign.humankit import lowest_point
-from codesign.interfaces import CodesignError, Human, Pose, Task
+from codesign.interfaces import CodesignError, Ground, Human, Pose, Task
 
 from .normative import ADAPTATION, FILE_ADAPTATION, FILE_ADAPTATION_FULL, IDENTITY, normative_reference
 from .opensim import file_references
@@ -19,7 +19,7 @@ from .reference import PeriodicReference, design_matrix, fit_fourier
 #: mean over the cycle of the lowest foot point (m): ~1 cm into the floor, so the stance foot carries
 #: weight through MuJoCo's soft contact instead of hovering (see docs/human-control.md)
 FOOT_TARGET = -0.01
-OPTIONS = ("reference", "trials", "belt_speed", "adaptation", "trunk_lean_deg")
+OPTIONS = ("reference", "trials", "belt_speed", "adaptation", "trunk_lean_deg", "ground")
 #: Harmonics of the pelvis translation that the no-slip fit keeps.  The per-frame no-slip pelvis has
 #: kinks where the stance foot changes; with the joints' 8 harmonics the fit turned them into ringing:
 #: on the gait10dof18musc OpenSim trial its 6th and 8th harmonics of pelvis_tx were 5.7 and 3.4 mm (peak forward
@@ -242,16 +242,22 @@ class WalkTask(Task):
     * ``trials``: how many reference variants (default 10).
     * ``belt_speed``: "auto" (default: fitted to the human so the stance foot does not slide, any
       reference), None (the built-in gait's own speed, 1.25 m/s nominal; 1.0 m/s for treadmill
-      files), or m/s (the built-in gait and treadmill files; overground files keep their speed)."""
+      files), or m/s (the built-in gait and treadmill files; overground files keep their speed).
+    * ``ground``: None (default: the human's flat floor) or ``{"at_m", "step_m", "slope_deg"}``: flat
+      up to ``at_m`` (default 2) along the walking direction from the world origin, then a step of
+      ``step_m`` (< 0: down) and a slope of ``slope_deg`` (< 0: downhill) beyond
+      (``codesign.interfaces.Ground``).  The reference stays the flat-ground gait: a reference-free
+      controller (``reflex``) meets the change as it comes; ``tracking`` keeps following flat ground."""
     name = "walk"
 
     def __init__(self, reference: str | None = None, trials: int = 10, belt_speed="auto", adaptation=None,
-                 trunk_lean_deg=None, **unknown):
+                 trunk_lean_deg=None, ground=None, **unknown):
         if unknown:
             raise CodesignError(f"walk task: unknown option(s) {', '.join(sorted(unknown))} "
                                 f"(known: {', '.join(OPTIONS)})")
         self.options = self._check({"reference": reference, "trials": trials, "belt_speed": belt_speed,
-                                    "adaptation": adaptation, "trunk_lean_deg": trunk_lean_deg})
+                                    "adaptation": adaptation, "trunk_lean_deg": trunk_lean_deg,
+                                    "ground": ground})
         self._cache: dict[tuple, list[PeriodicReference]] = {}
 
     @staticmethod
@@ -279,6 +285,11 @@ class WalkTask(Task):
             if isinstance(lean, bool) or not isinstance(lean, (int, float)) or not -10 <= lean <= 45:
                 raise CodesignError(f"walk task: trunk_lean_deg must be a number of degrees in -10..45, got {lean!r}")
             o["trunk_lean_deg"] = float(lean)
+        g = o.get("ground")
+        if g is not None and not isinstance(g, Ground):
+            if not isinstance(g, Mapping) or set(g) - {"at_m", "step_m", "slope_deg"}:
+                raise CodesignError(f"walk task: ground must be an object with at_m, step_m, slope_deg, got {g!r}")
+            o["ground"] = Ground(**g)
         ref = o["reference"]
         if ref not in (None, "", "normative", "textbook"):
             p = Path(ref).expanduser()
@@ -330,6 +341,13 @@ class WalkTask(Task):
                       f"normative.FILE_ADAPTATION_FULL (its hip/knee/ankle amplitudes and timing as well)",
                       stacklevel=2)
         return [r.replace(name=f"{r.name} (FILE_ADAPTATION_FULL)") for r in self._base(opts, FILE_ADAPTATION_FULL)]
+
+    def ground(self, options: Mapping[str, Any] | None = None) -> Ground | None:
+        """The ``ground`` option: a slope or a step ``at_m`` ahead of the world origin along the
+        walking direction (codesign.interfaces.Ground); None: the human's flat floor."""
+        opts = dict(self.options)
+        opts.update({k: v for k, v in (options or {}).items() if k in OPTIONS})
+        return self._check(opts)["ground"]
 
     def references(self, human: Human, options: Mapping[str, Any] | None = None) -> list[PeriodicReference]:
         opts = dict(self.options)
