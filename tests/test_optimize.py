@@ -242,6 +242,29 @@ def test_popsize_sets_cma_candidates_per_generation():
         assert opt.es.popsize == expect
 
 
+def test_cma_diagonal_makes_a_separable_search_and_is_stored():
+    """``cma_diagonal`` reaches pycma (a diagonal covariance: its off-diagonal terms stay zero as it
+    learns) and survives the run configuration's round trip; left out, the covariance is full."""
+    from codesign.optimize.config import RunConfig
+    from codesign.optimize.engine import _make_optimizer
+    rng = np.random.default_rng(0)
+    for diagonal in (False, True):
+        opt = _make_optimizer(12, 0, 1, init=np.full(12, 0.5), step0=0.05, popsize=8, diagonal=diagonal)
+        for _ in range(6):   # generations on a rotated (non-separable) quadratic
+            xs = [opt.ask() for _ in range(8)]
+            for x in xs:
+                v = np.asarray(x.value) - 0.5
+                opt.tell(x, float(v @ v + 3 * v[0] * v[1]) + 1e-3 * rng.random())
+        C = np.asarray(opt.es.C)
+        off = np.abs(C - np.diag(np.diag(C))).max() if C.ndim == 2 else 0.0
+        assert (off == 0.0) == diagonal, (diagonal, off)
+    stored = RunConfig.from_dict({"spec": {"human": "myolegs"}, "cma_diagonal": True}).to_dict()
+    assert stored["cma_diagonal"] is True
+    assert "cma_diagonal" not in RunConfig.from_dict({"spec": {"human": "myolegs"}}).to_dict()
+    with pytest.raises(CodesignError, match="cma_diagonal"):
+        RunConfig.from_dict({"spec": {"human": "myolegs"}, "cma_diagonal": "yes"})
+
+
 def test_summed_terms_add_up_over_trials_and_grade_a_longer_walk_better():
     """An objective's ``summed_terms`` (the gait cost's distance) add up over an evaluation's
     trials; the others are averaged.  So a candidate that walks its first trial through and falls

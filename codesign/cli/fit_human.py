@@ -37,6 +37,9 @@ def add_parser(sub) -> None:
                     help="CMA's initial step per parameter, as a fraction of its range (default 0.05)")
     sp.add_argument("--popsize", type=int, default=None,
                     help="CMA's candidates per generation (default: 4 + 3 ln(parameters); SCONE-size fits use 16-40)")
+    sp.add_argument("--diagonal", action="store_true",
+                    help="separable (diagonal) CMA: learns each parameter's own step within tens of "
+                         "generations, where the full covariance of 60 parameters needs thousands")
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--joint", action="store_true",
                     help="search the device's design together with the human's parameters")
@@ -74,6 +77,7 @@ def config(args) -> dict:
             "budget": FIT_HUMAN_BUDGET if args.budget is None else args.budget, "workers": args.workers,
             "scheduler": args.scheduler, "seed": args.seed, "step0": args.step,
             **({"popsize": args.popsize} if args.popsize is not None else {}),
+            **({"cma_diagonal": True} if args.diagonal else {}),
             "episode": {"duration": args.duration, "warmup": args.warmup, "t0": 0.0, "trials": args.trials,
                         "record_every": args.record_every, **({"all_trials": True} if args.all_trials else {})},
             "objective": args.objective, "objective_options": json_object(args.objective_options, "--objective-options"),

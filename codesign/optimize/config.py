@@ -68,7 +68,7 @@ _EPISODE_KEYS = ("duration", "cycles", "warmup", "t0", "trials", "record_every",
 @dataclasses.dataclass
 class RunConfig:
     """One optimization: the setup (``spec``, a SetupSpec as a dict), the search (``strategy``,
-    ``budget``, ``seed``, ``step0``, ``popsize``, ``stage1_budget``), the execution (``workers``, ``scheduler``),
+    ``budget``, ``seed``, ``step0``, ``popsize``, ``cma_diagonal``, ``stage1_budget``), the execution (``workers``, ``scheduler``),
     the episodes, the objective, and the optional ``pareto`` / ``population`` variants."""
     spec: dict
     strategy: str = "co"
@@ -82,6 +82,8 @@ class RunConfig:
     step0: float | None = None
     #: CMA's population (candidates per generation); None: nevergrad's 4 + 3 ln(dimensions)
     popsize: int | None = None
+    #: separable (diagonal) CMA instead of the full covariance (engine._make_optimizer)
+    cma_diagonal: bool | None = None
     stage1_budget: int | None = None
     pareto: dict | None = None
     population: dict | None = None
@@ -89,7 +91,7 @@ class RunConfig:
     #: entries fixed when the run started, and any other key of run.json, kept as they are
     fixed: dict = dataclasses.field(default_factory=dict)
 
-    _OPTIONAL = ("step0", "popsize", "stage1_budget", "pareto", "population", "command")
+    _OPTIONAL = ("step0", "popsize", "cma_diagonal", "stage1_budget", "pareto", "population", "command")
 
     @classmethod
     def from_dict(cls, d: dict) -> "RunConfig":
@@ -141,6 +143,8 @@ class RunConfig:
         if self.popsize is not None and not (isinstance(self.popsize, int) and not isinstance(self.popsize, bool)
                                              and 4 <= self.popsize <= 10000):
             raise CodesignError(f"--popsize must be an integer within 4-10000, got {self.popsize!r}")
+        if self.cma_diagonal is not None and not isinstance(self.cma_diagonal, bool):
+            raise CodesignError(f"cma_diagonal must be true or false, got {self.cma_diagonal!r}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool):
             raise CodesignError(f"--seed must be an integer, got {self.seed!r}")
         self.episode.check()

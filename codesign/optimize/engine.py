@@ -65,15 +65,18 @@ def _vec_key(u) -> tuple:
 
 
 def _make_optimizer(k: int, seed: int, workers: int, init=None, step0: float | None = None,
-                    popsize: int | None = None):
+                    popsize: int | None = None, diagonal: bool = False):
     """CMA over the unit box, its mean starting at ``init`` (the default design, normalized).  Left at
     nevergrad's default, the mean started at the box centre: the gains (defaults at 0.2 of their
     ranges) were searched around 2.5x their defaults, so control-only and co started off the design
-    they were compared with."""
+    they were compared with.  ``diagonal``: separable CMA (pycma's ``CMA_diagonal``), which learns
+    each dimension's own step from the first generations, where the full covariance of k dimensions
+    learns at a rate of about 1 / k^2 per generation (Ros & Hansen 2008): for fits of tens of
+    dimensions on budgets of a few hundred generations."""
     x0 = np.full(k, 0.5) if init is None else np.clip(np.asarray(init, float), 0.0, 1.0)
     param = ng.p.Array(init=x0, lower=0.0, upper=1.0)
     param.random_state = np.random.RandomState(seed)
-    return ng.optimizers.ParametrizedCMA(scale=_cma_scale(k, step0), popsize=popsize)(
+    return ng.optimizers.ParametrizedCMA(scale=_cma_scale(k, step0), popsize=popsize, diagonal=bool(diagonal))(
         parametrization=param, budget=None, num_workers=max(1, workers))
 
 
@@ -340,7 +343,8 @@ class _Search:
         batch); returns the next ask's index."""
         opt = self.opt = _make_optimizer(len(idx), _stage_seed(self.seed, self.stage_no), self.workers,
                                          init=centre[idx], step0=self.cfg.get("step0"),
-                                         popsize=self.cfg.get("popsize"))
+                                         popsize=self.cfg.get("popsize"),
+                                         diagonal=bool(self.cfg.get("cma_diagonal")))
         if self.pareto:
             mo.tell_reference(opt, len(self.pareto["terms"]), self.pareto["reference"])
         if self.stage_no == 0:
