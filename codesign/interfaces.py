@@ -382,6 +382,12 @@ class Controller(abc.ABC):
         stores each as a per-step array ``<role>_<name>`` (``human_qp_iterations``)."""
         return {}
 
+    def start_time(self, reference: "Reference") -> float | None:
+        """Where in ``reference`` an episode starts when the command names no start: None (the
+        default) for the reference's mid-stance; a controller fitted from another start (a reflex
+        walker fitted from each variant's t = 0) says so."""
+        return None
+
 
 class Reference(abc.ABC):
     """A periodic reference motion in canonical coordinates.  ``phase``: where in its cycle the

@@ -121,3 +121,15 @@ def test_the_default_start_carries_the_weight_without_a_landing_transient():
     (mid, steady), (heel, _) = out["mid"], out["heel"]
     assert mid <= 1.05 * steady, out
     assert heel > mid + 0.2, out
+
+
+def test_a_controller_fitted_from_another_start_starts_there_by_default():
+    """The default start is the human controller's own where it names one (reflex: each variant's
+    t = 0, where its parameters were fitted), else the reference's mid-stance (tracking)."""
+    from codesign.sim.jobs import start_of
+    for controller, expect in (("reflex", lambda r: 0.0), ("tracking", lambda r: r.mid_stance_time())):
+        s = Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller=controller,
+                            task_options={"trials": 2}))
+        for ref in s.references:
+            assert start_of(ref, s.human_ctrl) == pytest.approx(expect(ref))
+    assert s.references[0].mid_stance_time() > 0.1

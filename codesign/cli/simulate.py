@@ -16,7 +16,7 @@ def add_parser(sub) -> None:
     sp.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the task's)")
     sp.add_argument("--t0", type=float, default=None,
                     help="start: reference time, s (default: the reference's mid-stance, where the body "
-                         "carries its weight on one flat foot)")
+                         "carries its weight on one flat foot, or the human controller's own start)")
     sp.add_argument("--trial", type=int, default=0, help="reference variant index")
     sp.add_argument("--record-every", type=int, default=5, help="record every k physics steps")
     sp.add_argument("--out", required=True, help="output directory")
@@ -41,7 +41,7 @@ def run(args) -> int:
     setup.use_reference(args.trial)
     if args.t0 is not None and not (math.isfinite(args.t0) and args.t0 >= 0):
         raise CodesignError(f"--t0 must be >= 0 s, got {args.t0}")
-    t0 = args.t0 if args.t0 is not None else start_of(setup.comp.reference)
+    t0 = args.t0 if args.t0 is not None else start_of(setup.comp.reference, setup.human_ctrl)
     bar = Progress(1.0, "simulate", unit="episode")
     record, meta = rollout(setup.comp, setup.human_ctrl, setup.device_ctrl, duration, t0=t0,
                            record_every=args.record_every, progress=bar.set)

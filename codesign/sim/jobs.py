@@ -25,9 +25,13 @@ class Job:
     stop_on_fall: bool = True
 
 
-def start_of(reference) -> float:
-    """The default start: the reference's mid-stance (0 without a reference)."""
-    return reference.mid_stance_time() if reference is not None else 0.0
+def start_of(reference, human_ctrl=None) -> float:
+    """The default start: where the human controller says it starts (``Controller.start_time``),
+    else the reference's mid-stance (0 without a reference)."""
+    if reference is None:
+        return 0.0
+    own = human_ctrl.start_time(reference) if human_ctrl is not None and hasattr(human_ctrl, "start_time") else None
+    return float(own) if own is not None else reference.mid_stance_time()
 
 
 def keep_setups(n: int) -> None:
@@ -55,7 +59,7 @@ def run_job(spec: SetupSpec, job: Job):
     setup = setup_for(spec)
     design = setup.design(job.design)
     setup.use_reference(job.trial)
-    t0 = job.t0 if job.t0 is not None else start_of(setup.comp.reference)
+    t0 = job.t0 if job.t0 is not None else start_of(setup.comp.reference, setup.human_ctrl)
     record, meta = rollout(setup.comp, setup.human_ctrl, setup.device_ctrl, job.duration, t0=t0,
                            record_every=job.record_every, pushes=job.pushes, stop_on_fall=job.stop_on_fall)
     meta.update(trial=job.trial, design=design)

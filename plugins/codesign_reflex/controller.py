@@ -156,6 +156,12 @@ class ReflexController(Controller):
         st_r, st_l, load_r, load_l = self._info.tolist()
         return {"stance_r": st_r, "stance_l": st_l, "load_r": load_r, "load_l": load_l}
 
+    def start_time(self, reference) -> float:
+        """0: each reference variant's own start (t = 0), where ``fit-human`` starts every fit; the
+        shipped parameters fall within 1.4 s from the built-in gait's mid-stance, a start they were
+        never fitted from (docs/reflex-human.md)."""
+        return 0.0
+
     def reset(self, ctx, data, t0: float) -> None:
         m, h = ctx.model, ctx.human
         muscles = np.asarray(ctx.human_actuators, int)
