@@ -22,7 +22,7 @@ FAST = ["--human", "myolegs", "--human-controller", "support", "--trials", "1", 
 
 def config(strategy="co", budget=4, workers=1, seed=0, scheduler=None):
     return {"spec": SPEC, "strategy": strategy, "budget": budget, "workers": workers, "scheduler": scheduler,
-            "seed": seed, "episode": {"duration": 0.3, "warmup": 0.0, "t0": 0.0}, "objective": "human_centric",
+            "seed": seed, "episode": {"duration": 0.3, "warmup": 0.0, "t0": None}, "objective": "human_centric",
             "objective_options": {}}
 
 
