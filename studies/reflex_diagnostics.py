@@ -273,6 +273,16 @@ def sensitivity(params, changes: dict, seconds: float, trials: int, eps: float, 
     return rows
 
 
+def _walker_parser(sub, name: str, seconds: float = 8.0):
+    """A sub-command that walks a parameter file (``--set`` changes some first) from ``--trials`` starts."""
+    p = sub.add_parser(name)
+    p.add_argument("--params", required=True)
+    p.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
+    p.add_argument("--seconds", type=float, default=seconds)
+    p.add_argument("--trials", type=int, default=3)
+    return p
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -280,26 +290,9 @@ def main(argv=None) -> int:
     f.add_argument("--params", required=True)
     f.add_argument("--seconds", type=float, default=8.0)
     sub.add_parser("starts")
-    pl = sub.add_parser("placement")
-    pl.add_argument("--params", required=True)
-    pl.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
-    pl.add_argument("--seconds", type=float, default=8.0)
-    pl.add_argument("--trials", type=int, default=3)
-    po = sub.add_parser("posture")
-    po.add_argument("--params", required=True)
-    po.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
-    po.add_argument("--seconds", type=float, default=8.0)
-    po.add_argument("--trials", type=int, default=3)
-    li = sub.add_parser("limits")
-    li.add_argument("--params", required=True)
-    li.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
-    li.add_argument("--seconds", type=float, default=8.0)
-    li.add_argument("--trials", type=int, default=3)
-    se = sub.add_parser("sensitivity")
-    se.add_argument("--params", required=True)
-    se.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
-    se.add_argument("--seconds", type=float, default=12.0)
-    se.add_argument("--trials", type=int, default=3)
+    for name in ("placement", "posture", "limits"):
+        _walker_parser(sub, name)
+    se = _walker_parser(sub, "sensitivity", seconds=12.0)
     se.add_argument("--eps", type=float, default=1e-5, help="SD of the start's joint-speed change")
     se.add_argument("--reps", type=int, default=5)
     a = ap.parse_args(argv)
