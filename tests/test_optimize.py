@@ -333,3 +333,26 @@ def test_a_falls_distance_credit_is_capped_at_the_speed_bands_top():
     g = Gait()
     assert g.failure_total(fast, 0.3) - g.failure_total(paced, 0.3) == pytest.approx(10 * 8.0 * (1 - 1.4 / 2.0))
     assert Gait(cap_credit=False).failure_total(fast, 0.3) == Gait(cap_credit=False).failure_total(paced, 0.3)
+
+
+def test_repeats_walk_each_trial_again_from_perturbed_starts():
+    """``repeats`` walks each trial again with ``start_noise`` on the start's joint speeds, the same
+    draws for every candidate: deterministic, a different start from the first walk, and noise 0
+    repeats the first walk exactly (its terms unchanged)."""
+    from codesign.optimize.config import EpisodeConfig
+    from codesign.sim.jobs import Job, run_job
+    spec = SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex", task_options={"trials": 1})
+    first = [run_job(spec, Job(duration=0.05, record_every=1, start_noise=s, noise_seed=1))[0]["human_qd"][0]
+             for s in (0.0, 0.01, 0.01)]
+    assert not np.allclose(first[0], first[1]) and np.array_equal(first[1], first[2])
+    ep = {"duration": 0.2, "warmup": 0.0, "t0": 0.0, "trials": 1, "objective": "gait"}
+    sd = dataclasses.asdict(spec)
+    one = evaluate(sd, {}, ep)
+    again = evaluate(sd, {}, {**ep, "repeats": 2, "start_noise": 0.0})
+    assert one["status"] == again["status"] == "ok"
+    assert again["terms"]["CoT"] == pytest.approx(one["terms"]["CoT"], rel=1e-12)
+    noisy = [evaluate(sd, {}, {**ep, "repeats": 2, "start_noise": 0.05})["terms"]["CoT"] for _ in range(2)]
+    assert noisy[0] == noisy[1] != one["terms"]["CoT"]
+    for bad, msg in (({"repeats": 0}, "--repeats"), ({"start_noise": -1.0}, "--start-noise")):
+        with pytest.raises(CodesignError, match=msg):
+            EpisodeConfig(**bad).check()

@@ -32,6 +32,12 @@ def add_parser(sub) -> None:
     sp.add_argument("--all-trials", action="store_true",
                     help="walk every trial even after one falls, so a fall is graded by the time and distance "
                          "walked over all of them (default: an evaluation stops at its first fall)")
+    sp.add_argument("--repeats", type=int, default=None,
+                    help="walk each trial this many times, the repeats after the first from its start with "
+                         "--start-noise on the joint speeds (the same draws for every candidate): a cost "
+                         "that a walk's luck from one exact start cannot lower (default 1)")
+    sp.add_argument("--start-noise", type=float, default=None,
+                    help="SD of the repeats' noise on the start's joint speeds, rad/s or m/s (e.g. 0.01)")
     sp.add_argument("--budget", type=int, default=None, help=f"evaluations, the start included (default {FIT_HUMAN_BUDGET})")
     sp.add_argument("--step", type=float, default=0.05,
                     help="CMA's initial step per parameter, as a fraction of its range (default 0.05)")
@@ -79,7 +85,9 @@ def config(args) -> dict:
             **({"popsize": args.popsize} if args.popsize is not None else {}),
             **({"cma_diagonal": True} if args.diagonal else {}),
             "episode": {"duration": args.duration, "warmup": args.warmup, "t0": 0.0, "trials": args.trials,
-                        "record_every": args.record_every, **({"all_trials": True} if args.all_trials else {})},
+                        "record_every": args.record_every, **({"all_trials": True} if args.all_trials else {}),
+                        **({"repeats": args.repeats} if args.repeats is not None else {}),
+                        **({"start_noise": args.start_noise} if args.start_noise is not None else {})},
             "objective": args.objective, "objective_options": json_object(args.objective_options, "--objective-options"),
             "command": "codesign fit-human " + " ".join(sys.argv[2:] if sys.argv[1:2] == ["fit-human"] else [])}
 

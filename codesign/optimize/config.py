@@ -43,6 +43,10 @@ class EpisodeConfig:
     trials: int | None = 1
     record_every: int | None = None
     all_trials: bool = False
+    #: each trial walked ``repeats`` times, the repeats after the first with normal noise of SD
+    #: ``start_noise`` (rad/s, m/s) on the start's joint speeds; terms averaged over every walk
+    repeats: int | None = None
+    start_noise: float | None = None
 
     def check(self) -> None:
         d, c, w = self.duration, self.cycles, self.warmup
@@ -58,11 +62,16 @@ class EpisodeConfig:
             _positive_int(self.trials, "--trials")
         if self.record_every is not None:
             _positive_int(self.record_every, "--record-every")
+        if self.repeats is not None:
+            _positive_int(self.repeats, "--repeats")
+        if self.start_noise is not None and not (_number(self.start_noise) and 0 <= self.start_noise <= 1):
+            raise CodesignError(f"--start-noise must be within 0-1 (rad/s, m/s), got {self.start_noise!r}")
         if not isinstance(self.all_trials, bool):
             raise CodesignError(f"all_trials must be true or false, got {self.all_trials!r}")
 
 
-_EPISODE_KEYS = ("duration", "cycles", "warmup", "t0", "trials", "record_every", "all_trials")
+_EPISODE_KEYS = ("duration", "cycles", "warmup", "t0", "trials", "record_every", "all_trials", "repeats",
+                 "start_noise")
 
 
 @dataclasses.dataclass
@@ -120,6 +129,9 @@ class RunConfig:
             del out["episode"]["record_every"]
         if not out["episode"]["all_trials"]:
             del out["episode"]["all_trials"]
+        for k in ("repeats", "start_noise"):
+            if out["episode"][k] is None:
+                del out["episode"][k]
         for k in self._OPTIONAL:
             if getattr(self, k) is not None:
                 out[k] = getattr(self, k)

@@ -45,7 +45,10 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
     ``episode``: duration (s, the measured part), warmup (s simulated before it and left out of the
     objective; default 0), t0 (s, default 0; None: each trial's reference at mid-stance), trials (how many of the task's references to
     average over; default all), all_trials (walk every trial even after one fails; default: stop at
-    the first failure), objective, objective_options, bodies (a population run's number of
+    the first failure), repeats and start_noise (each trial walked ``repeats`` times, the repeats
+    after the first with noise of SD ``start_noise`` on the start's joint speeds, the same draws for
+    every candidate (seed 1000 x trial + repeat: common random numbers, so candidates are ranked on
+    the same starts); every walk is one of the averaged trials), objective, objective_options, bodies (a population run's number of
     bodies: how many setups a worker keeps).  Returns terms, status ("ok", "fell",
     "diverged", "error"), reason, survived (fraction of the simulated time survived), wall_s, worker."""
     wall0 = time.perf_counter()
@@ -62,10 +65,13 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
             n = max(1, min(n, int(episode["trials"])))
         per, sim = [], 0.0
         t0 = episode.get("t0", 0.0)
-        for i in range(n):
+        repeats, noise = int(episode.get("repeats") or 1), float(episode.get("start_noise") or 0.0)
+        walks = [(i, r) for i in range(n) for r in range(repeats)]
+        for i, r in walks:
             record, meta = run_job(SetupSpec(**spec), Job(trial=i, t0=None if t0 is None else float(t0),
                                                          duration=duration, design=design,
-                                                         record_every=int(episode.get("record_every") or 5)))
+                                                         record_every=int(episode.get("record_every") or 5),
+                                                         start_noise=noise if r else 0.0, noise_seed=1000 * i + r))
             sim += float(meta["duration_s"])
             per.append(objective.terms(metrics.after_warmup(record, meta, warmup), meta))
             if (meta["fell"] or meta["diverged"]) and out["status"] == "ok":
@@ -73,7 +79,7 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
                 out["reason"] = f"trial {i}: {meta['reason']}"
                 if not episode.get("all_trials"):
                     break
-        out["survived"] = sim / (n * duration) if duration > 0 else 0.0
+        out["survived"] = sim / (len(walks) * duration) if duration > 0 else 0.0
         out["terms"] = _mean_terms(per, getattr(objective, "summed_terms", ()))
     except Exception as exc:  # noqa: BLE001 - an evaluation must never take the optimizer down
         out.update(status="error", reason=one_line(exc), survived=0.0)

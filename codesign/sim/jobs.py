@@ -23,6 +23,9 @@ class Job:
     design: dict = dataclasses.field(default_factory=dict)
     record_every: int = 5
     stop_on_fall: bool = True
+    #: SD of normal noise on the human's joint speeds at the start (rollout's start_noise), its seed
+    start_noise: float = 0.0
+    noise_seed: int = 0
 
 
 def start_of(reference, human_ctrl=None) -> float:
@@ -61,7 +64,8 @@ def run_job(spec: SetupSpec, job: Job):
     setup.use_reference(job.trial)
     t0 = job.t0 if job.t0 is not None else start_of(setup.comp.reference, setup.human_ctrl)
     record, meta = rollout(setup.comp, setup.human_ctrl, setup.device_ctrl, job.duration, t0=t0,
-                           record_every=job.record_every, pushes=job.pushes, stop_on_fall=job.stop_on_fall)
+                           record_every=job.record_every, pushes=job.pushes, stop_on_fall=job.stop_on_fall,
+                           start_noise=job.start_noise, noise_seed=job.noise_seed)
     meta.update(trial=job.trial, design=design)
     return record, meta
 

@@ -266,8 +266,11 @@ class Recorder:
 
 def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller | None, duration: float,
             t0: float = 0.0, record_every: int = 5, pushes: tuple[Push, ...] = (),
-            stop_on_fall: bool = True, progress: Callable[[float], None] | None = None):
+            stop_on_fall: bool = True, progress: Callable[[float], None] | None = None,
+            start_noise: float = 0.0, noise_seed: int = 0):
     """Run one episode from the reference pose at reference time ``t0``; return (record, meta).
+    ``start_noise``: SD (rad/s or m/s) of normal noise added to the human's joint speeds at the
+    start (seeded by ``noise_seed``), for robustness graded over perturbed repeats of a start.
 
     Never raises on divergence or a fall: they end the episode and are stated in ``meta``
     ("fell", "diverged", "reason") so callers keep what was computed."""
@@ -276,6 +279,10 @@ def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller |
     ref = comp.reference
     comp.reset(data, ref.pose(t0) if ref is not None else None)
     ctx = comp.ctx
+    if start_noise:
+        dofs = np.asarray(ctx.human_dofs, int)
+        data.qvel[dofs] += float(start_noise) * np.random.default_rng(int(noise_seed)).standard_normal(dofs.size)
+        mujoco.mj_forward(m, data)
     human_ctrl.reset(ctx, data, t0)
     if device_ctrl is not None:
         device_ctrl.reset(ctx, data, t0)
@@ -306,7 +313,8 @@ def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller |
     meta.update(status, duration_s=sim, requested_duration_s=duration, wall_s=wall,
                 realtime_factor=sim / wall if wall > 0 else None, t0=t0, record_dt=record_every * dt,
                 period=getattr(ref, "period", None), ref_phase=float(ref.phase) if ref is not None else 0.0,
-                pushes=[dataclasses.asdict(p) for p in pushes])
+                pushes=[dataclasses.asdict(p) for p in pushes], start_noise=float(start_noise),
+                noise_seed=int(noise_seed))
     return rec.arrays(), meta
 
 
