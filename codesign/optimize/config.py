@@ -33,9 +33,8 @@ class EpisodeConfig:
     """One evaluation's episodes: ``duration`` measured seconds per trial (None: ``cycles`` gait
     cycles, else the task's default), after ``warmup`` simulated seconds left out of the cost (None:
     the task's), from reference time ``t0`` (None: each reference's mid-stance), over ``trials``
-    reference variants; ``all_trials``: walk
-    every trial even after one fails (the failure is then graded over all of them: robustness to
-    the start state, not one start's walk)."""
+    reference variants; ``all_trials``: walk every trial even after one fails (the failure is then
+    graded over all of them: robustness to the start state, not one start's walk)."""
     duration: float | None = None
     cycles: float | None = None
     warmup: float | None = None
@@ -77,8 +76,8 @@ _EPISODE_KEYS = ("duration", "cycles", "warmup", "t0", "trials", "record_every",
 @dataclasses.dataclass
 class RunConfig:
     """One optimization: the setup (``spec``, a SetupSpec as a dict), the search (``strategy``,
-    ``budget``, ``seed``, ``step0``, ``popsize``, ``cma_diagonal``, ``stage1_budget``), the execution (``workers``, ``scheduler``),
-    the episodes, the objective, and the optional ``pareto`` / ``population`` variants."""
+    ``budget``, ``seed``, ``step0``, ``popsize``, ``cma_diagonal``, ``stage1_budget``), the execution
+    (``workers``, ``scheduler``), the episodes, the objective, and the optional ``pareto`` / ``population`` variants."""
     spec: dict
     strategy: str = "co"
     budget: int = DEFAULT_BUDGET
@@ -125,12 +124,8 @@ class RunConfig:
                                "workers": self.workers, "scheduler": self.scheduler, "seed": self.seed,
                                "episode": dataclasses.asdict(self.episode), "objective": self.objective,
                                "objective_options": self.objective_options}
-        if out["episode"]["record_every"] is None:
-            del out["episode"]["record_every"]
-        if not out["episode"]["all_trials"]:
-            del out["episode"]["all_trials"]
-        for k in ("repeats", "start_noise"):
-            if out["episode"][k] is None:
+        for k in ("record_every", "all_trials", "repeats", "start_noise"):   # left out when unset
+            if out["episode"][k] is None or out["episode"][k] is False:
                 del out["episode"][k]
         for k in self._OPTIONAL:
             if getattr(self, k) is not None:

@@ -43,13 +43,14 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
     """Simulate ``design`` on the setup ``spec`` and return its objective terms.  Never raises.
 
     ``episode``: duration (s, the measured part), warmup (s simulated before it and left out of the
-    objective; default 0), t0 (s, default 0; None: each trial's reference at mid-stance), trials (how many of the task's references to
-    average over; default all), all_trials (walk every trial even after one fails; default: stop at
-    the first failure), repeats and start_noise (each trial walked ``repeats`` times, the repeats
-    after the first with noise of SD ``start_noise`` on the start's joint speeds, the same draws for
-    every candidate (seed 1000 x trial + repeat: common random numbers, so candidates are ranked on
-    the same starts); every walk is one of the averaged trials), objective, objective_options, bodies (a population run's number of
-    bodies: how many setups a worker keeps).  Returns terms, status ("ok", "fell",
+    objective; default 0), t0 (s, default 0; None: each trial's reference at mid-stance), trials
+    (how many of the task's references to average over; default all), all_trials (walk every trial
+    even after one fails; default: stop at the first failure), repeats and start_noise (each trial
+    walked ``repeats`` times, the repeats after the first with noise of SD ``start_noise`` on the
+    start's joint speeds, the same draws for every candidate (seed 1000 x trial + repeat: common
+    random numbers, so candidates are ranked on the same starts); every walk is one of the
+    averaged trials), objective, objective_options, bodies (a population run's number of bodies:
+    how many setups a worker keeps).  Returns terms, status ("ok", "fell",
     "diverged", "error"), reason, survived (fraction of the simulated time survived), wall_s, worker."""
     wall0 = time.perf_counter()
     out = {"terms": {}, "status": "ok", "reason": "", "survived": 1.0,

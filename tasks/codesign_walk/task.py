@@ -2,6 +2,7 @@
 pelvis height refitted so that this human's feet reach the floor."""
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from pathlib import Path
 from typing import Any, Mapping
@@ -287,7 +288,7 @@ class WalkTask(Task):
             o["trunk_lean_deg"] = float(lean)
         g = o.get("ground")
         if g is not None and not isinstance(g, Ground):
-            if not isinstance(g, Mapping) or set(g) - {"at_m", "step_m", "slope_deg"}:
+            if not isinstance(g, Mapping) or set(g) - {f.name for f in dataclasses.fields(Ground)}:
                 raise CodesignError(f"walk task: ground must be an object with at_m, step_m, slope_deg, got {g!r}")
             o["ground"] = Ground(**g)
         ref = o["reference"]
@@ -342,17 +343,19 @@ class WalkTask(Task):
                       stacklevel=2)
         return [r.replace(name=f"{r.name} (FILE_ADAPTATION_FULL)") for r in self._base(opts, FILE_ADAPTATION_FULL)]
 
+    def _options(self, options: Mapping[str, Any] | None) -> dict:
+        """This task's options with the walk options of ``options`` (others: not ours), checked."""
+        opts = dict(self.options)
+        opts.update({k: v for k, v in (options or {}).items() if k in OPTIONS})
+        return self._check(opts)
+
     def ground(self, options: Mapping[str, Any] | None = None) -> Ground | None:
         """The ``ground`` option: a slope or a step ``at_m`` ahead of the world origin along the
         walking direction (codesign.interfaces.Ground); None: the human's flat floor."""
-        opts = dict(self.options)
-        opts.update({k: v for k, v in (options or {}).items() if k in OPTIONS})
-        return self._check(opts)["ground"]
+        return self._options(options)["ground"]
 
     def references(self, human: Human, options: Mapping[str, Any] | None = None) -> list[PeriodicReference]:
-        opts = dict(self.options)
-        opts.update({k: v for k, v in (options or {}).items() if k in OPTIONS})   # others: not ours
-        opts = self._check(opts)
+        opts = self._options(options)
         profiles: dict[tuple, tuple] = {}
 
         def profile(r):   # one no-slip profile per distinct cycle (~0.25 s each on myofullbody)
