@@ -197,6 +197,32 @@ def test_trailing_leg_plantarflexor_drive_is_cut_by_the_other_legs_load(setup):
     assert _replayed(setup, leading, k_ds_push=1.0, **gains) == pytest.approx(0.05 + 2.0 * 0.1, abs=1e-9)
 
 
+def test_double_support_push_off_grows_with_the_other_legs_load(setup):
+    """The trailing leg's push-off drive: K_SOL_ds x the other leg's load, only while this leg trails
+    in double support (the leading leg, and single stance, get none)."""
+    gains = dict(G_SOL=0.0, tone_SOL=0.05, K_SOL_L=0.0, K_SOL_push=0.0, K_SOL_ds=1.0)
+    trailing = {0: 0.3, 1: 0.6, 2: -0.3, 3: 0.2}
+    leading = {0: 0.3, 1: 0.6, 2: -0.1, 3: -0.3}
+    single = {0: 1.0, 1: 0.0, 2: -0.3, 3: 0.2}
+    assert _replayed(setup, trailing, **gains) == pytest.approx(0.05 + 1.0 * 0.6, abs=1e-9)
+    assert _replayed(setup, leading, **gains) == pytest.approx(0.05, abs=1e-9)
+    assert _replayed(setup, single, **gains) == pytest.approx(0.05, abs=1e-9)
+
+
+def test_force_feedback_signal_is_capped_at_f_cap(setup):
+    """Positive force feedback reads the group force up to F_cap: above it the excitation stops
+    growing with the force (4, the upper bound, caps nothing reached)."""
+    gains = dict(G_SOL=1.0, tone_SOL=0.0, K_SOL_L=0.0, K_SOL_push=0.0)
+    stance = {0: 1.0, 1: 0.0, 2: 0.0, 3: 0.2}
+    sol = GF + GROUPS.index("SOL")
+    def at(force, cap):
+        return _replayed(setup, {**stance, sol: force}, F_cap=cap, **gains)
+    assert at(0.3, 4.0) == pytest.approx(0.3, abs=1e-9)
+    assert at(0.6, 4.0) == pytest.approx(0.6, abs=1e-9)
+    assert at(0.3, 0.4) == pytest.approx(0.3, abs=1e-9)
+    assert at(0.6, 0.4) == pytest.approx(0.4, abs=1e-9)
+
+
 def test_early_swing_knee_flexion_ends_near_placement_even_if_the_knee_lags():
     """The swing's knee-flexion phase ends at the knee target, or once the leg is within flex_lead of
     its placement target; at flex_lead -0.5 (the starting value) only the knee ends it."""

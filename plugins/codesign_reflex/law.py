@@ -231,10 +231,16 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
         # LOAD_OFF and its swing never starts (k_ds_push 0: the circuit as before, bit for bit)
         push = _pos(p[Q.alpha_push] - alpha)
         unload = 1.0 - p[Q.k_ds_push] * load_c if sw0 else 1.0
-        sol = (p[Q.G_SOL] * L[f0 + SOL] + p[Q.K_SOL_L] * _pos(L[l0 + SOL] - p[Q.L_SOL0])
-               + p[Q.K_SOL_push] * push) * unload if st else 0.0
-        gas = (p[Q.G_GAS] * L[f0 + GAS] + p[Q.K_GAS_L] * _pos(L[l0 + GAS] - p[Q.L_GAS0])
-               + p[Q.K_GAS_push] * push) * unload if st else 0.0
+        # The trailing leg pushes off by K_*_ds x the other leg's load (0: no such drive), and the
+        # force signal is capped at F_cap (4, the upper bound, is above any group force reached)
+        cap = p[Q.F_cap]
+        f_sol = L[f0 + SOL] if L[f0 + SOL] < cap else cap
+        f_gas = L[f0 + GAS] if L[f0 + GAS] < cap else cap
+        ds = load_c if sw0 else 0.0
+        sol = (p[Q.G_SOL] * f_sol + p[Q.K_SOL_L] * _pos(L[l0 + SOL] - p[Q.L_SOL0])
+               + p[Q.K_SOL_push] * push) * unload + p[Q.K_SOL_ds] * ds if st else 0.0
+        gas = (p[Q.G_GAS] * f_gas + p[Q.K_GAS_L] * _pos(L[l0 + GAS] - p[Q.L_GAS0])
+               + p[Q.K_GAS_push] * push) * unload + p[Q.K_GAS_ds] * ds if st else 0.0
         ta = _pos(p[Q.K_TA] * (p[Q.ankle_tgt] - ankle)) - (p[Q.G_TA_SOL] * sol if st else 0.0)
         o = s * NG
         hip0, ank0 = p[Q.tone_hip], p[Q.tone_SOL]

@@ -100,6 +100,13 @@ _TABLE = (
     ("K_sub", "1/rad", 0.0, 0.0, 10.0, "shank muscles, by their subtalar moment arms, against the foot's roll from sub_tgt"),
     ("Kd_sub", "s/rad", 0.0, 0.0, 2.0, "the same on the roll rate"),
     ("sub_tgt", "rad", -0.2, 0.0, 0.2, "subtalar angle the foot-roll reflex holds (inversion > 0)"),
+    # stance ankle: people push off in double support, after the other leg's touch-down, while the
+    # leg-angle drive above (alpha_push) starts it wherever the leg passes alpha_push, and on
+    # MuJoCo's flat force-length plateau force feedback above 1 saturates; these gate a push-off
+    # drive by the other leg's load and cap the force signal (0, 0 and 4: the circuit as before)
+    ("K_SOL_ds", "1/BW", 0.0, 0.0, 4.0, "trailing leg's soleus group excitation per body weight on the other leg in double support"),
+    ("K_GAS_ds", "1/BW", 0.0, 0.0, 4.0, "the same for the gastrocnemius"),
+    ("F_cap", "1", 0.2, 4.0, 4.0, "cap on the normalized plantarflexor force signal of the positive force feedback"),
 )
 
 NAMES = tuple(r[0] for r in _TABLE)
