@@ -209,6 +209,31 @@ def test_double_support_push_off_grows_with_the_other_legs_load(setup):
     assert _replayed(setup, single, **gains) == pytest.approx(0.05, abs=1e-9)
 
 
+def test_stumble_on_a_swinging_foot_lifts_the_leg(setup):
+    """A swinging foot that touches the ground behind its placement (no touch-down: alpha_land)
+    excites BFSH, HFL and TA by K_stumble x its load; with K_stumble 0 the same contact changes
+    nothing."""
+    def stims(k_stumble, load):
+        _, _, ctrl = _fresh(setup)
+        ctrl.p.update(dict(K_stumble=k_stumble, alpha_land=0.1, K_BFSH_flex=0.0, Kd_BFSH_alpha=0.0,
+                           Kp_swing_hfl=0.0, Kd_swing_hfl=0.0, K_TA=0.0, tone_hip=0.05))
+        ctrl._phase, ctrl._n = None, 0
+        ctrl._buf[:] = 0.0
+        row = np.zeros(ctrl._buf.shape[1])
+        row[GF + 2 * len(GROUPS):] = 1.0
+        row[1], row[2], row[3] = 1.0, -0.4, 0.1           # right in the air, far behind; left loaded
+        for _ in range(ctrl._nbuf + 2):
+            ctrl.replay(row)
+        row[0] = load                                     # the right toe scuffs the ground
+        for _ in range(ctrl._nbuf + 2):
+            stim = ctrl.replay(row)
+        assert ctrl._phase[0, 2] == 1                     # still swinging
+        return np.array([stim[GROUPS.index(g)] for g in ("BFSH", "HFL", "TA")])
+    off = stims(0.0, 0.2)
+    assert stims(0.0, 0.0) == pytest.approx(off, abs=1e-12)
+    assert stims(2.0, 0.2) == pytest.approx(off + 2.0 * 0.2, abs=1e-9)
+
+
 def test_force_feedback_signal_is_capped_at_f_cap(setup):
     """Positive force feedback reads the group force up to F_cap: above it the excitation stops
     growing with the force (4, the upper bound, caps nothing reached)."""

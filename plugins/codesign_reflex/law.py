@@ -200,6 +200,8 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
         hfl6 = swing_w * _pos(p[Q.Kp_swing_hfl] * e_a - p[Q.Kd_swing_hfl] * dalpha)
         glu6 = swing_w * _pos(-p[Q.Kp_swing_glu] * e_a + p[Q.Kd_swing_glu] * dalpha)
         hfl10 = hold_l * _pos(p[Q.K_hold_hip] * e_a)
+        # a swinging foot on the ground (behind its placement: else stance has begun) lifts the leg
+        stumble = p[Q.K_stumble] * ld if sw else 0.0
         glu10 = hold_l * _pos(-p[Q.K_hold_hip] * e_a)
         # hip, frontal: pelvis roll in stance, frontal placement in swing
         hab3 = ld * (p[Q.tone_HAB] + _pos(p[Q.Kp_roll_hab] * -roll + p[Q.Kd_roll_hab] * -droll)) \
@@ -222,7 +224,7 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
         bfsh = keep * p[Q.K_BFSH_knee] * off \
             + flex_w * _pos(p[Q.K_BFSH_flex] * (p[Q.knee_sw_tgt] - knee) + p[Q.Kd_BFSH_alpha] * dalpha) \
             + _pos(p[Q.G_BFSH_HAM] * (ham9 - p[Q.HAM0])) \
-            + hold_l * _pos(p[Q.K_hold_bfsh] * (p[Q.knee_tgt] - knee))
+            + hold_l * _pos(p[Q.K_hold_bfsh] * (p[Q.knee_tgt] - knee)) + stumble
         # ankle: stance plantarflexors by positive force feedback plus a stretch (length) reflex,
         # which gives the ankle a stable stance equilibrium where force feedback alone runs away,
         # and push-off driven by the leg angle: excited once the stance leg is behind alpha_push
@@ -241,12 +243,12 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
                + p[Q.K_SOL_push] * push) * unload + p[Q.K_SOL_ds] * ds if st else 0.0
         gas = (p[Q.G_GAS] * f_gas + p[Q.K_GAS_L] * _pos(L[l0 + GAS] - p[Q.L_GAS0])
                + p[Q.K_GAS_push] * push) * unload + p[Q.K_GAS_ds] * ds if st else 0.0
-        ta = _pos(p[Q.K_TA] * (p[Q.ankle_tgt] - ankle)) - (p[Q.G_TA_SOL] * sol if st else 0.0)
+        ta = _pos(p[Q.K_TA] * (p[Q.ankle_tgt] - ankle)) - (p[Q.G_TA_SOL] * sol if st else 0.0) + stumble
         o = s * NG
         hip0, ank0 = p[Q.tone_hip], p[Q.tone_SOL]
         stim[o + HAB] = _stim(PRE_STIM + hab3 + hab6)
         stim[o + HAD] = _stim(PRE_STIM + had3 + had6)
-        stim[o + HFL] = _stim(hip0 + hfl3 + hfl6 + hfl10)
+        stim[o + HFL] = _stim(hip0 + hfl3 + hfl6 + hfl10 + stumble)
         stim[o + GLU] = _stim(hip0 + glu3 + glu6 + glu10)
         stim[o + HAM] = _stim(hip0 + ham)
         stim[o + RF] = _stim(PRE_STIM + rf)

@@ -107,6 +107,10 @@ _TABLE = (
     ("K_SOL_ds", "1/BW", 0.0, 0.0, 4.0, "trailing leg's soleus group excitation per body weight on the other leg in double support"),
     ("K_GAS_ds", "1/BW", 0.0, 0.0, 4.0, "the same for the gastrocnemius"),
     ("F_cap", "1", 0.2, 4.0, 4.0, "cap on the normalized plantarflexor force signal of the positive force feedback"),
+    # swing: a foot that touches the ground behind its placement (a stumble; it does not start stance)
+    # excites the knee flexor, the hip flexors and the dorsiflexors by its load: the elevating
+    # strategy of people's stumbling corrective reaction (0: off, the circuit as before)
+    ("K_stumble", "1/BW", 0.0, 0.0, 10.0, "BFSH, HFL and TA excitation per body weight on a swinging foot"),
 )
 
 NAMES = tuple(r[0] for r in _TABLE)
