@@ -104,6 +104,12 @@ def test_alignment_trials_start_at_validates_phases():
     same = trial_jobs(refs, {}, trials=n, cycles=2.0, same_start=True)   # validate --same-start
     assert [j.t0 for j in same] == [0.0] * n and [j.trial for j in same] == list(range(n))
     assert all(j.duration == pytest.approx(2.4) for j in same)
+    assert all(j.start_noise == 0.0 and j.noise_seed == 0 for j in same)
+    noisy = trial_jobs(refs, {}, trials=n, cycles=2.0, same_start=True, start_noise=0.01)   # --start-noise
+    other = trial_jobs(refs, {}, trials=n, cycles=2.0, same_start=True, start_noise=0.01, seed=1)
+    seeds = [j.noise_seed for j in noisy] + [j.noise_seed for j in other]
+    assert len(set(seeds)) == 2 * n and all(j.start_noise == 0.01 for j in noisy)
+    assert not set(seeds) & {1000 * i + r for i in range(n) for r in range(1, 10)}   # not a fit's repeats
 
 
 def test_task_episodes_simulate_the_warmup_and_cut_it(monkeypatch):

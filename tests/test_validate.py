@@ -126,3 +126,25 @@ def test_validate_push_phases_start_together_and_push_at_spread_phases(tmp_path)
     assert r["trials"] == 2 and r["push_start_s"] == pytest.approx([1.2, 1.2 + period / 2])
     assert r["start_t0_s"] == [0.0, 0.0]
     assert (tmp_path / "push_recovery.png").exists()
+
+
+@pytest.mark.parametrize("args,needle", [(("--start-noise", "-0.1"), "--start-noise"), (("--seed", "-1"), "--seed")])
+def test_bad_start_noise_one_line_error(tmp_path, args, needle):
+    p = run_cli("validate", "tracking", "--human", "myolegs", "--human-controller", "reflex", "--trials", "1",
+                "--cycles", "0.2", *args, "--out", tmp_path / "o", check=False)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.count("\n") == 1 and needle in p.stderr, p.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_perturbed_starts_are_recorded_and_change_the_walk(tmp_path):
+    """--start-noise: trials from one variant's start differ by their own draw; the summary says so."""
+    def walk(noise):
+        out = tmp_path / f"n{noise}"
+        run_cli("validate", "tracking", "--human", "myolegs", "--device", "none", "--human-controller", "reflex",
+                "--trials", "1", "--cycles", "0.4", "--same-start", "--start-noise", str(noise), "--out", out,
+                "--workers", "1")
+        return json.loads((out / "summary.json").read_text())
+    calm, noisy = walk(0.0), walk(0.05)
+    assert (calm["start_noise"], noisy["start_noise"], noisy["seed"]) == (0.0, 0.05, 0)
+    assert noisy["per_trial"][0]["joint_rms_rad"] != calm["per_trial"][0]["joint_rms_rad"]

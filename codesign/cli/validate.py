@@ -38,6 +38,11 @@ def add_parser(sub) -> None:
                             help="every trial starts at its reference variant's start instead of at phase i / TRIALS: "
                                  "trials differ by the variant's initial state (cadence, stride, amplitudes), as a "
                                  "walker that walks by itself (reflex) is fitted")
+            vp.add_argument("--start-noise", type=float, default=0.0, metavar="SD",
+                            help="SD (rad/s, m/s) of normal noise on each trial's start joint speeds, a draw per "
+                                 "trial: trials from one start differ by a perturbation (default 0)")
+            vp.add_argument("--seed", type=int, default=0,
+                            help="seed of the --start-noise draws (another seed: other held-out perturbations)")
         else:
             vp.add_argument("--forces", type=_forces, default=_forces("-200,-150,-100,-50,50,100,150,200"),
                             help="comma-separated push forces, N (+ forward)")
@@ -61,8 +66,13 @@ def run(args) -> int:
     if args.kind == "tracking":
         if args.cycles <= 0:
             raise CodesignError("--cycles must be > 0")
+        if not (0.0 <= args.start_noise <= 1.0):
+            raise CodesignError(f"--start-noise must be within 0-1 (rad/s, m/s), got {args.start_noise:g}")
+        if args.seed < 0:
+            raise CodesignError("--seed must be >= 0")
         s = validate_tracking(spec, args.trials, args.cycles, out, workers=args.workers, scheduler=args.scheduler,
-                              grf_files=args.grf, same_start=args.same_start)
+                              grf_files=args.grf, same_start=args.same_start, start_noise=args.start_noise,
+                              seed=args.seed)
         keys = ("trials", "fell_trials", "joint_rms_rad", "balance_aid_force_rms_bw", "balance_aid_force_peak_bw",
                 "balance_aid_forward_mean_bw", "balance_aid_power_mean_w", "grf_peak_vertical_bw", "wall_s_per_sim_s")
         print(json.dumps({k: s[k] for k in keys}, default=float))

@@ -47,16 +47,25 @@ def start_time(ref, fraction: float) -> float:
     return ((fraction - float(ref.phase)) % 1.0) * period
 
 
+#: noise seeds of validation trials: trial i of seed s draws 1_000_000 (s + 1) + i, apart from a fit's
+#: repeats (1000 i + r, ``--repeats``), so perturbed validation starts are held out from a fit's
+NOISE_SEED_BASE = 1_000_000
+
+
 def trial_jobs(refs, design: dict, trials: int, cycles: float, warmup: float = 0.0,
-               same_start: bool = False) -> list[Job]:
+               same_start: bool = False, start_noise: float = 0.0, seed: int = 0) -> list[Job]:
     """Trial i starts at cycle phase i / trials of reference variant i (:func:`start_time`: file
     references already carry a phase offset) and runs ``warmup`` s (cut before measuring) plus
     ``cycles`` periods.  ``same_start``: every trial starts at its variant's own start (t0 = 0), so
     trials differ by the variant's initial state only (a walker that walks by itself, e.g.
     ``reflex``, is fitted from such starts; starting it mid-stride in a reference's pose is gait
-    initiation from a foreign state)."""
+    initiation from a foreign state).  ``start_noise``: SD (rad/s, m/s) of normal noise on each
+    trial's start joint speeds, its own draw per trial and ``seed`` (trials from one variant's start
+    then differ by the perturbation)."""
     return [Job(trial=i, t0=0.0 if same_start else start_time(refs[i % len(refs)], i / trials),
-                duration=warmup + cycles * refs[i % len(refs)].period, design=design) for i in range(trials)]
+                duration=warmup + cycles * refs[i % len(refs)].period, design=design,
+                start_noise=float(start_noise), noise_seed=NOISE_SEED_BASE * (int(seed) + 1) + i if start_noise else 0)
+            for i in range(trials)]
 
 
 def _trial_summary(record, meta, joints):
@@ -72,14 +81,15 @@ def _trial_summary(record, meta, joints):
 
 
 def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, workers=None,
-                      scheduler=None, grf_files=(), same_start: bool = False) -> dict:
+                      scheduler=None, grf_files=(), same_start: bool = False, start_noise: float = 0.0,
+                      seed: int = 0) -> dict:
     """``trials`` episodes of ``cycles`` gait cycles from evenly spread start phases; summary.json,
     tracking.png, and with ``grf_files`` (force-plate .mot files) grf.png: the simulated vertical
     GRF per foot over the gait cycle beside the measured one."""
     measured = [forceplates.measured_cycles(f) for f in grf_files]   # bad files fail before simulating
     setup = setup_for(spec)
     refs = setup.references
-    jobs = trial_jobs(refs, {}, trials, cycles, same_start=same_start)
+    jobs = trial_jobs(refs, {}, trials, cycles, same_start=same_start, start_noise=start_noise, seed=seed)
     bar = Progress(trials, "validate tracking", unit="trial")
     done = []
     t_wall = time.perf_counter()
@@ -94,6 +104,7 @@ def validate_tracking(spec: SetupSpec, trials: int, cycles: float, out: Path, wo
         "reference": spec.task_options.get("reference") or "built-in normative gait",
         "reference_variants": sorted({r.name for r in refs}),
         "trials": trials, "cycles": cycles, "starts": "variant starts" if same_start else "spread phases",
+        "start_noise": float(start_noise), "seed": int(seed),
         "fell_trials": int(sum(p["fell"] for p in per)),
         "joint_rms_rad": float(np.mean([p["joint_rms_rad"] for p in per])),
         "per_joint_rms_rad": {j: float(np.mean([p["per_joint_rms_rad"][j] for p in per])) for j in joints},
