@@ -48,6 +48,7 @@ import numpy as np
 warnings.filterwarnings("ignore")
 from codesign.errors import CodesignError  # noqa: E402
 from codesign.humankit import fallen  # noqa: E402
+from codesign.sim.rollout import perturb_start  # noqa: E402
 from codesign.sim.setup import Setup, SetupSpec  # noqa: E402
 from reflexkit import parse_changes, run_main  # noqa: E402
 
@@ -250,16 +251,15 @@ def limits(params, changes: dict, seconds: float, trials: int, top: int = 6) -> 
 
 def sensitivity(params, changes: dict, seconds: float, trials: int, eps: float, reps: int) -> list[dict]:
     s, m, ctx, c, d = _walker(params, changes, trials)
-    rng = np.random.default_rng(0)
     rows = []
     for i, ref in enumerate(s.references[:trials]):
         s.use_reference(i)
         walked = []
         for r in range(1 + reps):
             s.comp.reset(d, ref.pose(0.0))
+            if r:                                   # the perturbation of fit-human --start-noise
+                perturb_start(s.comp, d, eps, 1000 * i + r)
             c.reset(ctx, d, 0.0)
-            if r:
-                d.qvel[:] += eps * rng.standard_normal(m.nv)
             for k in range(int(round(seconds / m.opt.timestep))):
                 c(ctx, d, k * m.opt.timestep)
                 mujoco.mj_step(m, d)

@@ -264,6 +264,15 @@ class Recorder:
                    if self.world_device else {})}
 
 
+def perturb_start(comp: Composition, data, sd: float, seed: int) -> None:
+    """Add normal noise of SD ``sd`` (rad/s or m/s), drawn with ``seed``, to the human's joint speeds
+    of a reset state, and recompute what depends on them: the one perturbation every perturbed start
+    (fit repeats, validation trials, diagnostics) shares."""
+    dofs = np.asarray(comp.ctx.human_dofs, int)
+    data.qvel[dofs] += float(sd) * np.random.default_rng(int(seed)).standard_normal(dofs.size)
+    mujoco.mj_forward(comp.model, data)
+
+
 def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller | None, duration: float,
             t0: float = 0.0, record_every: int = 5, pushes: tuple[Push, ...] = (),
             stop_on_fall: bool = True, progress: Callable[[float], None] | None = None,
@@ -280,9 +289,7 @@ def rollout(comp: Composition, human_ctrl: Controller, device_ctrl: Controller |
     comp.reset(data, ref.pose(t0) if ref is not None else None)
     ctx = comp.ctx
     if start_noise:
-        dofs = np.asarray(ctx.human_dofs, int)
-        data.qvel[dofs] += float(start_noise) * np.random.default_rng(int(noise_seed)).standard_normal(dofs.size)
-        mujoco.mj_forward(m, data)
+        perturb_start(comp, data, start_noise, noise_seed)
     human_ctrl.reset(ctx, data, t0)
     if device_ctrl is not None:
         device_ctrl.reset(ctx, data, t0)
