@@ -234,6 +234,29 @@ def test_stumble_on_a_swinging_foot_lifts_the_leg(setup):
     assert stims(2.0, 0.2) == pytest.approx(off + 2.0 * 0.2, abs=1e-9)
 
 
+def test_stance_hip_takes_up_the_swinging_legs_hip_torque(setup):
+    """k_comp: the stance leg's GLU gets k_comp x load x the swinging leg's HFL stimulation above
+    tone (its last tick's command); 0 leaves the stance hip as it was."""
+    def right(k_comp):
+        _, _, ctrl = _fresh(setup)
+        ctrl.p.update(dict(k_comp=k_comp, Kp_trunk_ext=0.0, Kd_trunk_ext=0.0, Kp_trunk_flx=0.0, Kd_trunk_flx=0.0,
+                           tone_hip=0.05, Kp_swing_hfl=1.0, Kd_swing_hfl=0.0, alpha0=0.3, c_v=0.0, c_d=0.0))
+        ctrl._phase, ctrl._n = None, 0
+        ctrl._buf[:] = 0.0
+        row = np.zeros(ctrl._buf.shape[1])
+        row[GF + 2 * len(GROUPS):] = 1.0
+        row[0], row[1], row[2], row[3] = 0.8, 0.0, 0.0, -0.2     # right loaded, left swinging behind
+        for _ in range(ctrl._nbuf + 2):
+            stim = ctrl.replay(row).copy()
+        ng = len(GROUPS)
+        return stim[GROUPS.index("GLU")], stim[ng + GROUPS.index("HFL")]
+    glu0, hfl_left = right(0.0)
+    glu1, hfl_left1 = right(0.5)
+    assert hfl_left == pytest.approx(0.05 + 1.0 * 0.5, abs=1e-9) and hfl_left1 == hfl_left
+    assert glu0 == pytest.approx(0.05, abs=1e-9)
+    assert glu1 == pytest.approx(0.05 + 0.5 * 0.8 * (hfl_left - 0.05), abs=1e-9)
+
+
 def test_force_feedback_signal_is_capped_at_f_cap(setup):
     """Positive force feedback reads the group force up to F_cap: above it the excitation stops
     growing with the force (4, the upper bound, caps nothing reached)."""

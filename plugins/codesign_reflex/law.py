@@ -166,6 +166,10 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
     if contact0 and contact1:
         trail = 0 if (S[2] - a_tgt) < (S[3] - a_tgt) else 1
     a_common = a_tgt
+    # efference copy: each leg's hip flexor and extensor commands of the last tick, and whether it swung
+    e_hfl0, e_hfl1 = _pos(stim[HFL] - p[Q.tone_hip]), _pos(stim[NG + HFL] - p[Q.tone_hip])
+    e_glu0, e_glu1 = _pos(stim[GLU] - p[Q.tone_hip]), _pos(stim[NG + GLU] - p[Q.tone_hip])
+    e_sw0, e_sw1 = phase[0, SW] == 1, phase[1, SW] == 1
     for s in range(2):
         load_s = load0 if s == 0 else load1
         load_c = load1 if s == 0 else load0
@@ -200,6 +204,11 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
         hfl6 = swing_w * _pos(p[Q.Kp_swing_hfl] * e_a - p[Q.Kd_swing_hfl] * dalpha)
         glu6 = swing_w * _pos(-p[Q.Kp_swing_glu] * e_a + p[Q.Kd_swing_glu] * dalpha)
         hfl10 = hold_l * _pos(p[Q.K_hold_hip] * e_a)
+        # stance hip against the swinging leg's hip torque on the pelvis
+        other_sw = e_sw1 if s == 0 else e_sw0
+        comp = p[Q.k_comp] * ld if (st and other_sw) else 0.0
+        glu_c = comp * (e_hfl1 if s == 0 else e_hfl0)
+        hfl_c = comp * (e_glu1 if s == 0 else e_glu0)
         # a swinging foot on the ground (behind its placement: else stance has begun) lifts the leg
         stumble = p[Q.K_stumble] * ld if sw else 0.0
         glu10 = hold_l * _pos(-p[Q.K_hold_hip] * e_a)
@@ -248,8 +257,8 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
         hip0, ank0 = p[Q.tone_hip], p[Q.tone_SOL]
         stim[o + HAB] = _stim(PRE_STIM + hab3 + hab6)
         stim[o + HAD] = _stim(PRE_STIM + had3 + had6)
-        stim[o + HFL] = _stim(hip0 + hfl3 + hfl6 + hfl10 + stumble)
-        stim[o + GLU] = _stim(hip0 + glu3 + glu6 + glu10)
+        stim[o + HFL] = _stim(hip0 + hfl3 + hfl6 + hfl10 + stumble + hfl_c)
+        stim[o + GLU] = _stim(hip0 + glu3 + glu6 + glu10 + glu_c)
         stim[o + HAM] = _stim(hip0 + ham)
         stim[o + RF] = _stim(PRE_STIM + rf)
         # the vasti are silent in people's swing; tone_VAS x vas_sw there (1: the same tone in every phase)

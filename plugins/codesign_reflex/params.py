@@ -111,6 +111,10 @@ _TABLE = (
     # excites the knee flexor, the hip flexors and the dorsiflexors by its load: the elevating
     # strategy of people's stumbling corrective reaction (0: off, the circuit as before)
     ("K_stumble", "1/BW", 0.0, 0.0, 10.0, "BFSH, HFL and TA excitation per body weight on a swinging foot"),
+    # stance hip: the swing leg's hip muscles pitch the pelvis as they swing the leg; the stance hip
+    # takes that torque up, as SIMBICON's (Yin et al. 2007) stance hip does, from a copy of the
+    # swing leg's hip commands one tick old (0: off, the circuit as before)
+    ("k_comp", "1", 0.0, 0.0, 1.5, "stance GLU (HFL) per unit of the swinging leg's HFL (GLU) stimulation above tone, by load"),
 )
 
 NAMES = tuple(r[0] for r in _TABLE)
