@@ -23,6 +23,9 @@
   first), and in the right leg's stance the median knee moment of the muscles, of passive tissue and
   of the limit (N m, extension < 0) with the knee's median angle: a knee on its extension stop
   held there by its own extensors is a muscle-made strut, not a passive lock.
+* ``falls``: how each walk ends (a trip of a swing foot scuffing behind the hip, a collapse of the
+  stance knee, or a fall forward, backward or sideways), with the trunk's lean, the stance knee and
+  the last touch-down's leg angle at the fall, and the count of each ending.
 * ``sensitivity``: how much a walk depends on its exact start. From each start state, the walk
   time as it is and with ``--reps`` small random changes of the start's joint speeds (normal, SD
   ``--eps`` rad/s or m/s per DoF, fixed seed): a robust gait walks as long from each; a fragile one
@@ -33,6 +36,7 @@
     python studies/reflex_diagnostics.py placement --params FILE [--set JSON] [--seconds 8] [--trials 3]
     python studies/reflex_diagnostics.py posture --params FILE [--set JSON] [--seconds 8] [--trials 3]
     python studies/reflex_diagnostics.py limits --params FILE [--set JSON] [--seconds 8] [--trials 3]
+    python studies/reflex_diagnostics.py falls --params FILE [--set JSON] [--seconds 30] [--trials 3]
     python studies/reflex_diagnostics.py sensitivity --params FILE [--eps 1e-5] [--reps 5] [--seconds 12] [--trials 3]
 """
 from __future__ import annotations
@@ -273,6 +277,77 @@ def sensitivity(params, changes: dict, seconds: float, trials: int, eps: float, 
     return rows
 
 
+#: the last seconds before a fall in which a scuffing swing foot counts as its cause
+TRIP_WINDOW_S = 0.5
+#: stance knee flexion (deg) above which a fall is a collapse of the stance leg
+COLLAPSE_DEG = 45.0
+
+
+def falls(params, changes: dict, seconds: float, trials: int) -> list[dict]:
+    """How each walk ends: a trip (a swinging foot loaded while behind the hip in the last
+    ``TRIP_WINDOW_S``, with no touch-down ahead of the hip after it), a collapse of the stance knee
+    (above ``COLLAPSE_DEG`` at the fall), or a fall forward, backward or sideways (the head's offset
+    from the pelvis in the heading's frame, whichever is larger)."""
+    s, m, ctx, c, d = _walker(params, changes, trials)
+    head = m.body("head").id if "head" in [m.body(i).name for i in range(m.nbody)] else m.body(ctx.human.segment_map["torso"]).id
+    pelvis = m.body(ctx.human.segment_map["pelvis"]).id
+    knees = [m.jnt_qposadr[m.joint(f"knee_angle_{x}").id] for x in "rl"]
+    rows, kinds = [], {}
+    for i, ref in enumerate(s.references[:trials]):
+        s.use_reference(i)
+        s.comp.reset(d, ref.pose(0.0))
+        c.reset(ctx, d, 0.0)
+        scuffs, downs = [], []                 # (time, leg, leg angle) of swing-foot loads, touch-downs
+        prev = None
+        fell = False
+        for k in range(int(round(seconds / m.opt.timestep))):
+            c(ctx, d, k * m.opt.timestep)
+            mujoco.mj_step(m, d)
+            ex = c.extras()
+            row = c._buf[(c._n - 1) % c._nbuf]          # the newest sensor row: leg angles 2-3
+            st = (ex["stance_r"] == 1.0, ex["stance_l"] == 1.0)
+            for leg in range(2):
+                load = ex["load_r" if leg == 0 else "load_l"]
+                if not st[leg] and load > 0.05 and row[2 + leg] < 0.0:
+                    scuffs.append((d.time, leg, float(row[2 + leg])))
+                if prev is not None and st[leg] and not prev[leg]:
+                    downs.append((d.time, leg, float(row[2 + leg])))
+            prev = st
+            if fallen(ctx, d):
+                fell = True
+                break
+        t = float(d.time)
+        rx, ry = c._buf[(c._n - 1) % c._nbuf][[12, 13]] if c._n else (0.0, 0.0)
+        off = d.xpos[head] - d.xpos[pelvis]
+        hip_r, hip_l = d.xanchor[m.joint("hip_flexion_r").id], d.xanchor[m.joint("hip_flexion_l").id]
+        right = (hip_r - hip_l)[:2] / max(np.linalg.norm((hip_r - hip_l)[:2]), 1e-9)
+        fwd = np.array([-right[1], right[0]])
+        f_off, s_off = float(off[:2] @ fwd), float(off[:2] @ right)
+        stance_knee = max((np.degrees(d.qpos[knees[leg]]) for leg in range(2) if prev and prev[leg]), default=0.0)
+        recent = [x for x in scuffs if x[0] > t - TRIP_WINDOW_S]
+        kind = "walked"
+        if fell:
+            if recent and not any(dn[0] > recent[0][0] and dn[2] > 0.0 for dn in downs):
+                kind = "trip"
+            elif stance_knee > COLLAPSE_DEG:
+                kind = "knee collapse"
+            elif abs(s_off) > abs(f_off):
+                kind = "sideways"
+            else:
+                kind = "forward" if f_off > 0 else "backward"
+        kinds[kind] = kinds.get(kind, 0) + 1
+        out = {"trial": i, "walked_s": round(t, 2), "end": kind,
+               "head_ahead_m": round(f_off, 3), "head_sideways_m": round(s_off, 3),
+               "trunk_pitch_deg": round(float(np.degrees(rx)), 1), "trunk_roll_deg": round(float(np.degrees(ry)), 1),
+               "stance_knee_deg": round(float(stance_knee), 1),
+               "last_touch_down_leg_angle_deg": round(float(np.degrees(downs[-1][2])), 1) if downs else None,
+               "scuff_s_in_window": round(len(recent) * m.opt.timestep, 3)}
+        rows.append(out)
+        print(json.dumps(out), flush=True)
+    print(json.dumps({"ends": kinds}), flush=True)
+    return rows
+
+
 def _walker_parser(sub, name: str, seconds: float = 8.0):
     """A sub-command that walks a parameter file (``--set`` changes some first) from ``--trials`` starts."""
     p = sub.add_parser(name)
@@ -292,6 +367,7 @@ def main(argv=None) -> int:
     sub.add_parser("starts")
     for name in ("placement", "posture", "limits"):
         _walker_parser(sub, name)
+    _walker_parser(sub, "falls", seconds=30.0)
     se = _walker_parser(sub, "sensitivity", seconds=12.0)
     se.add_argument("--eps", type=float, default=1e-5, help="SD of the start's joint-speed change")
     se.add_argument("--reps", type=int, default=5)
@@ -306,6 +382,8 @@ def main(argv=None) -> int:
             posture(a.params, parse_changes(a.set), a.seconds, a.trials)
         elif a.what == "limits":
             limits(a.params, parse_changes(a.set), a.seconds, a.trials)
+        elif a.what == "falls":
+            falls(a.params, parse_changes(a.set), a.seconds, a.trials)
         elif a.what == "sensitivity":
             sensitivity(a.params, parse_changes(a.set), a.seconds, a.trials, a.eps, a.reps)
         else:
