@@ -316,3 +316,54 @@ def test_compiled_least_squares_loop_takes_the_dense_loops_path():
         assert (lsq.iterations, lsq.converged) == (dense.iterations, dense.converged)
         assert np.abs(lsq.x - dense.x).max() < 1e-7 * (1 + np.abs(dense.x).max())
         assert np.array_equal(lsq.at_lower, dense.at_lower) and np.array_equal(lsq.at_upper, dense.at_upper)
+
+
+def test_plan_kernels_are_the_numpy_expressions_bit_for_bit():
+    """The compiled per-step chores (plan_kernels) give the same bits as the numpy expressions they
+    replaced, on random inputs with values at and beyond the bounds."""
+    from codesign_tracking import plan_kernels as K
+    from codesign_tracking.qp import _start, clip
+    rng = np.random.default_rng(3)
+    n, dt = 200, 0.002
+    act = np.concatenate((rng.uniform(-0.1, 1.1, n - 4), [0.0, 1.0, -0.0, 0.5]))
+    tau_a, tau_d = rng.uniform(0.005, 0.02, n), rng.uniform(0.02, 0.06, n)
+    target = rng.uniform(-0.2, 1.2, n)
+    a = clip(act, 0.0, 1.0)
+    lo_np = clip(a - dt * a * (0.5 + 1.5 * a) / tau_d, 0.0, 1.0)
+    hi_np = clip(a + dt * (1.0 - a) / (tau_a * (0.5 + 1.5 * a)), 0.0, 1.0)
+    lo, hi = np.empty(n), np.empty(n)
+    K.reachable(act, dt, tau_a, tau_d, lo, hi)
+    assert lo.tobytes() == lo_np.tobytes() and hi.tobytes() == hi_np.tobytes()
+    tau = np.where(target > a, tau_a * (0.5 + 1.5 * a), tau_d / (0.5 + 1.5 * a))
+    ex_np = clip(a + (target - a) * tau / dt, 0.0, 1.0)
+    ex = np.empty(n)
+    K.excitation(act, target, dt, tau_a, tau_d, ex)
+    assert ex.tobytes() == ex_np.tobytes()
+    # the QP's warm start
+    qlo, qhi = rng.uniform(-1, 0.5, n), rng.uniform(-0.5, 1, n)
+    qhi[:10] = qlo[:10]                                  # degenerate intervals
+    x0 = rng.uniform(-1.5, 1.5, n)
+    warm = (rng.random(n) < 0.3, rng.random(n) < 0.3)
+    for got, want in zip(K.qp_start(x0, warm[0], warm[1], qlo, qhi), _start(x0, warm, qlo, qhi)):
+        assert got.tobytes() == want.tobytes()
+    # the constraint rows' zone
+    typ = rng.choice([0, 1, 2, 3, 6, 7], 80).astype(np.int32)
+    jar, force, floss = rng.normal(size=80), rng.normal(size=80), rng.uniform(0, 1, 80)
+    state = rng.integers(0, 4, 80).astype(np.int32)
+    want = jar < 0
+    want[typ == 0] = True
+    fric = (typ == 1) | (typ == 2)
+    want[fric] = np.abs(force[fric]) < floss[fric] * (1 - 1e-9)
+    want[typ == 7] = state[typ == 7] == 2
+    assert K.quadratic_rows(typ, jar, force, floss, state, 0, 1, 2, 7, 2).tolist() == np.flatnonzero(want).tolist()
+    # the reference's Hermite interpolation
+    s, hh = 0.37, 0.01
+    q1, qd1, q2, qd2, v1, v2, a0, a1 = (rng.normal(size=30) for _ in range(8))
+    x1, x2, tail = rng.normal(size=14), rng.normal(size=14), rng.normal(size=6)
+    h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+    q, v, acc, x = np.empty(30), np.empty(30), np.empty(30), np.empty(20)
+    K.hermite(s, h00, h10 * hh, h01, h11 * hh, q1, qd1, q2, qd2, v1, v2, a0, a1, x1, x2, tail, q, v, acc, x)
+    assert q.tobytes() == (h00 * q1 + h10 * hh * qd1 + h01 * q2 + h11 * hh * qd2).tobytes()
+    assert v.tobytes() == (h00 * v1 + h10 * hh * a0 + h01 * v2 + h11 * hh * a1).tobytes()
+    assert acc.tobytes() == ((1 - s) * a0 + s * a1).tobytes()
+    assert x.tobytes() == np.concatenate(((1 - s) * x1 + s * x2, tail)).tobytes()
