@@ -37,7 +37,6 @@ from scipy.linalg.lapack import dpotrf, dpotrs
 from codesign.humankit import subtree_bodies
 from codesign.interfaces import MAJOR_JOINTS, CodesignError, Controller, SimContext
 
-from . import plan_kernels as K
 from .qp import clip, solve_box_lsq, solve_box_lsq_dual
 from .reference_cache import _XCOM, _XCOMV, _XFOOT, _XLEN, _XLOW, ReferenceCache
 
@@ -101,7 +100,6 @@ _T = mujoco.mjtConstraint
 _EQUALITY = int(_T.mjCNSTR_EQUALITY)
 _FRICTION = (int(_T.mjCNSTR_FRICTION_DOF), int(_T.mjCNSTR_FRICTION_TENDON))
 _ELLIPTIC = int(_T.mjCNSTR_CONTACT_ELLIPTIC)
-_QUADRATIC = int(mujoco.mjtConstraintState.mjCNSTRSTATE_QUADRATIC)
 
 
 def _clamp(x: float, lo: float, hi: float) -> float:
@@ -119,9 +117,17 @@ def _quadratic_rows(p, J, qacc):
     friction-loss rows while their force is strictly inside +-frictionloss; elliptic cones fall back
     to ``efc_state``."""
     nefc = p.nefc
+    typ = p.efc_type[:nefc]
     jar = J @ qacc - p.efc_aref[:nefc]
-    return K.quadratic_rows(p.efc_type[:nefc], jar, p.efc_force[:nefc], p.efc_frictionloss[:nefc],
-                            p.efc_state[:nefc], _EQUALITY, _FRICTION[0], _FRICTION[1], _ELLIPTIC, _QUADRATIC)
+    active = jar < 0
+    active[typ == _EQUALITY] = True
+    fric = (typ == _FRICTION[0]) | (typ == _FRICTION[1])     # np.isin costs 25 us here, this 2 us
+    if fric.any():
+        active[fric] = np.abs(p.efc_force[:nefc][fric]) < p.efc_frictionloss[:nefc][fric] * (1 - 1e-9)
+    ell = typ == _ELLIPTIC
+    if ell.any():
+        active[ell] = p.efc_state[:nefc][ell] == mujoco.mjtConstraintState.mjCNSTRSTATE_QUADRATIC
+    return np.flatnonzero(active)
 
 
 #: everything mj_step reads from mjData besides the computed quantities
@@ -191,7 +197,6 @@ class TrackingController(Controller):
         self.options = opts
         self._aid = np.zeros(6)
         self._extras: dict[str, np.ndarray] = {}
-        self._major_err = None          # the last plan's major-joint errors (extras' major_error)
         self.timing = {"plan": 0.0, "calls": 0, "plans": 0, "qp_iters": 0, "staged_predictions": 0}
         self._caches: dict[tuple, ReferenceCache] = {}    # see _reference_cache
 
@@ -293,7 +298,6 @@ class TrackingController(Controller):
         self._u = np.r_[data.act[self.actadr], np.zeros(6)]
         self._aid = np.zeros(6)
         self._extras = {"qp_iterations": np.array(0), "qp_converged": np.array(True)}
-        self._major_err = None
         if o["init_activation"]:
             with self._threads():
                 mujoco.mj_copyData(self.pred, m, data)
@@ -466,14 +470,16 @@ class TrackingController(Controller):
 
     def _reachable(self, act):
         """Activation interval reachable in one step from ``act`` (MuJoCo muscle dynamics, Euler)."""
-        lo, hi = np.empty(act.shape[0]), np.empty(act.shape[0])
-        K.reachable(act, float(self.dt), self.tau_a, self.tau_d, lo, hi)
-        return lo, hi
+        act = clip(act, 0.0, 1.0)
+        dt = self.dt
+        lo = act - dt * act * (0.5 + 1.5 * act) / self.tau_d
+        hi = act + dt * (1.0 - act) / (self.tau_a * (0.5 + 1.5 * act))
+        return clip(lo, 0.0, 1.0), clip(hi, 0.0, 1.0)
 
     def _excitation(self, act, target):
-        out = np.empty(act.shape[0])
-        K.excitation(act, target, float(self.dt), self.tau_a, self.tau_d, out)
-        return out
+        act = clip(act, 0.0, 1.0)
+        tau = np.where(target > act, self.tau_a * (0.5 + 1.5 * act), self.tau_d / (0.5 + 1.5 * act))
+        return clip(act + (target - act) * tau / self.dt, 0.0, 1.0)
 
     def _plan(self, p, t, a0, a_lo, a_hi, forward: bool):
         """Solve the QP at the state held in MjData ``p`` for time ``t``; returns u = [a, r]."""
@@ -548,9 +554,10 @@ class TrackingController(Controller):
         if getattr(self, "_keep_debug", False):   # development: the full affine model
             A = dpotrs(Kc, B, lower=1)[0]
             self._debug = (qacc0 - A @ u0, A, res.x, qdes)
-        # major_error is computed when the recorder asks (extras), from this plan's errors
-        self._extras = {"qp_iterations": np.array(res.iterations), "qp_converged": np.array(res.converged)}
-        self._major_err = err[self.major_dofs]
+        md = self.major_dofs
+        self._extras = {"qp_iterations": np.array(res.iterations),
+                        "qp_converged": np.array(res.converged),
+                        "major_error": np.array(float(np.sqrt(np.mean(err[md] ** 2))) if md.size else 0.0)}
         return res.x
 
     def _setup_foot_placement(self, ctx):
@@ -586,7 +593,7 @@ class TrackingController(Controller):
         f = self._heading
         r = np.array([f[1], -f[0]])                       # heading x up: the walker's right
         lows = xr[_XLOW:_XLOW + 2]
-        k = 0 if lows[0] <= lows[1] else 1               # stance foot in the reference (np.argmin's pick)
+        k = int(np.argmin(lows))                          # stance foot in the reference
         bid = self._ref.feet[k][0]
         foot_ref = xr[_XFOOT + 3 * k:_XFOOT + 3 * k + 3]
         foot_vref = xr[_XLEN + 3 * k:_XLEN + 3 * k + 3]
@@ -623,8 +630,4 @@ class TrackingController(Controller):
         return self._aid.copy()
 
     def extras(self) -> dict[str, np.ndarray]:
-        out = dict(self._extras)
-        e = self._major_err
-        if e is not None:
-            out["major_error"] = np.array(float(np.sqrt(np.mean(e ** 2))) if e.size else 0.0)
-        return out
+        return dict(self._extras)

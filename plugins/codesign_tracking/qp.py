@@ -54,7 +54,6 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 from scipy.linalg.lapack import dpotrf, dpotrs
 
-from .plan_kernels import qp_start
 from .qp_lsq import active_set
 
 
@@ -206,11 +205,7 @@ def solve_box_lsq(A, b, d, lo, hi, x0=None, warm=None, max_iter: int = 200, tol:
     lo, hi = np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float)
     if np.any(d <= 0):
         raise ValueError("solve_box_lsq: every d_i must be > 0")
-    if x0 is not None and warm is not None and len(warm[0]) == len(lo):    # the controller's case
-        x, at_lo, at_hi, fixed = qp_start(np.ascontiguousarray(x0, float), np.asarray(warm[0], bool),
-                                          np.asarray(warm[1], bool), lo, hi)
-    else:
-        x, at_lo, at_hi, fixed = _start(x0, warm, lo, hi)
+    x, at_lo, at_hi, fixed = _start(x0, warm, lo, hi)
     it, converged = active_set(np.ascontiguousarray(A.T), b, d, lo, hi, x, at_lo, at_hi, fixed,
                                int(max_iter), float(tol))
     return QPResult(x=x, iterations=int(it), converged=bool(converged), at_lower=at_lo, at_upper=at_hi)

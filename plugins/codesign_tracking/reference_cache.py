@@ -2,14 +2,10 @@
 quantities (COM, COM velocity, feet) on a time grid, from ``human.set_pose``."""
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 
 from codesign.humankit import lowest_point, subtree_bodies
-
-from .plan_kernels import hermite
 from codesign.interfaces import Pose, SimContext
 
 # layout of the reference's balance quantities: COM, COM velocity, calcaneus positions (r, l) and the
@@ -167,13 +163,12 @@ class ReferenceCache:
         q1, qd1, q2, qd2, v1, v2, a0, a1, x1, x2, tail = cell
         h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
         hh = self.h
-        q, v, a = np.empty(q1.shape[0]), np.empty(v1.shape[0]), np.empty(v1.shape[0])
-        x = np.empty(x1.shape[0] + tail.shape[0])
-        hermite(s, h00, h10 * hh, h01, h11 * hh, q1, qd1, q2, qd2, v1, v2, a0, a1, x1, x2, tail, q, v, a, x)
+        q = h00 * q1 + h10 * hh * qd1 + h01 * q2 + h11 * hh * qd2
         for qa, _ in self.quats:
-            w = q[qa:qa + 4]
-            w /= math.sqrt(w.dot(w))        # np.linalg.norm's own arithmetic, without its wrapper
-        return q, v, a, x
+            q[qa:qa + 4] /= np.linalg.norm(q[qa:qa + 4])
+        v = h00 * v1 + h10 * hh * a0 + h01 * v2 + h11 * hh * a1
+        a = (1 - s) * a0 + s * a1
+        return q, v, a, np.concatenate(((1 - s) * x1 + s * x2, tail))
 
     def _cell(self, j: int):
         """What the Hermite interpolation of grid cell ``j`` (between samples j and j + 1) needs, kept
