@@ -51,7 +51,8 @@ import numpy as np
 
 warnings.filterwarnings("ignore")
 from codesign.errors import CodesignError  # noqa: E402
-from codesign.humankit import fallen  # noqa: E402
+from codesign.humankit import _standing_heights, fallen  # noqa: E402
+from codesign.sim.jobs import repeat_seed  # noqa: E402
 from codesign.sim.rollout import perturb_start  # noqa: E402
 from codesign.sim.setup import Setup, SetupSpec  # noqa: E402
 from reflexkit import parse_changes, run_main  # noqa: E402
@@ -262,7 +263,7 @@ def sensitivity(params, changes: dict, seconds: float, trials: int, eps: float, 
         for r in range(1 + reps):
             s.comp.reset(d, ref.pose(0.0))
             if r:                                   # the perturbation of fit-human --start-noise
-                perturb_start(s.comp, d, eps, 1000 * i + r)
+                perturb_start(s.comp, d, eps, repeat_seed(i, r))
             c.reset(ctx, d, 0.0)
             for k in range(int(round(seconds / m.opt.timestep))):
                 c(ctx, d, k * m.opt.timestep)
@@ -289,8 +290,7 @@ def falls(params, changes: dict, seconds: float, trials: int) -> list[dict]:
     (above ``COLLAPSE_DEG`` at the fall), or a fall forward, backward or sideways (the head's offset
     from the pelvis in the heading's frame, whichever is larger)."""
     s, m, ctx, c, d = _walker(params, changes, trials)
-    head = m.body("head").id if "head" in [m.body(i).name for i in range(m.nbody)] else m.body(ctx.human.segment_map["torso"]).id
-    pelvis = m.body(ctx.human.segment_map["pelvis"]).id
+    (pelvis, _), (head, _) = _standing_heights(ctx)    # the bodies the fall test measures
     knees = [m.jnt_qposadr[m.joint(f"knee_angle_{x}").id] for x in "rl"]
     rows, kinds = [], {}
     for i, ref in enumerate(s.references[:trials]):
@@ -298,7 +298,7 @@ def falls(params, changes: dict, seconds: float, trials: int) -> list[dict]:
         s.comp.reset(d, ref.pose(0.0))
         c.reset(ctx, d, 0.0)
         scuffs, downs = [], []                 # (time, leg, leg angle) of swing-foot loads, touch-downs
-        prev = None
+        prev, row = None, None
         fell = False
         for k in range(int(round(seconds / m.opt.timestep))):
             c(ctx, d, k * m.opt.timestep)
@@ -317,7 +317,7 @@ def falls(params, changes: dict, seconds: float, trials: int) -> list[dict]:
                 fell = True
                 break
         t = float(d.time)
-        rx, ry = c._buf[(c._n - 1) % c._nbuf][[12, 13]] if c._n else (0.0, 0.0)
+        rx, ry = (row[12], row[13]) if row is not None else (0.0, 0.0)
         off = d.xpos[head] - d.xpos[pelvis]
         hip_r, hip_l = d.xanchor[m.joint("hip_flexion_r").id], d.xanchor[m.joint("hip_flexion_l").id]
         right = (hip_r - hip_l)[:2] / max(np.linalg.norm((hip_r - hip_l)[:2]), 1e-9)

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from ..errors import CodesignError
+from ..optimize.config import check_start_noise
 from .options import add_execution_args, add_setup_args, spec_from
 
 
@@ -66,8 +67,7 @@ def run(args) -> int:
     if args.kind == "tracking":
         if args.cycles <= 0:
             raise CodesignError("--cycles must be > 0")
-        if not (0.0 <= args.start_noise <= 1.0):
-            raise CodesignError(f"--start-noise must be within 0-1 (rad/s, m/s), got {args.start_noise:g}")
+        check_start_noise(args.start_noise)
         if args.seed < 0:
             raise CodesignError("--seed must be >= 0")
         s = validate_tracking(spec, args.trials, args.cycles, out, workers=args.workers, scheduler=args.scheduler,

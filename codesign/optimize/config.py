@@ -28,6 +28,12 @@ def _number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
+def check_start_noise(v) -> None:
+    """A start perturbation's SD (rad/s, m/s; fits' and validation's ``--start-noise``): 0-1."""
+    if not (_number(v) and 0 <= v <= 1):
+        raise CodesignError(f"--start-noise must be within 0-1 (rad/s, m/s), got {v!r}")
+
+
 @dataclasses.dataclass
 class EpisodeConfig:
     """One evaluation's episodes: ``duration`` measured seconds per trial (None: ``cycles`` gait
@@ -63,8 +69,8 @@ class EpisodeConfig:
             _positive_int(self.record_every, "--record-every")
         if self.repeats is not None:
             _positive_int(self.repeats, "--repeats")
-        if self.start_noise is not None and not (_number(self.start_noise) and 0 <= self.start_noise <= 1):
-            raise CodesignError(f"--start-noise must be within 0-1 (rad/s, m/s), got {self.start_noise!r}")
+        if self.start_noise is not None:
+            check_start_noise(self.start_noise)
         if not isinstance(self.all_trials, bool):
             raise CodesignError(f"all_trials must be true or false, got {self.all_trials!r}")
 

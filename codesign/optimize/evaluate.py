@@ -17,7 +17,7 @@ from .. import registry
 from ..analysis import metrics
 from ..sim import jobs
 from ..sim.executors import one_line
-from ..sim.jobs import Job, run_job, setup_for
+from ..sim.jobs import Job, repeat_seed, run_job, setup_for
 from ..sim.setup import SetupSpec
 
 _OBJECTIVES: dict[str, Any] = {}
@@ -72,7 +72,7 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
             record, meta = run_job(SetupSpec(**spec), Job(trial=i, t0=None if t0 is None else float(t0),
                                                          duration=duration, design=design,
                                                          record_every=int(episode.get("record_every") or 5),
-                                                         start_noise=noise if r else 0.0, noise_seed=1000 * i + r))
+                                                         start_noise=noise if r else 0.0, noise_seed=repeat_seed(i, r)))
             sim += float(meta["duration_s"])
             per.append(objective.terms(metrics.after_warmup(record, meta, warmup), meta))
             if (meta["fell"] or meta["diverged"]) and out["status"] == "ok":

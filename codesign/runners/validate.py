@@ -48,7 +48,7 @@ def start_time(ref, fraction: float) -> float:
 
 
 #: noise seeds of validation trials: trial i of seed s draws 1_000_000 (s + 1) + i, apart from a fit's
-#: repeats (1000 i + r, ``--repeats``), so perturbed validation starts are held out from a fit's
+#: repeats (``jobs.repeat_seed``: 1000 i + r, ``--repeats``), so perturbed validation starts are held out from a fit's
 NOISE_SEED_BASE = 1_000_000
 
 

@@ -28,6 +28,12 @@ class Job:
     noise_seed: int = 0
 
 
+def repeat_seed(trial: int, repeat: int) -> int:
+    """The noise seed of repeat ``repeat`` of trial ``trial`` (fit-human ``--repeats``): the same for
+    every candidate (common random numbers), and what the sensitivity diagnostic perturbs with."""
+    return 1000 * int(trial) + int(repeat)
+
+
 def start_of(reference, human_ctrl=None) -> float:
     """The default start: where the human controller says it starts (``Controller.start_time``),
     else the reference's mid-stance (0 without a reference)."""
