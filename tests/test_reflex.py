@@ -271,6 +271,56 @@ def test_force_feedback_signal_is_capped_at_f_cap(setup):
     assert at(0.6, 0.4) == pytest.approx(0.4, abs=1e-9)
 
 
+def test_plantarflexion_protection_cuts_the_stance_plantarflexors_past_ank_off(setup):
+    """Past ank_off the stance SOL (and GAS) drive falls by K_ank_prot per rad; above it, or at
+    K_ank_prot 0 (the starting value), nothing changes; tibialis anterior's inhibition reads the
+    drive before the cut."""
+    gains = dict(G_SOL=0.0, tone_SOL=0.0, K_SOL_L=2.0, L_SOL0=0.5, K_SOL_push=0.0, ank_off=-0.2)
+    stance = {0: 1.0, 1: 0.0, 2: 0.0, 3: 0.2}
+    ankle_r = 10                                   # the sensor row's right ankle column
+    def sol(ankle, k, group="SOL"):
+        return _replayed(setup, {**stance, ankle_r: ankle}, group=group, K_ank_prot=k, **gains)
+    assert sol(-0.4, 0.0) == pytest.approx(1.0, abs=1e-9)      # 2 x (1 - 0.5): saturated drive
+    assert sol(-0.4, 2.0) == pytest.approx(1.0 - 2.0 * 0.2, abs=1e-9)
+    assert sol(-0.1, 2.0) == pytest.approx(1.0, abs=1e-9)      # above ank_off: no cut
+    ta = dict(K_TA=1.0, ankle_tgt=0.0, G_TA_SOL=0.5)
+    assert _replayed(setup, {**stance, ankle_r: -0.4}, group="TA", K_ank_prot=2.0, **gains, **ta) == \
+        pytest.approx(_replayed(setup, {**stance, ankle_r: -0.4}, group="TA", K_ank_prot=0.0, **gains, **ta), abs=1e-12)
+
+
+def test_fitted_initial_state_offsets_the_start_and_keeps_the_feet_on_the_ground(setup):
+    """The init_* parameters move the start's sagittal joint angles and hip speeds by their values
+    (in the controller's conventions) and the pelvis' speed along its motion, with the feet as deep
+    in the ground as before; all at 0 the reference's start is untouched, bit for bit."""
+    m, ctx = setup.comp.model, setup.comp.ctx
+    ref = setup.references[0].pose(0.0)
+    d0 = mujoco.MjData(m)
+    setup.comp.reset(d0, ref)
+    plain = ReflexController(params="start")
+    q_ref, v_ref = d0.qpos.copy(), d0.qvel.copy()
+    gap_ref = None
+    plain.reset(ctx, d0, 0.0)
+    gap_ref = plain._foot_gap(m, d0)
+    assert np.array_equal(d0.qpos, q_ref) and np.array_equal(d0.qvel, v_ref)
+    off = {"init_hip_r": 0.1, "init_knee_l": 0.2, "init_ankle_r": -0.1, "init_dhip_l": 0.5, "init_dv": 0.2}
+    d = mujoco.MjData(m)
+    setup.comp.reset(d, ref)
+    ctrl = ReflexController(params={**P.START, **off})
+    ctrl.reset(ctx, d, 0.0)
+    h = setup.human
+    def angle(q, name):
+        return q[m.jnt_qposadr[m.joint(ctx.human_joints[name]).id]] / h.joint_sign(name)
+    assert angle(d.qpos, "hip_flexion_r") - angle(q_ref, "hip_flexion_r") == pytest.approx(0.1, abs=1e-9)
+    assert angle(d.qpos, "knee_angle_l") - angle(q_ref, "knee_angle_l") == pytest.approx(0.2, abs=1e-9)
+    assert angle(d.qpos, "ankle_angle_r") - angle(q_ref, "ankle_angle_r") == pytest.approx(-0.1, abs=1e-9)
+    assert angle(d.qpos, "hip_flexion_l") == pytest.approx(angle(q_ref, "hip_flexion_l"), abs=1e-12)
+    dof = m.jnt_dofadr[m.joint(ctx.human_joints["hip_flexion_l"]).id]
+    assert (d.qvel[dof] - v_ref[dof]) / h.joint_sign("hip_flexion_l") == pytest.approx(0.5, abs=1e-9)
+    root = m.jnt_dofadr[m.joint(h.root_joint).id]
+    assert np.hypot(*d.qvel[root:root + 2]) - np.hypot(*v_ref[root:root + 2]) == pytest.approx(0.2, abs=1e-9)
+    assert ctrl._foot_gap(m, d) == pytest.approx(gap_ref, abs=1e-9)
+
+
 def test_early_swing_knee_flexion_ends_near_placement_even_if_the_knee_lags():
     """The swing's knee-flexion phase ends at the knee target, or once the leg is within flex_lead of
     its placement target; at flex_lead -0.5 (the starting value) only the knee ends it."""

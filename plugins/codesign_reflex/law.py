@@ -252,7 +252,14 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
                + p[Q.K_SOL_push] * push) * unload + p[Q.K_SOL_ds] * ds if st else 0.0
         gas = (p[Q.G_GAS] * f_gas + p[Q.K_GAS_L] * _pos(L[l0 + GAS] - p[Q.L_GAS0])
                + p[Q.K_GAS_push] * push) * unload + p[Q.K_GAS_ds] * ds if st else 0.0
-        ta = _pos(p[Q.K_TA] * (p[Q.ankle_tgt] - ankle)) - (p[Q.G_TA_SOL] * sol if st else 0.0) + stumble
+        # plantarflexion protection: the stance drive cut past ank_off (K_ank_prot 0: as before);
+        # tibialis anterior's reciprocal inhibition keeps reading the drive before the cut
+        sol_ta = sol
+        if st and p[Q.K_ank_prot] != 0.0:
+            prot = p[Q.K_ank_prot] * _pos(p[Q.ank_off] - ankle)
+            sol -= prot
+            gas -= prot
+        ta = _pos(p[Q.K_TA] * (p[Q.ankle_tgt] - ankle)) - (p[Q.G_TA_SOL] * sol_ta if st else 0.0) + stumble
         o = s * NG
         hip0, ank0 = p[Q.tone_hip], p[Q.tone_SOL]
         stim[o + HAB] = _stim(PRE_STIM + hab3 + hab6)

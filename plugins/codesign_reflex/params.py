@@ -115,7 +115,27 @@ _TABLE = (
     # takes that torque up, as SIMBICON's (Yin et al. 2007) stance hip does, from a copy of the
     # swing leg's hip commands one tick old (0: off, the circuit as before)
     ("k_comp", "1", 0.0, 0.0, 1.5, "stance GLU (HFL) per unit of the swinging leg's HFL (GLU) stimulation above tone, by load"),
+    # stance ankle: plantarflexion protection, as the knee's extension protection (K_VAS_knee): on
+    # MuJoCo's wide force-length curve the plantarflexors' force feedback runs the ankle to its
+    # plantarflexion limit, and every fitted walker stood there with tibialis anterior co-contracting;
+    # the stance plantarflexor drive is cut as the ankle passes ank_off (0: off, the circuit as before)
+    ("K_ank_prot", "1/rad", 0.0, 0.0, 10.0, "stance SOL/GAS inhibition per rad of plantarflexion past ank_off"),
+    ("ank_off", "rad", -0.6, -0.25, 0.1, "stance ankle angle below which the plantarflexors are inhibited"),
+    # the initial state, fitted with the gains as SCONE does: offsets to the start state's sagittal
+    # joint angles (right, left) and hip speeds, and the pelvis' forward speed; the feet kept at the
+    # start's height above the ground (all 0: the reference's start, as before)
+    ("init_hip_r", "rad", -0.3, 0.0, 0.3, "start offset of the right hip's flexion"),
+    ("init_hip_l", "rad", -0.3, 0.0, 0.3, "start offset of the left hip's flexion"),
+    ("init_knee_r", "rad", -0.3, 0.0, 0.3, "start offset of the right knee's flexion"),
+    ("init_knee_l", "rad", -0.3, 0.0, 0.3, "start offset of the left knee's flexion"),
+    ("init_ankle_r", "rad", -0.3, 0.0, 0.3, "start offset of the right ankle's dorsiflexion"),
+    ("init_ankle_l", "rad", -0.3, 0.0, 0.3, "start offset of the left ankle's dorsiflexion"),
+    ("init_dhip_r", "rad/s", -2.0, 0.0, 2.0, "start offset of the right hip's flexion speed"),
+    ("init_dhip_l", "rad/s", -2.0, 0.0, 2.0, "start offset of the left hip's flexion speed"),
+    ("init_dv", "m/s", -0.5, 0.0, 0.5, "start offset of the pelvis' horizontal speed, along its motion"),
 )
+#: the parameters that set the initial state, not the circuit (applied once, at reset)
+INIT = tuple(r[0] for r in _TABLE if r[0].startswith("init_"))
 
 NAMES = tuple(r[0] for r in _TABLE)
 START = {r[0]: r[3] for r in _TABLE}
