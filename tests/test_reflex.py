@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from codesign.errors import CodesignError
-from codesign.modeltools import subtree_bodies
+from codesign.modeltools import lowest_point, subtree_bodies
 from codesign.sim.setup import Setup, SetupSpec
 from codesign_reflex import params as P
 from codesign_reflex.controller import SHIPPED, ReflexController
@@ -296,11 +296,10 @@ def test_fitted_initial_state_offsets_the_start_and_keeps_the_feet_on_the_ground
     ref = setup.references[0].pose(0.0)
     d0 = mujoco.MjData(m)
     setup.comp.reset(d0, ref)
-    plain = ReflexController(params="start")
     q_ref, v_ref = d0.qpos.copy(), d0.qvel.copy()
-    gap_ref = None
-    plain.reset(ctx, d0, 0.0)
-    gap_ref = plain._foot_gap(m, d0)
+    ReflexController(params="start").reset(ctx, d0, 0.0)
+    feet = setup.human.foot_geoms(m)
+    low_ref = lowest_point(m, d0, feet)
     assert np.array_equal(d0.qpos, q_ref) and np.array_equal(d0.qvel, v_ref)
     off = {"init_hip_r": 0.1, "init_knee_l": 0.2, "init_ankle_r": -0.1, "init_dhip_l": 0.5, "init_dv": 0.2}
     d = mujoco.MjData(m)
@@ -318,7 +317,7 @@ def test_fitted_initial_state_offsets_the_start_and_keeps_the_feet_on_the_ground
     assert (d.qvel[dof] - v_ref[dof]) / h.joint_sign("hip_flexion_l") == pytest.approx(0.5, abs=1e-9)
     root = m.jnt_dofadr[m.joint(h.root_joint).id]
     assert np.hypot(*d.qvel[root:root + 2]) - np.hypot(*v_ref[root:root + 2]) == pytest.approx(0.2, abs=1e-9)
-    assert ctrl._foot_gap(m, d) == pytest.approx(gap_ref, abs=1e-9)
+    assert lowest_point(m, d, feet) == pytest.approx(low_ref, abs=1e-9)
 
 
 def test_early_swing_knee_flexion_ends_near_placement_even_if_the_knee_lags():

@@ -38,7 +38,7 @@ import mujoco
 import numpy as np
 
 from codesign.errors import CodesignError
-from codesign.humankit import apply_couplings, subtree_bodies
+from codesign.humankit import apply_couplings, lowest_point, subtree_bodies
 from codesign.api import muscle_fibres
 from codesign.interfaces import Controller
 
@@ -239,6 +239,7 @@ class ReflexController(Controller):
         if int(root.type[0]) != int(mujoco.mjtJoint.mjJNT_FREE):
             raise CodesignError(f"reflex controller: human '{h.name}' root joint is not a free joint")
         self._root_qadr = int(root.qposadr[0])
+        self._foot_geoms = h.foot_geoms(m)
         self._aid = np.zeros(6)
         # foot side of every geom (-1: not a foot): the contact sensor
         side = np.full(m.ngeom, -1, int)
@@ -281,38 +282,26 @@ class ReflexController(Controller):
     def _offset_start(self, m, data) -> None:
         """The fitted initial state (``params.INIT``): offsets to the sagittal hip, knee and ankle
         angles and hip speeds, and to the pelvis' horizontal speed along its motion; the body then
-        moved vertically so that its feet are as far from (or into) the ground as before."""
+        moved vertically so that its lowest foot point stays where it was (as the walk task places
+        a body)."""
         mujoco.mj_kinematics(m, data)
-        gap0 = self._foot_gap(m, data)
+        low0 = lowest_point(m, data, self._foot_geoms)
         p = self.p
         for k, n in enumerate(("init_hip_r", "init_hip_l", "init_knee_r", "init_knee_l",
                                "init_ankle_r", "init_ankle_l")):
             j = self._start_j[k]
             q = data.qpos[self._qadr[k]] + self._qsign[k] * p[n]
             data.qpos[self._qadr[k]] = np.clip(q, *m.jnt_range[j]) if m.jnt_limited[j] else q
-        for k, n in enumerate(("init_hip_r", "init_hip_l")):
-            dof = m.jnt_dofadr[self._hip_j[k]]
-            data.qvel[dof] += self._qsign[k] * p[n.replace("init_", "init_d")]
+        for k, n in enumerate(("init_dhip_r", "init_dhip_l")):
+            data.qvel[m.jnt_dofadr[self._hip_j[k]]] += self._qsign[k] * p[n]
         v = data.qvel[self._root_dof:self._root_dof + 2]
         sp = float(np.hypot(v[0], v[1]))
         if sp > 1e-6:
             v *= (sp + p["init_dv"]) / sp       # a view: in place
         apply_couplings(m, data)                 # e.g. myolegs' knee translations follow its angle
         mujoco.mj_kinematics(m, data)
-        gap1 = self._foot_gap(m, data)
-        if np.isfinite(gap0) and np.isfinite(gap1):
-            data.qpos[self._root_qadr + 2] += gap0 - gap1
+        data.qpos[self._root_qadr + 2] += low0 - lowest_point(m, data, self._foot_geoms)
         mujoco.mj_forward(m, data)
-
-    def _foot_gap(self, m, data) -> float:
-        """The smallest signed distance between a foot's geoms and the world's (ground) geoms."""
-        feet = np.flatnonzero(self._geom_side >= 0)
-        ground = np.flatnonzero((m.geom_bodyid == 0) & ((m.geom_contype | m.geom_conaffinity) > 0))
-        best = np.inf
-        for g in feet:
-            for w in ground:
-                best = min(best, mujoco.mj_geomDistance(m, data, int(g), int(w), 1.0, None))
-        return float(best)
 
     # -- sensors --------------------------------------------------------------------------------
     def _arm_weights(self, m, R, joints, sign_col: int) -> np.ndarray:
