@@ -472,6 +472,39 @@ def test_fitting_aid_is_capped_and_reported(setup):
         ReflexController(params="start", fit_aid_nm=-1)
 
 
+def test_planar_fitting_aid_holds_the_sagittal_plane_and_is_reported(setup):
+    """fit_planar > 0 (a fit's first stages only): a sideways force and a roll/heading moment on the
+    pelvis, reported by aid() exactly as applied, with no pitch moment; the pelvis stays near its
+    starting plane where without the aid the same start sways off it."""
+    m = setup.comp.model
+    ctx = setup.comp.ctx
+    pel = m.body(setup.human.segment_map["pelvis"]).id
+    drift = {}
+    for g in (0.0, 1.0):
+        d = mujoco.MjData(m)
+        setup.comp.reset(d, setup.references[0].pose(0.0))
+        ctrl = ReflexController(params="start", fit_planar=g)
+        ctrl.reset(ctx, d, 0.0)
+        v = d.qvel[ctrl._root_dof:ctrl._root_dof + 2]
+        lat = np.cross((0.0, 0.0, 1.0), np.array([v[0], v[1], 0.0]) / np.hypot(v[0], v[1]))
+        y0 = float(d.xpos[pel] @ lat)
+        worst = 0.0
+        for step in range(400):
+            d.qfrc_applied[:] = 0.0
+            d.xfrc_applied[:] = 0.0
+            ctrl(ctx, d, step * m.opt.timestep)
+            np.testing.assert_allclose(ctrl.aid(), d.xfrc_applied[pel])
+            assert not np.any(d.qfrc_applied)
+            if g > 0:
+                assert abs(float(d.xfrc_applied[pel, 3:] @ lat)) < 1e-9   # pitch left free
+            worst = max(worst, abs(float(d.xpos[pel] @ lat) - y0))
+            mujoco.mj_step(m, d)
+        drift[g] = worst
+    assert drift[1.0] < 0.02 and drift[1.0] < 0.5 * drift[0.0], drift
+    with pytest.raises(CodesignError, match="fit_planar"):
+        ReflexController(params="start", fit_planar=2)
+
+
 @pytest.mark.slow
 def test_posture_reflex_holds_a_full_body_trunk_up():
     """myofullbody, the pelvis held in the air for 1 s: the stretch reflexes of the 336 muscles

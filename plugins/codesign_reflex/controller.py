@@ -27,8 +27,9 @@ values; "start" for the starting values), ``start_at_speed`` (start with the pel
 default off), ``free`` (the parameters a fit searches, the others kept
 at their values; default all), ``period_ms``, ``delays_ms``, ``posture`` (the gains of
 the stretch reflexes that hold a full body's trunk and arms: ``POSTURE``), and ``fit_aid_nm``
-(default 0): a capped upright moment on the trunk for the first stages of a fit only
-(docs/reflex-human.md); at 0 nothing but muscles act.
+(default 0): a capped upright moment on the trunk for the first stages of a fit only, and
+``fit_planar`` (default 0): springs that hold the pelvis in its sagittal plane, for a fit's first
+stages only (docs/reflex-human.md); at 0 nothing but muscles act.
 """
 from __future__ import annotations
 
@@ -77,11 +78,11 @@ class ReflexController(Controller):
 
     def __init__(self, params=None, speed: float = 1.25, period_ms: float = 4.0,
                  delays_ms=(5.0, 10.0, 20.0), fit_aid_nm: float = 0.0, posture=None, free=None,
-                 start_at_speed: bool = False, **unknown):
+                 start_at_speed: bool = False, fit_planar: float = 0.0, **unknown):
         if unknown:
             raise CodesignError(f"reflex controller: unknown option(s) {', '.join(sorted(unknown))} "
-                                "(known: params, speed, period_ms, delays_ms, fit_aid_nm, posture, free, "
-                                "start_at_speed)")
+                                "(known: params, speed, period_ms, delays_ms, fit_aid_nm, fit_planar, posture, "
+                                "free, start_at_speed)")
         if not isinstance(start_at_speed, bool):
             raise CodesignError("reflex controller: start_at_speed must be true or false")
         #: start every episode with the pelvis moving at ``speed`` (the reference's own speed
@@ -112,6 +113,12 @@ class ReflexController(Controller):
             raise CodesignError("reflex controller: fit_aid_nm must be a number") from None
         if not (0.0 <= self.fit_aid_nm <= 100.0):
             raise CodesignError(f"reflex controller: fit_aid_nm must be within 0-100 N m, got {self.fit_aid_nm:g}")
+        try:
+            self.fit_planar = float(fit_planar)
+        except (TypeError, ValueError):
+            raise CodesignError("reflex controller: fit_planar must be a number") from None
+        if not (0.0 <= self.fit_planar <= 1.0):
+            raise CodesignError(f"reflex controller: fit_planar must be within 0-1, got {self.fit_planar:g}")
         self._aid = np.zeros(6)
         try:
             self.speed = float(speed)
@@ -270,6 +277,13 @@ class ReflexController(Controller):
             mujoco.mj_forward(m, data)
         if any(self.p[n] != 0.0 for n in P.INIT):
             self._offset_start(m, data)
+        if self.fit_planar > 0:
+            v = data.qvel[self._root_dof:self._root_dof + 2]
+            fwd = np.array([v[0], v[1], 0.0]) / max(float(np.hypot(v[0], v[1])), 1e-9)
+            self._lat = np.cross((0.0, 0.0, 1.0), fwd)       # the sideways direction
+            mujoco.mj_kinematics(m, data)
+            self._lat0 = float(data.xpos[self._pelvis] @ self._lat)
+            self._R0 = data.xmat[self._pelvis].reshape(3, 3).copy()
         # the initial state's muscle activations: what the reflexes ask for in it (an episode that
         # starts mid-stride with every activation at zero drops the stance leg for ~40 ms)
         self(ctx, data, t0)
@@ -360,9 +374,36 @@ class ReflexController(Controller):
         data.xfrc_applied[self._trunk, 3:] += tau
         self._aid[3:] = tau
 
+    def _planar_aid(self, data) -> None:
+        """The planar fitting aid (``fit_planar`` > 0 only): springs and dampers that hold the
+        pelvis in the sagittal plane it started in (sideways position 2,000 N/m and 300 N s/m; roll
+        and heading 400 N m/rad and 40 N m s/rad), scaled by ``fit_planar`` and reported by
+        ``aid()``. It takes the frontal balance off the fit, so that a fit can find the sagittal
+        gait first; a study never runs with it."""
+        g = self.fit_planar
+        p = data.xpos[self._pelvis]
+        vel = data.qvel[self._root_dof:self._root_dof + 3]
+        f = -g * (2000.0 * (float(p @ self._lat) - self._lat0) + 300.0 * float(vel @ self._lat))
+        R = data.xmat[self._pelvis].reshape(3, 3)
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, (R @ self._R0.T).ravel())
+        err = np.zeros(3)
+        mujoco.mju_quat2Vel(err, q, 1.0)                     # rotation from the start, world frame
+        w = data.xmat[self._root_body].reshape(3, 3) @ data.qvel[self._root_dof + 3:self._root_dof + 6]
+        tau = -g * (400.0 * err + 40.0 * w)
+        tau -= float(tau @ self._lat) * self._lat           # pitch is left free
+        data.xfrc_applied[self._pelvis, :3] += f * self._lat
+        data.xfrc_applied[self._pelvis, 3:] += tau
+        self._aid[:3] = f * self._lat
+        self._aid[3:] += tau
+
     def __call__(self, ctx, data, t: float) -> None:
+        if self.fit_aid_nm > 0 or self.fit_planar > 0:
+            self._aid[:] = 0.0
         if self.fit_aid_nm > 0:
             self._upright_aid(data)
+        if self.fit_planar > 0:
+            self._planar_aid(data)
         k = self._k
         self._k += 1
         if k % self._every:
