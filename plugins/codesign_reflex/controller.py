@@ -72,6 +72,17 @@ def _body_hinge(m, body: str | None) -> int | None:
     return None
 
 
+def _aid_option(name: str, value, upper: float, unit: str) -> float:
+    """A fitting aid's strength: a number within 0-``upper`` (a one-line error otherwise)."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise CodesignError(f"reflex controller: {name} must be a number") from None
+    if not (0.0 <= x <= upper):
+        raise CodesignError(f"reflex controller: {name} must be within 0-{upper:g}{unit}, got {x:g}")
+    return x
+
+
 class ReflexController(Controller):
     role = "human"
     name = "reflex"
@@ -107,18 +118,8 @@ class ReflexController(Controller):
                 raise CodesignError("reflex controller: posture values must be numbers") from None
             if min(self.posture.values()) < 0:
                 raise CodesignError("reflex controller: posture values must be >= 0")
-        try:
-            self.fit_aid_nm = float(fit_aid_nm)
-        except (TypeError, ValueError):
-            raise CodesignError("reflex controller: fit_aid_nm must be a number") from None
-        if not (0.0 <= self.fit_aid_nm <= 100.0):
-            raise CodesignError(f"reflex controller: fit_aid_nm must be within 0-100 N m, got {self.fit_aid_nm:g}")
-        try:
-            self.fit_planar = float(fit_planar)
-        except (TypeError, ValueError):
-            raise CodesignError("reflex controller: fit_planar must be a number") from None
-        if not (0.0 <= self.fit_planar <= 1.0):
-            raise CodesignError(f"reflex controller: fit_planar must be within 0-1, got {self.fit_planar:g}")
+        self.fit_aid_nm = _aid_option("fit_aid_nm", fit_aid_nm, 100.0, " N m")
+        self.fit_planar = _aid_option("fit_planar", fit_planar, 1.0, "")
         self._aid = np.zeros(6)
         try:
             self.speed = float(speed)
