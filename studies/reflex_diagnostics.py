@@ -26,6 +26,11 @@
 * ``falls``: how each walk ends (a trip of a swing foot scuffing behind the hip, a collapse of the
   stance knee, or a fall forward, backward or sideways), with the trunk's lean, the stance knee and
   the last touch-down's leg angle at the fall, and the count of each ending.
+* ``steps``: step by step, how each walk goes: at every touch-down the time, the leg, the pelvis'
+  travel and mean speed since the other leg's touch-down, the pelvis height, the trunk's pitch and
+  the leg angle, with the bounces (a foot that unloads and lands again within 0.4 s) counted apart,
+  and the cadence: a walk that slows to a stand before it falls is a failure of speed regulation,
+  not a trip.
 * ``sensitivity``: how much a walk depends on its exact start. From each start state, the walk
   time as it is and with ``--reps`` small random changes of the start's joint speeds (normal, SD
   ``--eps`` rad/s or m/s per DoF, fixed seed): a robust gait walks as long from each; a fragile one
@@ -38,6 +43,11 @@
     python studies/reflex_diagnostics.py limits --params FILE [--set JSON] [--seconds 8] [--trials 3]
     python studies/reflex_diagnostics.py falls --params FILE [--set JSON] [--seconds 30] [--trials 3]
     python studies/reflex_diagnostics.py sensitivity --params FILE [--eps 1e-5] [--reps 5] [--seconds 12] [--trials 3]
+    python studies/reflex_diagnostics.py steps --params FILE [--set JSON] [--seconds 8] [--trials 3]
+
+Every walker sub-command takes ``--planar G``: the walk with the planar fitting aid at strength G
+(the controller's ``fit_planar`` option), as a planar fit graded it.  Each physics step clears the
+applied forces first, as the engine's stepper does.
 """
 from __future__ import annotations
 
@@ -132,16 +142,27 @@ def starts(samples: int = 10) -> list[dict]:
     return rows
 
 
-def _walker(params, changes: dict, trials: int):
-    """(setup, model, ctx, controller, data): myolegs + reflex with ``params`` and ``changes``."""
+def _walker(params, changes: dict, trials: int, planar: float = 0.0):
+    """(setup, model, ctx, controller, data): myolegs + reflex with ``params`` and ``changes``, and
+    the planar fitting aid at ``planar`` (0: none)."""
+    options = {"params": params, **({"fit_planar": planar} if planar else {})}
     s = Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
-                        human_controller_options={"params": params}, task_options={"trials": trials}))
+                        human_controller_options=options, task_options={"trials": trials}))
     s.human_ctrl.set_parameters(changes)
     return s, s.comp.model, s.comp.ctx, s.human_ctrl, mujoco.MjData(s.comp.model)
 
 
-def placement(params, changes: dict, seconds: float, trials: int) -> list[dict]:
-    s, m, ctx, c, d = _walker(params, changes, trials)
+def _tick(m, ctx, c, d, t: float) -> None:
+    """One physics step as the engine's stepper takes it: applied forces cleared (a fitting aid
+    writes them anew each step), the controller, ``mj_step``."""
+    d.qfrc_applied[:] = 0.0
+    d.xfrc_applied[:] = 0.0
+    c(ctx, d, t)
+    mujoco.mj_step(m, d)
+
+
+def placement(params, changes: dict, seconds: float, trials: int, planar: float = 0.0) -> list[dict]:
+    s, m, ctx, c, d = _walker(params, changes, trials, planar)
     rows = []
     for i, ref in enumerate(s.references[:trials]):
         s.comp.reset(d, ref.pose(0.0))
@@ -151,8 +172,7 @@ def placement(params, changes: dict, seconds: float, trials: int) -> list[dict]:
         prev = [before["stance_r"] == 1.0, before["stance_l"] == 1.0]
         down, up = [], []
         for k in range(int(round(seconds / m.opt.timestep))):
-            c(ctx, d, k * m.opt.timestep)
-            mujoco.mj_step(m, d)
+            _tick(m, ctx, c, d, k * m.opt.timestep)
             ex = c.extras()
             now = [ex["stance_r"] == 1.0, ex["stance_l"] == 1.0]
             row = c._buf[(c._n - 1) % c._nbuf]          # the newest sensor row: leg angles 2-3
@@ -177,8 +197,8 @@ POSTURE_JOINTS = ("hip_flexion_r", "hip_adduction_r", "hip_rotation_r", "knee_an
                   "subtalar_angle_r", "mtp_angle_r")
 
 
-def posture(params, changes: dict, seconds: float, trials: int) -> list[dict]:
-    s, m, ctx, c, d = _walker(params, changes, trials)
+def posture(params, changes: dict, seconds: float, trials: int, planar: float = 0.0) -> list[dict]:
+    s, m, ctx, c, d = _walker(params, changes, trials, planar)
     joints = [m.joint(n) for n in POSTURE_JOINTS]
     rows = []
     for i, ref in enumerate(s.references[:trials]):
@@ -186,8 +206,7 @@ def posture(params, changes: dict, seconds: float, trials: int) -> list[dict]:
         c.reset(ctx, d, 0.0)
         q, stance = [], []
         for k in range(int(round(seconds / m.opt.timestep))):
-            c(ctx, d, k * m.opt.timestep)
-            mujoco.mj_step(m, d)
+            _tick(m, ctx, c, d, k * m.opt.timestep)
             q.append([float(d.qpos[j.qposadr[0]]) for j in joints])
             stance.append(c.extras()["stance_r"] == 1.0)
             if fallen(ctx, d):
@@ -206,8 +225,8 @@ def posture(params, changes: dict, seconds: float, trials: int) -> list[dict]:
     return rows
 
 
-def limits(params, changes: dict, seconds: float, trials: int, top: int = 6) -> list[dict]:
-    s, m, ctx, c, d = _walker(params, changes, trials)
+def limits(params, changes: dict, seconds: float, trials: int, top: int = 6, planar: float = 0.0) -> list[dict]:
+    s, m, ctx, c, d = _walker(params, changes, trials, planar)
     ids = {name: int(j) for name, j in ctx.human_joints.items()}
     row_of = np.full(m.njnt, -1, int)
     for k, j in enumerate(ids.values()):
@@ -222,8 +241,7 @@ def limits(params, changes: dict, seconds: float, trials: int, top: int = 6) -> 
         c.reset(ctx, d, 0.0)
         acc, n, stance = np.zeros(len(names)), 0, []
         for k in range(int(round(seconds / m.opt.timestep))):
-            c(ctx, d, k * m.opt.timestep)
-            mujoco.mj_step(m, d)
+            _tick(m, ctx, c, d, k * m.opt.timestep)
             per = np.zeros(len(names))
             ne = d.nefc
             if ne:
@@ -254,8 +272,8 @@ def limits(params, changes: dict, seconds: float, trials: int, top: int = 6) -> 
     return rows
 
 
-def sensitivity(params, changes: dict, seconds: float, trials: int, eps: float, reps: int) -> list[dict]:
-    s, m, ctx, c, d = _walker(params, changes, trials)
+def sensitivity(params, changes: dict, seconds: float, trials: int, eps: float, reps: int, planar: float = 0.0) -> list[dict]:
+    s, m, ctx, c, d = _walker(params, changes, trials, planar)
     rows = []
     for i, ref in enumerate(s.references[:trials]):
         s.use_reference(i)
@@ -266,13 +284,66 @@ def sensitivity(params, changes: dict, seconds: float, trials: int, eps: float, 
                 perturb_start(s.comp, d, eps, repeat_seed(i, r))
             c.reset(ctx, d, 0.0)
             for k in range(int(round(seconds / m.opt.timestep))):
-                c(ctx, d, k * m.opt.timestep)
-                mujoco.mj_step(m, d)
+                _tick(m, ctx, c, d, k * m.opt.timestep)
                 if fallen(ctx, d):
                     break
             walked.append(round(float(d.time), 2))
         out = {"trial": i, "walked_s": walked[0], "perturbed_walked_s": walked[1:],
                "perturbed_mean_s": round(float(np.mean(walked[1:])), 2) if reps else None, "eps": eps}
+        rows.append(out)
+        print(json.dumps(out), flush=True)
+    return rows
+
+
+#: a leg's touch-down this soon after its own last one, with no other touch-down between, is a
+#: bounce of the same stance (the foot unloaded below the stance threshold and landed again)
+BOUNCE_S = 0.4
+
+
+def steps(params, changes: dict, seconds: float, trials: int, planar: float = 0.0) -> list[dict]:
+    """Step by step, how each walk goes: at every touch-down the time, the leg, the pelvis' travel
+    and mean speed since the last touch-down of the other leg, the pelvis height, the trunk's pitch
+    and the leg angle; bounces (a leg landing again within ``BOUNCE_S`` of its own touch-down) are
+    counted, not taken as steps.  A walk that slows step by step to a stand before it falls is a
+    speed regulation that fails, not a trip."""
+    s, m, ctx, c, d = _walker(params, changes, trials, planar)
+    pelvis = m.body(ctx.human.segment_map["pelvis"]).id
+    rows = []
+    for i, ref in enumerate(s.references[:trials]):
+        s.use_reference(i)
+        s.comp.reset(d, ref.pose(0.0))
+        c.reset(ctx, d, 0.0)
+        prev, table, bounces = None, [], 0
+        last = {"t": 0.0, "x": d.xpos[pelvis][:2].copy(), "leg": None}
+        for k in range(int(round(seconds / m.opt.timestep))):
+            _tick(m, ctx, c, d, k * m.opt.timestep)
+            ex = c.extras()
+            st = (ex["stance_r"] == 1.0, ex["stance_l"] == 1.0)
+            row = c._buf[(c._n - 1) % c._nbuf]          # the newest sensor row: leg angles 2-3, pitch 12
+            for leg in range(2):
+                if prev is None or not st[leg] or prev[leg]:
+                    continue
+                if leg == last["leg"] and d.time - last["t"] < BOUNCE_S:
+                    bounces += 1
+                    continue
+                x = d.xpos[pelvis][:2].copy()
+                dt = float(d.time - last["t"])
+                dx = float(np.linalg.norm(x - last["x"]))
+                table.append([round(float(d.time), 2), "RL"[leg], round(dx, 3), round(dx / max(dt, 1e-9), 2),
+                              round(float(d.xpos[pelvis][2]), 3), round(float(np.degrees(row[12])), 1),
+                              round(float(np.degrees(row[2 + leg])), 1)])
+                last = {"t": float(d.time), "x": x, "leg": leg}
+            prev = st
+            if fallen(ctx, d):
+                break
+        t = float(d.time)
+        v = [r[3] for r in table[1:]]
+        out = {"trial": i, "walked_s": round(t, 2), "steps": len(table), "bounces": bounces,
+               "cadence_per_min": round(60.0 * len(table) / max(t, 1e-9)),
+               "speed_first_3_steps": round(float(np.mean(v[:3])), 2) if v else None,
+               "speed_last_3_steps": round(float(np.mean(v[-3:])), 2) if v else None,
+               "columns": ["t_s", "leg", "travel_m", "speed_m_s", "pelvis_z_m", "trunk_pitch_deg",
+                           "leg_angle_deg"], "table": table}
         rows.append(out)
         print(json.dumps(out), flush=True)
     return rows
@@ -284,12 +355,12 @@ TRIP_WINDOW_S = 0.5
 COLLAPSE_DEG = 45.0
 
 
-def falls(params, changes: dict, seconds: float, trials: int) -> list[dict]:
+def falls(params, changes: dict, seconds: float, trials: int, planar: float = 0.0) -> list[dict]:
     """How each walk ends: a trip (a swinging foot loaded while behind the hip in the last
     ``TRIP_WINDOW_S``, with no touch-down ahead of the hip after it), a collapse of the stance knee
     (above ``COLLAPSE_DEG`` at the fall), or a fall forward, backward or sideways (the head's offset
     from the pelvis in the heading's frame, whichever is larger)."""
-    s, m, ctx, c, d = _walker(params, changes, trials)
+    s, m, ctx, c, d = _walker(params, changes, trials, planar)
     (pelvis, _), (head, _) = _standing_heights(ctx)    # the bodies the fall test measures
     knees = [m.jnt_qposadr[m.joint(f"knee_angle_{x}").id] for x in "rl"]
     rows, kinds = [], {}
@@ -301,8 +372,7 @@ def falls(params, changes: dict, seconds: float, trials: int) -> list[dict]:
         prev, row = None, None
         fell = False
         for k in range(int(round(seconds / m.opt.timestep))):
-            c(ctx, d, k * m.opt.timestep)
-            mujoco.mj_step(m, d)
+            _tick(m, ctx, c, d, k * m.opt.timestep)
             ex = c.extras()
             row = c._buf[(c._n - 1) % c._nbuf]          # the newest sensor row: leg angles 2-3
             st = (ex["stance_r"] == 1.0, ex["stance_l"] == 1.0)
@@ -355,6 +425,8 @@ def _walker_parser(sub, name: str, seconds: float = 8.0):
     p.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
     p.add_argument("--seconds", type=float, default=seconds)
     p.add_argument("--trials", type=int, default=3)
+    p.add_argument("--planar", type=float, default=0.0,
+                   help="walk with the planar fitting aid at this strength (the fit_planar option, 0-1)")
     return p
 
 
@@ -365,7 +437,7 @@ def main(argv=None) -> int:
     f.add_argument("--params", required=True)
     f.add_argument("--seconds", type=float, default=8.0)
     sub.add_parser("starts")
-    for name in ("placement", "posture", "limits"):
+    for name in ("placement", "posture", "limits", "steps"):
         _walker_parser(sub, name)
     _walker_parser(sub, "falls", seconds=30.0)
     se = _walker_parser(sub, "sensitivity", seconds=12.0)
@@ -377,15 +449,17 @@ def main(argv=None) -> int:
         if a.what == "frontal":
             frontal(a.params, a.seconds)
         elif a.what == "placement":
-            placement(a.params, parse_changes(a.set), a.seconds, a.trials)
+            placement(a.params, parse_changes(a.set), a.seconds, a.trials, planar=a.planar)
         elif a.what == "posture":
-            posture(a.params, parse_changes(a.set), a.seconds, a.trials)
+            posture(a.params, parse_changes(a.set), a.seconds, a.trials, planar=a.planar)
         elif a.what == "limits":
-            limits(a.params, parse_changes(a.set), a.seconds, a.trials)
+            limits(a.params, parse_changes(a.set), a.seconds, a.trials, planar=a.planar)
         elif a.what == "falls":
-            falls(a.params, parse_changes(a.set), a.seconds, a.trials)
+            falls(a.params, parse_changes(a.set), a.seconds, a.trials, planar=a.planar)
         elif a.what == "sensitivity":
-            sensitivity(a.params, parse_changes(a.set), a.seconds, a.trials, a.eps, a.reps)
+            sensitivity(a.params, parse_changes(a.set), a.seconds, a.trials, a.eps, a.reps, planar=a.planar)
+        elif a.what == "steps":
+            steps(a.params, parse_changes(a.set), a.seconds, a.trials, planar=a.planar)
         else:
             starts()
     return run_main(body)
