@@ -35,6 +35,24 @@ def test_cadence_step_length_speed_consistent():
     assert g["step_length_m"] * g["cadence_steps_per_min"] / 60 == pytest.approx(g["speed_m_s"], rel=1e-9)
 
 
+def test_a_foot_that_bounces_within_its_stance_takes_no_extra_step():
+    rec, meta = _walk(speed=1.2, step_time=0.55)
+    t, grf = rec["t"], rec["grf"].copy()
+    for k in (0, 1):                      # each stance unloads for 60 ms at 0.3 s in and lands again
+        for s0 in np.arange(0.3 + k * 0.55, t[-1], 1.1):
+            grf[(t >= s0 + 0.3) & (t < s0 + 0.36), k, 2] = 0.0
+    bouncing = dict(rec, grf=grf)
+    from codesign.analysis import metrics
+    raw = metrics.heel_strikes(grf[:, 0, 2], 0.01)
+    assert len(raw) > 1.5 * len(metrics.heel_strikes(rec["grf"][:, 0, 2], 0.01))   # the re-landings are strikes
+    g = gait.gait_summary(bouncing, meta)
+    assert g["cadence_steps_per_min"] == pytest.approx(60 / 0.55, rel=0.02)
+    assert g["step_length_m"] == pytest.approx(1.2 * 0.55, rel=0.02)
+    r, l = gait.alternating(raw, metrics.heel_strikes(grf[:, 1, 2], 0.01))
+    assert np.all(np.diff(t[r]) == pytest.approx(1.1, abs=0.02))                    # strides, not bounces
+    assert len(gait._cycles(bouncing, meta, "r")) == len(r) - 1
+
+
 def test_two_humps_counted():
     rec, meta = _walk()
     g = gait.gait_summary(rec, meta)

@@ -26,10 +26,32 @@ def _strikes(record, meta, k: int) -> np.ndarray:
     return metrics.heel_strikes(np.asarray(record["grf"])[:, k, 2], metrics.sample_dt(record, meta))
 
 
+def alternating(strikes_r: np.ndarray, strikes_l: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The strikes that are steps: a foot's strike counts only once the other foot has struck since
+    its last counted one.  A foot that lands again without the other foot landing in between
+    (a bounce off the stance foot, a stumble's re-contact) is still in the same step; counted, it
+    doubled the cadence and halved the step length of walkers whose feet bounce."""
+    events = sorted([(int(i), 0) for i in strikes_r] + [(int(i), 1) for i in strikes_l])
+    kept: tuple[list[int], list[int]] = ([], [])
+    last = None
+    for i, foot in events:
+        if foot != last:
+            kept[foot].append(i)
+            last = foot
+    return np.asarray(kept[0], int), np.asarray(kept[1], int)
+
+
+def _steps(record, meta) -> tuple[np.ndarray, np.ndarray]:
+    """Each foot's strikes that are steps (:func:`alternating`)."""
+    return alternating(_strikes(record, meta, 0), _strikes(record, meta, 1))
+
+
 def _cycles(record, meta, side: str) -> list[tuple[int, int]]:
-    """Heel strike to heel strike of ``side``; none without two strikes (no fallback to the
-    reference's period: a human that walks by itself keeps its own cadence)."""
-    return metrics.gait_cycles(record, meta, side, period=0.0)
+    """Heel strike to heel strike of ``side``, the other foot striking in between (:func:`alternating`);
+    none without two strikes (no fallback to the reference's period: a human that walks by itself
+    keeps its own cadence)."""
+    hs = _steps(record, meta)[{"r": 0, "l": 1}[side[0].lower()]]
+    return [(int(a), int(b)) for a, b in zip(hs[:-1], hs[1:])]
 
 
 def stances(fz_bw: np.ndarray, strikes: np.ndarray, threshold: float = 0.05) -> list[np.ndarray]:
@@ -98,7 +120,8 @@ def gait_summary(record: Mapping[str, Any], meta: Mapping[str, Any], warmup: flo
         out["speed_m_s"] = metabolics.forward_speed(rec, meta)
     t = np.asarray(rec["t"], float)
     strikes = [_strikes(rec, meta, k) for k in (0, 1)]
-    times = np.sort(np.concatenate([t[s] for s in strikes])) if len(t) else np.zeros(0)
+    steps = alternating(*strikes)
+    times = np.sort(np.concatenate([t[s] for s in steps])) if len(t) else np.zeros(0)
     if len(times) >= 2:
         step_time = float(np.median(np.diff(times)))
         out["cadence_steps_per_min"] = 60.0 / step_time
