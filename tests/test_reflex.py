@@ -81,6 +81,40 @@ def test_stance_swing_switch_follows_foot_load(setup):
     assert ex["stance_r"] == 0.0 and ex["stance_l"] == 0.0
 
 
+def _stance_after_unloading(setup, unloaded_ticks, **params):
+    """The right leg's stance flag, tick by tick, replaying a loaded stance (right foot 0.8 BW,
+    left in the air) whose load drops to 0 for ``unloaded_ticks`` ticks and comes back."""
+    _, _, ctrl = _fresh(setup)
+    ctrl.p.update(params)
+    ctrl._phase, ctrl._n = None, 0
+    ctrl._buf[:] = 0.0
+    row = np.zeros(ctrl._buf.shape[1])
+    row[GF + 2 * len(GROUPS):] = 1.0
+    row[0], row[1] = 0.8, 0.0
+    loads = [0.8] * (ctrl._nbuf + 2) + [0.0] * unloaded_ticks + [0.8] * (ctrl._nbuf + 2)
+    out = []
+    for load in loads:
+        row[0] = load
+        ctrl.replay(row)
+        out.append(ctrl._info[0])
+    return np.array(out), ctrl._tick_dt
+
+
+def test_lift_off_waits_lift_ms_of_unloading(setup):
+    """lift_ms 0 (the starting value): one unloaded tick ends the stance (a bounce flips the leg to
+    swing); with lift_ms the stance holds through shorter unloadings and ends after longer ones."""
+    flags, dt = _stance_after_unloading(setup, 1)
+    assert flags[0] == 1.0 and flags.min() == 0.0                 # as before: the bounce is a lift-off
+    held, _ = _stance_after_unloading(setup, 2, lift_ms=3.5 * dt * 1e3)
+    assert held.min() == 1.0                                       # 2 ticks < 3.5 ticks: still stance
+    ended, _ = _stance_after_unloading(setup, 6, lift_ms=3.5 * dt * 1e3)
+    first = int(np.argmin(ended))
+    assert ended.min() == 0.0 and np.all(ended[:first] == 1.0)
+    # the unloading reaches the circuits after the short delay; then 4 ticks (> 3.5) before lift-off
+    onset = int(np.argmin(flags))
+    assert first - onset == 4
+
+
 def test_positive_force_feedback_raises_soleus_excitation(setup):
     """Standing (stance): soleus excitation grows with the soleus group's force; in the air (swing)
     the same force does not excite it."""

@@ -35,8 +35,10 @@ NG = len(GROUPS)
 GF = 24
 ROW = GF + 4 * NG
 #: phase flags per leg, in this column order
-PHASE = ("contact", "st", "sw", "flex_k", "hold_k", "stop_l", "hold_l")
-CONTACT, ST, SW, FLEX_K, HOLD_K, STOP_L, HOLD_L = range(len(PHASE))
+PHASE = ("contact", "st", "sw", "flex_k", "hold_k", "stop_l", "hold_l", "unloaded")
+CONTACT, ST, SW, FLEX_K, HOLD_K, STOP_L, HOLD_L, UNLOADED = range(len(PHASE))
+#: the most ticks the "unloaded" column counts (int8 flags)
+UNLOADED_MAX = 100
 #: foot load (body weights) above which a foot counts as loaded (stance), below which as unloaded
 LOAD_ON, LOAD_OFF = 0.05, 0.02
 PRE_STIM = 0.01
@@ -100,10 +102,24 @@ def sense(row, xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qv
 
 
 @njit(cache=True)
-def _contact(phase, s, load):
-    now = load > (LOAD_OFF if phase[s, CONTACT] else LOAD_ON)
-    phase[s, CONTACT] = now
-    return now
+def _contact(phase, s, load, lift_ticks):
+    """A foot's contact, with hysteresis in load; a loaded foot unloads once its load has stayed
+    below LOAD_OFF for more than ``lift_ticks`` ticks (0: at the first)."""
+    if not phase[s, CONTACT]:
+        now = load > LOAD_ON
+        phase[s, CONTACT] = now
+        phase[s, UNLOADED] = 0
+        return now
+    if load > LOAD_OFF:
+        phase[s, UNLOADED] = 0
+        return True
+    if phase[s, UNLOADED] < UNLOADED_MAX:
+        phase[s, UNLOADED] += 1
+    if phase[s, UNLOADED] > lift_ticks:
+        phase[s, CONTACT] = 0
+        phase[s, UNLOADED] = 0
+        return False
+    return True
 
 
 @njit(cache=True)
@@ -152,16 +168,18 @@ def _update_phase(phase, s, contact, alpha, dalpha, knee, a_tgt, knee_sw_tgt, al
 
 
 @njit(cache=True)
-def law(S, M, L, dS, dK, dT, p, speed, phase, stim):
+def law(S, M, L, dS, dK, dT, p, speed, phase, stim, tick_dt):
     """The reflex circuits on the delayed rows S (short), M (medium), L (long delay) and the rates
     dS (leg angles), dK (knees), dT (trunk pitch, roll); updates ``phase`` and writes ``stim``
-    (right groups, then left)."""
+    (right groups, then left). ``tick_dt``: the tick's period (s)."""
     load0, load1 = S[0], S[1]
     # supraspinal layer (long delay): placement targets
     v_err = L[14] - speed
     a_tgt = p[Q.alpha0] + p[Q.c_v] * v_err
-    contact0 = _contact(phase, 0, load0)
-    contact1 = _contact(phase, 1, load1)
+    # unloaded ticks a stance foot may have before lift-off (lift_ms 0: none, as before)
+    lift_ticks = int(math.ceil(p[Q.lift_ms] * 1e-3 / tick_dt - 1e-9)) if p[Q.lift_ms] > 0.0 else 0
+    contact0 = _contact(phase, 0, load0, lift_ticks)
+    contact1 = _contact(phase, 1, load1, lift_ticks)
     trail = -1
     if contact0 and contact1:
         trail = 0 if (S[2] - a_tgt) < (S[3] - a_tgt) else 1
@@ -363,7 +381,7 @@ def circuits(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates):
     if init:
         for s in range(2):
             initial_phase(phase, s, S[s], S[2 + s], p[Q.alpha0])
-    law(S, M, L, rates[0], rates[1], rates[2], p, speed, phase, stim)
+    law(S, M, L, rates[0], rates[1], rates[2], p, speed, phase, stim, tick_dt)
     info[0] = phase[0, ST]
     info[1] = phase[1, ST]
     info[2] = S[0]

@@ -121,6 +121,11 @@ _TABLE = (
     # the stance plantarflexor drive is cut as the ankle passes ank_off (0: off, the circuit as before)
     ("K_ank_prot", "1/rad", 0.0, 0.0, 10.0, "stance SOL/GAS inhibition per rad of plantarflexion past ank_off"),
     ("ank_off", "rad", -0.6, -0.25, 0.1, "stance ankle angle below which the plantarflexors are inhibited"),
+    # lift-off once the stance foot's load has stayed below the unloading threshold for lift_ms: on
+    # myo-sim's stiff contact the fitted walkers' stance feet unload for one to a few ticks and land
+    # again (half of all their unloadings), and each flipped the leg's circuits to swing (0: at
+    # once, the circuit as before)
+    ("lift_ms", "ms", 0.0, 0.0, 40.0, "time a stance foot's load stays below the unloading threshold before lift-off"),
     # the initial state, fitted with the gains as SCONE does: offsets to the start state's sagittal
     # joint angles (right, left) and hip speeds, and the pelvis' forward speed; the feet kept at the
     # start's height above the ground (all 0: the reference's start, as before)
