@@ -53,6 +53,29 @@ def test_a_foot_that_bounces_within_its_stance_takes_no_extra_step():
     assert len(gait._cycles(bouncing, meta, "r")) == len(r) - 1
 
 
+def test_a_swinging_foot_that_scuffs_behind_the_stance_foot_takes_no_step():
+    rec, meta = _walk(speed=1.2, step_time=0.55)
+    t, grf = rec["t"], rec["grf"].copy()
+    fwd = np.array(meta["forward"])
+    # heels: the stance foot's planted, the swinging one moving from 0.3 m behind to 0.3 m ahead
+    feet = np.zeros((len(t), 2, 3))
+    for k in (0, 1):
+        s0 = 0.3 + k * 0.55
+        phase = ((t - s0) % 1.1) / 1.1                          # 0 at this foot's strike
+        swing = np.clip((phase - 0.59) / 0.41, 0.0, 1.0)        # off the ground from 59 % on
+        x = np.where(phase < 0.59, 0.3 - phase / 0.59 * 0.6, -0.3 + swing * 0.6)   # relative to the pelvis
+        feet[:, k] = rec["root_pos"] + x[:, None] * fwd
+    scuffed = grf.copy()
+    for s0 in np.arange(0.3, t[-1], 1.1):                        # the right foot touches 0.1 s after lift-off
+        scuffed[(t >= s0 + 0.75) & (t < s0 + 0.85), 0, 2] = 300.0
+    plain = gait.gait_summary(dict(rec, foot_pos=feet), meta)
+    g = gait.gait_summary(dict(rec, grf=scuffed, foot_pos=feet), meta)
+    assert g["cadence_steps_per_min"] == pytest.approx(plain["cadence_steps_per_min"], rel=1e-9)
+    assert g["cadence_steps_per_min"] == pytest.approx(60 / 0.55, rel=0.02)
+    without_heels = gait.gait_summary(dict(rec, grf=scuffed), meta)     # a scuff counts without them
+    assert without_heels["cadence_steps_per_min"] > 1.2 * g["cadence_steps_per_min"]
+
+
 def test_two_humps_counted():
     rec, meta = _walk()
     g = gait.gait_summary(rec, meta)

@@ -41,9 +41,23 @@ def alternating(strikes_r: np.ndarray, strikes_l: np.ndarray) -> tuple[np.ndarra
     return np.asarray(kept[0], int), np.asarray(kept[1], int)
 
 
+def landing_ahead(record, meta, strikes: np.ndarray, k: int) -> np.ndarray:
+    """Of foot ``k``'s strikes, those where its heel lands ahead of the other foot's along
+    meta["forward"]: a swinging foot that scuffs the ground behind the stance foot is not a step.
+    All of them where the record has no heel positions."""
+    if "foot_pos" not in record or not len(strikes):
+        return strikes
+    x = np.asarray(record["foot_pos"], float)
+    fwd = np.asarray(meta.get("forward", (1.0, 0.0, 0.0)), float)
+    fwd = fwd / max(1e-12, float(np.linalg.norm(fwd)))
+    ahead = (x[strikes, k] - x[strikes, 1 - k]) @ fwd
+    return strikes[~(ahead <= 0.0)]            # NaN (no heel) keeps the strike
+
+
 def _steps(record, meta) -> tuple[np.ndarray, np.ndarray]:
-    """Each foot's strikes that are steps (:func:`alternating`)."""
-    return alternating(_strikes(record, meta, 0), _strikes(record, meta, 1))
+    """Each foot's strikes that are steps: landing ahead of the other foot (:func:`landing_ahead`),
+    and alternating (:func:`alternating`)."""
+    return alternating(*(landing_ahead(record, meta, _strikes(record, meta, k), k) for k in (0, 1)))
 
 
 def _cycles(record, meta, side: str) -> list[tuple[int, int]]:
@@ -120,7 +134,7 @@ def gait_summary(record: Mapping[str, Any], meta: Mapping[str, Any], warmup: flo
         out["speed_m_s"] = metabolics.forward_speed(rec, meta)
     t = np.asarray(rec["t"], float)
     strikes = [_strikes(rec, meta, k) for k in (0, 1)]
-    steps = alternating(*strikes)
+    steps = _steps(rec, meta)
     times = np.sort(np.concatenate([t[s] for s in steps])) if len(t) else np.zeros(0)
     if len(times) >= 2:
         step_time = float(np.median(np.diff(times)))

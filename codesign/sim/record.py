@@ -30,6 +30,8 @@ RECORD = {
     "head_pos": ("(T, 3)", "m", "head position (torso, else pelvis, without a head)", "always"),
     "limit_torque": ("(T, J)", "N m", "torque of each joint's range limit (>= 0)", "always"),
     "grf": ("(T, 2, 3)", "N", "ground reaction force on each foot [right, left]", "always"),
+    "foot_pos": ("(T, 2, 3)", "m", "each foot's heel (calcaneus origin) [right, left]; NaN without one",
+                 "always"),
     "joint_load": ("(T, K, 6)", "N, N m", "intersegmental force and moment about the joint anchor", "always"),
     "joint_contact_load": ("(T, K, 6)", "N, N m", "the same with the muscle forces crossing the joint "
                            "(a joint contact estimate)", "always"),

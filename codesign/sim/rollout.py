@@ -80,10 +80,12 @@ class Recorder:
         self.muscles = ctx.human_actuators
         self.act_adr = m.actuator_actadr[self.muscles]
         self.feet = {}
+        self.heels = np.full(2, -1, int)       # each foot's calcaneus body (-1: none)
         for k, side in enumerate("rl"):
             seg = h.segment_map.get(f"calcn_{side}")
             if seg is None:
                 continue
+            self.heels[k] = m.body(seg).id
             self.feet[k] = subtree_bodies(m, m.body(seg).id)
         def sided(joints):   # (label, joint id, child body) of each joint the human has, r then l
             return [(f"{name}_{side}", j, m.jnt_bodyid[j]) for side in "rl" for name, canonical in joints.items()
@@ -149,6 +151,7 @@ class Recorder:
         if comp.interface is not None:
             put("strap_tension", comp.interface.tensions(m, data))
         put("grf", self._grf(m, data))
+        put("foot_pos", np.where(self.heels[:, None] >= 0, data.xpos[np.maximum(self.heels, 0)], np.nan))
         interseg, contact = self._joint_loads(m, data)
         n_low = len(self.loads)
         put("joint_load", interseg[:n_low])
