@@ -76,6 +76,30 @@ def test_a_swinging_foot_that_scuffs_behind_the_stance_foot_takes_no_step():
     assert without_heels["cadence_steps_per_min"] > 1.2 * g["cadence_steps_per_min"]
 
 
+def test_cycle_rms_sees_the_gait_shape_whatever_the_cadence():
+    """A walker with the reference's joint curves at another stride time: zero cycle RMS, though
+    the time-locked RMS (w_track's) is large; a different curve shape is seen by both."""
+    from codesign_objectives.gait import sagittal_rms
+    rec, meta = _walk(step_time=0.55)                      # strides of 1.1 s, right strikes at 0.3 + 1.1 k
+    t = rec["t"]
+    joints = [f"{j}_{s}" for j in gait.SAGITTAL for s in "rl"]
+
+    def shape(x, k):
+        return (0.3 + 0.1 * k) * np.sin(2 * np.pi * x) + 0.1 * np.cos(4 * np.pi * x)
+    ref_period = 0.9
+    ref_q = np.stack([shape(t / ref_period + (0.5 if s == "l" else 0.0), k)
+                      for k, _ in enumerate(gait.SAGITTAL) for s in "rl"], axis=1)
+    sim_q = np.stack([shape((t - (0.3 if s == "r" else 0.85)) / 1.1, k)
+                      for k, _ in enumerate(gait.SAGITTAL) for s in "rl"], axis=1)
+    meta = dict(meta, human_joints=joints, period=ref_period, ref_phase=0.0)
+    same = dict(rec, human_q=sim_q, ref_q=ref_q)
+    assert gait.cycle_rms(same, meta) < 0.04                 # binning and strike detection: ~1 deg
+    assert sagittal_rms(same, meta) > 0.1
+    other = dict(same, human_q=sim_q + 0.2 * np.sin(2 * np.pi * 3 * t)[:, None])
+    assert gait.cycle_rms(other, meta) > 0.1
+    assert np.isnan(gait.cycle_rms(dict(same, grf=np.zeros_like(rec["grf"])), meta))   # no cycle
+
+
 def test_two_humps_counted():
     rec, meta = _walk()
     g = gait.gait_summary(rec, meta)
@@ -110,6 +134,12 @@ def test_gait_objective_terms_and_total(monkeypatch):
     total = obj.total(terms)
     assert total == pytest.approx(3.0 + 10 * 1.0 + 10 * 0.3 + 0.5 * max(0, terms["head_acc"] - 1.0))
     assert obj.penalty(0.9) > total and obj.penalty(0.1) > obj.penalty(0.9)
+    # the cycle curriculum term: w_cycle x the cycle RMS, 1 rad where no cycle was measured
+    cyc = Gait(speed_band=(1.1, 1.4), w_speed=10, w_limit=10, w_head=0.5, head_free=1.0, w_cycle=50)
+    assert cyc.total({**terms, "cycle_rms": 0.2}) == pytest.approx(total + 50 * 0.2)
+    assert cyc.total({**terms, "cycle_rms": float("nan")}) == pytest.approx(total + 50 * 1.0)
+    assert cyc.failure_total({**terms, "cycle_rms": 0.2}, 0.5) == pytest.approx(
+        obj.failure_total(terms, 0.5) + 50 * 0.2)
 
 
 def test_limit_torque_carries_a_torque_that_pushes_a_joint_into_its_limit():

@@ -120,6 +120,34 @@ def cycle_profiles(record, meta, side: str = "r") -> dict[str, dict[str, np.ndar
     return out
 
 
+def cycle_rms(record: Mapping[str, Any], meta: Mapping[str, Any]) -> float:
+    """RMS (rad) of the sagittal hip, knee and ankle angles of each leg over each of its complete
+    gait cycles (from its own heel strike) against the reference's right-leg angles binned by the
+    reference's phase (0 = right heel strike): the gait's shape, whatever its cadence and phase.
+    NaN without a reference or a complete cycle."""
+    if "ref_q" not in record or "human_q" not in record or not meta.get("period") or not len(record["t"]):
+        return float("nan")
+    joints = list(meta["human_joints"])
+    phase = metrics.reference_phase(record, meta)
+    b = np.minimum((phase * 101).astype(int), 100)
+    cycles = {side: _cycles(record, meta, side) for side in "rl"}
+    sq = []
+    for j in SAGITTAL:
+        if f"{j}_r" not in joints:
+            continue
+        r = np.asarray(record["ref_q"])[:, joints.index(f"{j}_r")]
+        ref = np.array([np.nanmean(r[b == n]) if np.any(b == n) else np.nan for n in range(101)])
+        for side in "rl":
+            if f"{j}_{side}" in joints and cycles[side]:
+                sim = metrics.normalize_to_cycle(np.asarray(record["human_q"])[:, joints.index(f"{j}_{side}")],
+                                                 cycles[side])
+                sq.append(((sim - ref[None, :]) ** 2).ravel())
+    if not sq:
+        return float("nan")
+    e = np.concatenate(sq)
+    return float(np.sqrt(np.nanmean(e))) if np.isfinite(e).any() else float("nan")
+
+
 def gait_summary(record: Mapping[str, Any], meta: Mapping[str, Any], warmup: float = 0.0) -> dict[str, Any]:
     """Headline gait numbers after ``warmup`` s (keys in the module docstring; NaN where a figure
     cannot be measured, e.g. fewer than two heel strikes)."""

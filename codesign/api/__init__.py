@@ -18,6 +18,7 @@ _EXPORTS = {
     # analysis of an episode record (the objectives' library) and the energy model
     "metrics": ("codesign.analysis.metrics", None),
     "metabolics": ("codesign.analysis.metabolics", None),
+    "gait_analysis": ("codesign.analysis.gait", None),
     "line_distance_angle": ("codesign.analysis.metrics", "line_distance_angle"),
     "start_time": ("codesign.runners.validate", "start_time"),
     # the episode record's schema (key -> shape, unit, meaning, when)

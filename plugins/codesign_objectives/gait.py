@@ -15,7 +15,12 @@
 ``w_track`` > 0 (default 0) adds ``w_track`` x the RMS (rad) of the sagittal hip, knee and ankle angles
 from the task's reference at the same time: a curriculum for the first stage of a fit from unfitted
 gains only (it rewards the reference's kinematics); a fit that reports a gait must end with a stage
-at ``w_track`` 0 (docs/reflex-human.md).
+at ``w_track`` 0 (docs/reflex-human.md).  ``w_cycle`` > 0 (default 0) adds ``w_cycle`` x the same RMS
+over each leg's own gait cycles against the reference's cycle (``gait.cycle_rms``: the gait's shape,
+whatever its cadence; a walker whose cadence differs from the reference's drifts out of phase with
+it within a few strides, and the time-locked RMS then measures the phase, not the gait), as
+MyoAssist's reflex fits compare strides with a reference stride; a curriculum term as ``w_track`` is:
+without a complete cycle it pays ``w_cycle`` x 1 rad.
 
 A fall ends the episode with a cost above any walking total (``penalty``), lowered by the time
 walked and by ``w_distance`` per metre walked forward before it (``failure_total``; over all the
@@ -34,7 +39,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from codesign.objectivekit import graded_penalty, term_value
-from codesign.api import metabolics, metrics
+from codesign.api import gait_analysis, metabolics, metrics
 from codesign.errors import CodesignError
 from codesign.interfaces import Objective
 
@@ -45,6 +50,7 @@ INFO = {"CoT": ("net metabolic cost of transport", "J/(kg m)"),
         "head_acc": ("head acceleration RMS", "m/s^2")}
 DIAGNOSTICS = {"speed": ("mean forward speed", "m/s"), "C_metabolic": ("net metabolic rate", "W/kg"),
                "track_rms": ("sagittal angles from the reference, RMS", "rad"),
+               "cycle_rms": ("sagittal angles over the gait cycle from the reference's, RMS", "rad"),
                "distance_m": ("distance walked forward (over an evaluation's trials, in all)", "m")}
 #: the most distance a failed evaluation is credited with (m): keeps every failure above any walk
 #: (3000 - 10 x 100 = 2000, above standing still's 1210 and any walking total)
@@ -87,12 +93,13 @@ class Gait(Objective):
 
     def __init__(self, speed_band=(1.1, 1.4), w_speed: float = 10.0, w_limit: float = 10.0,
                  w_head: float = 0.5, head_free: float = 1.0, min_speed: float = 0.3, w_distance: float = 10.0,
-                 w_track: float = 0.0, fall_pays: str = "posture", cap_credit: bool = True,
+                 w_track: float = 0.0, w_cycle: float = 0.0, fall_pays: str = "posture", cap_credit: bool = True,
                  metabolic_model: str = "umberger2010", warmup: float = 0.0):
         try:
             lo, hi = (float(v) for v in speed_band)
             self.w = {k: float(v) for k, v in (("speed", w_speed), ("limit", w_limit), ("head", w_head),
-                                               ("distance", w_distance), ("track", w_track))}
+                                               ("distance", w_distance), ("track", w_track),
+                                                               ("cycle", w_cycle))}
             self.head_free, self.min_speed, self.warmup = float(head_free), float(min_speed), float(warmup)
         except (TypeError, ValueError):
             raise CodesignError("gait objective: speed_band is two numbers; the weights, head_free, "
@@ -124,7 +131,8 @@ class Gait(Objective):
                if "limit_torque" in record and len(record["limit_torque"]) else float("nan"))
         return {"CoT": net / max(speed, self.min_speed) if math.isfinite(speed) else float("nan"),
                 "speed_violation": viol, "limit_torque": lim, "head_acc": head_acceleration_rms(record),
-                "speed": speed, "C_metabolic": net, "distance_m": distance, "track_rms": sagittal_rms(record, meta)}
+                "speed": speed, "C_metabolic": net, "distance_m": distance, "track_rms": sagittal_rms(record, meta),
+                "cycle_rms": gait_analysis.cycle_rms(record, meta) if self.w["cycle"] else float("nan")}
 
     def total(self, terms, baseline=None) -> float:
         t = {k: float(terms.get(k, float("nan"))) for k in TERMS}
@@ -168,13 +176,15 @@ class Gait(Objective):
         return out
 
     def _track(self, terms) -> float:
-        if not self.w["track"]:
-            return 0.0
-        try:
-            r = float(terms.get("track_rms", float("nan")))
-        except (TypeError, ValueError):
-            return 0.0
-        return self.w["track"] * r if math.isfinite(r) else self.w["track"] * 1.0
+        """The curriculum terms: ``w_track`` x the time-locked RMS, ``w_cycle`` x the cycle RMS (1 rad
+        where either is not measured)."""
+        out = 0.0
+        for w, key in ((self.w["track"], "track_rms"), (self.w["cycle"], "cycle_rms")):
+            if not w:
+                continue
+            r = term_value(terms.get(key))
+            out += w * r if math.isfinite(r) else w * 1.0
+        return out
 
     def term_info(self):
         return dict(INFO)
