@@ -100,6 +100,47 @@ def _stance_after_unloading(setup, unloaded_ticks, **params):
     return np.array(out), ctrl._tick_dt
 
 
+def test_compiled_planar_aid_is_mujocos_rotation_arithmetic():
+    """The compiled planar aid's rotation error is mju_mat2Quat + mju_quat2Vel's (every branch of the
+    matrix-to-quaternion conversion, small and large angles), and its force and moment are the
+    aid's formula (sideways spring-damper, roll and heading spring-damper, pitch removed)."""
+    from codesign_reflex import law
+    rng = np.random.default_rng(3)
+    out = np.zeros(3)
+    for k in range(200):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        angle = (1e-6, 0.3, 1.6, 2.5, 3.1)[k % 5] * rng.choice((-1, 1))
+        q = np.r_[np.cos(angle / 2), np.sin(angle / 2) * axis]
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, q)
+        q2, ref = np.zeros(4), np.zeros(3)
+        mujoco.mju_mat2Quat(q2, R)
+        mujoco.mju_quat2Vel(ref, q2, 1.0)
+        law.rotation_vector(R.reshape(3, 3), out)
+        assert np.allclose(out, ref, atol=1e-9), (angle, out, ref)
+    # the force and moment against the formula, on random states
+    for _ in range(20):
+        g, lat = 0.7, np.array([0.6, 0.8, 0.0])
+        p, vel, w_local = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+        Rs = []
+        for _r in range(3):
+            qq = rng.normal(size=4)
+            M = np.zeros(9)
+            mujoco.mju_quat2Mat(M, qq / np.linalg.norm(qq))
+            Rs.append(M.reshape(3, 3))
+        R, R0, Rroot = Rs
+        xfrc, aid, err = np.zeros(6), np.zeros(6), np.zeros(3)
+        law.planar_aid(xfrc, aid, g, p, vel, lat, 0.2, R, R0, Rroot, w_local, err)
+        q2, e = np.zeros(4), np.zeros(3)
+        mujoco.mju_mat2Quat(q2, (R @ R0.T).ravel())
+        mujoco.mju_quat2Vel(e, q2, 1.0)
+        tau = -g * (400.0 * e + 40.0 * (Rroot @ w_local))
+        tau -= (tau @ lat) * lat
+        f = -g * (2000.0 * (p @ lat - 0.2) + 300.0 * (vel @ lat))
+        assert np.allclose(xfrc, np.r_[f * lat, tau], atol=1e-9) and np.allclose(aid, xfrc, atol=0)
+
+
 def test_lift_off_waits_lift_ms_of_unloading(setup):
     """lift_ms 0 (the starting value): one unloaded tick ends the stance (a bounce flips the leg to
     swing); with lift_ms the stance holds through shorter unloadings and ends after longer ones."""

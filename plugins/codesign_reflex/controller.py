@@ -285,6 +285,7 @@ class ReflexController(Controller):
             mujoco.mj_kinematics(m, data)
             self._lat0 = float(data.xpos[self._pelvis] @ self._lat)
             self._R0 = data.xmat[self._pelvis].reshape(3, 3).copy()
+            self._err3 = np.zeros(3)
         # the initial state's muscle activations: what the reflexes ask for in it (an episode that
         # starts mid-stride with every activation at zero drops the stance leg for ~40 ms)
         self(ctx, data, t0)
@@ -381,22 +382,11 @@ class ReflexController(Controller):
         and heading 400 N m/rad and 40 N m s/rad), scaled by ``fit_planar`` and reported by
         ``aid()``. It takes the frontal balance off the fit, so that a fit can find the sagittal
         gait first; a study never runs with it."""
-        g = self.fit_planar
-        p = data.xpos[self._pelvis]
-        vel = data.qvel[self._root_dof:self._root_dof + 3]
-        f = -g * (2000.0 * (float(p @ self._lat) - self._lat0) + 300.0 * float(vel @ self._lat))
-        R = data.xmat[self._pelvis].reshape(3, 3)
-        q = np.zeros(4)
-        mujoco.mju_mat2Quat(q, (R @ self._R0.T).ravel())
-        err = np.zeros(3)
-        mujoco.mju_quat2Vel(err, q, 1.0)                     # rotation from the start, world frame
-        w = data.xmat[self._root_body].reshape(3, 3) @ data.qvel[self._root_dof + 3:self._root_dof + 6]
-        tau = -g * (400.0 * err + 40.0 * w)
-        tau -= float(tau @ self._lat) * self._lat           # pitch is left free
-        data.xfrc_applied[self._pelvis, :3] += f * self._lat
-        data.xfrc_applied[self._pelvis, 3:] += tau
-        self._aid[:3] = f * self._lat
-        self._aid[3:] += tau
+        d0 = self._root_dof
+        LAW.planar_aid(data.xfrc_applied[self._pelvis], self._aid, self.fit_planar, data.xpos[self._pelvis],
+                       data.qvel[d0:d0 + 3], self._lat, self._lat0, data.xmat[self._pelvis].reshape(3, 3),
+                       self._R0, data.xmat[self._root_body].reshape(3, 3), data.qvel[d0 + 3:d0 + 6],
+                       self._err3)
 
     def __call__(self, ctx, data, t: float) -> None:
         if self.fit_aid_nm > 0 or self.fit_planar > 0:

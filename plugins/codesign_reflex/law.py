@@ -411,3 +411,60 @@ def tick(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates,
     L = buf[max(n - ll, 0) % nbuf]
     _rate(buf, n - ll, nbuf, 22, tick_dt, rates[4])     # subtalar rates
     excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, rates[3], p, w_sub, L, rates[4])
+
+
+@njit(cache=True)
+def rotation_vector(R, out):
+    """The rotation vector (axis x angle, rad) of the rotation matrix ``R`` (3 x 3) into ``out``:
+    MuJoCo's ``mju_mat2Quat`` then ``mju_quat2Vel`` with dt 1, written out so the planar aid runs
+    compiled."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0.0:
+        w = 0.5 * math.sqrt(1.0 + tr)
+        x, y, z = 0.25 * (R[2, 1] - R[1, 2]) / w, 0.25 * (R[0, 2] - R[2, 0]) / w, 0.25 * (R[1, 0] - R[0, 1]) / w
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        x = 0.5 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        w, y, z = 0.25 * (R[2, 1] - R[1, 2]) / x, 0.25 * (R[0, 1] + R[1, 0]) / x, 0.25 * (R[0, 2] + R[2, 0]) / x
+    elif R[1, 1] > R[2, 2]:
+        y = 0.5 * math.sqrt(1.0 - R[0, 0] + R[1, 1] - R[2, 2])
+        w, x, z = 0.25 * (R[0, 2] - R[2, 0]) / y, 0.25 * (R[0, 1] + R[1, 0]) / y, 0.25 * (R[1, 2] + R[2, 1]) / y
+    else:
+        z = 0.5 * math.sqrt(1.0 - R[0, 0] - R[1, 1] + R[2, 2])
+        w, x, y = 0.25 * (R[1, 0] - R[0, 1]) / z, 0.25 * (R[0, 2] + R[2, 0]) / z, 0.25 * (R[1, 2] + R[2, 1]) / z
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    s = math.sqrt(x * x + y * y + z * z)
+    if s < 1e-15:
+        out[0] = out[1] = out[2] = 0.0
+        return
+    angle = 2.0 * math.atan2(s, w)
+    if angle > math.pi:
+        angle -= 2.0 * math.pi
+    out[0], out[1], out[2] = x / s * angle, y / s * angle, z / s * angle
+
+
+@njit(cache=True)
+def planar_aid(xfrc, aid, g, p, vel, lat, lat0, R, R0, R_root, w_local, err):
+    """The planar fitting aid (controller ``fit_planar``): a sideways spring-damper on the pelvis
+    (2,000 N/m, 300 N s/m) and a roll and heading spring-damper (400 N m/rad, 40 N m s/rad, pitch
+    left free) towards the start's plane, scaled by ``g``; added to ``xfrc`` (the pelvis' row of
+    ``xfrc_applied``) and to ``aid`` (force, moment). ``err``: scratch (3)."""
+    f = -g * (2000.0 * (p[0] * lat[0] + p[1] * lat[1] + p[2] * lat[2] - lat0)
+              + 300.0 * (vel[0] * lat[0] + vel[1] * lat[1] + vel[2] * lat[2]))
+    Rrel = R @ R0.T
+    rotation_vector(Rrel, err)
+    w = R_root @ w_local
+    tau0 = -g * (400.0 * err[0] + 40.0 * w[0])
+    tau1 = -g * (400.0 * err[1] + 40.0 * w[1])
+    tau2 = -g * (400.0 * err[2] + 40.0 * w[2])
+    along = tau0 * lat[0] + tau1 * lat[1] + tau2 * lat[2]
+    tau0, tau1, tau2 = tau0 - along * lat[0], tau1 - along * lat[1], tau2 - along * lat[2]
+    for i in range(3):
+        xfrc[i] += f * lat[i]
+        aid[i] = f * lat[i]
+    xfrc[3] += tau0
+    xfrc[4] += tau1
+    xfrc[5] += tau2
+    aid[3] += tau0
+    aid[4] += tau1
+    aid[5] += tau2
