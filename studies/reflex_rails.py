@@ -1,0 +1,206 @@
+"""The reflex legs with the pelvis on rails: can the leg circuits produce people's joint angles when
+the balance is taken off them entirely?
+
+Every physics step a stiff spring-damper on the pelvis (position 20,000 N/m and 2,000 N s/m,
+orientation 2,000 N m/rad and 200 N m s/rad, in the world frame) pulls it along the reference
+gait's own pelvis trajectory (the walk task's variant, from its start), so the body cannot fall and
+its forward speed, height and orientation are people's; only the legs are left to the reflexes.
+Reported per walk: the sagittal hip, knee and ankle angles over each leg's gait cycles against the
+reference's (``gait.cycle_rms``, rad), how much of the body weight the rails carry (RMS of their
+vertical force over body weight: a leg that carries the body leaves them little), and the cadence.
+
+``fit`` searches the leg circuits' parameters (``--free``, default every one but the initial state)
+by CMA-ES (nevergrad) on ``cycle_rms + w_rails x rails_bw`` over ``--trials`` walks of ``--seconds``:
+with no falls the search sees the legs' kinematics directly, not through survival. A low cost means
+the circuits can walk people's angles while carrying the body; a high one that no setting of them
+does, balance aside.
+
+    python studies/reflex_rails.py walk --params FILE [--set JSON] [--trials 2] [--seconds 4]
+    python studies/reflex_rails.py fit --params FILE --budget 600 --out FILE [--trials 2] [--seconds 3]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import warnings
+
+import mujoco
+import numpy as np
+
+warnings.filterwarnings("ignore")
+from codesign.analysis import gait  # noqa: E402
+from codesign.errors import CodesignError  # noqa: E402
+from codesign.sim.rollout import Recorder  # noqa: E402
+from codesign.sim.setup import Setup, SetupSpec  # noqa: E402
+from codesign.sim.stepper import Stepper  # noqa: E402
+from codesign_reflex import law  # noqa: E402
+from codesign_reflex import params as P  # noqa: E402
+from reflexkit import bounded_cma, parse_changes, run_main  # noqa: E402
+
+K_POS, D_POS, K_ROT, D_ROT = 20000.0, 2000.0, 2000.0, 200.0
+RECORD_EVERY = 10
+
+
+class Rails:
+    """A before-step hook: the spring-damper pulling the pelvis along ``targets`` ((position,
+    rotation matrix) per physics step; velocities by finite differences)."""
+
+    def __init__(self, m, pelvis: int, targets, dt: float):
+        self.m, self.pelvis, self.dt = m, pelvis, dt
+        self.p = np.array([p for p, _ in targets])
+        self.R = np.array([R for _, R in targets])
+        self.k = 0
+        self.force, self.error = [], []
+        self._err = np.zeros(3)
+
+    def __call__(self, ctx, data, t: float) -> None:
+        k = min(self.k, len(self.p) - 2)
+        self.k += 1
+        v_ref = (self.p[k + 1] - self.p[k]) / self.dt
+        dR = self.R[k + 1] @ self.R[k].T
+        law.rotation_vector(dR, self._err)
+        w_ref = self._err / self.dt
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(self.m, data, mujoco.mjtObj.mjOBJ_BODY, self.pelvis, vel, 0)   # world frame
+        f = K_POS * (self.p[k] - data.xpos[self.pelvis]) + D_POS * (v_ref - vel[3:])
+        law.rotation_vector(self.R[k] @ data.xmat[self.pelvis].reshape(3, 3).T, self._err)
+        tau = K_ROT * self._err + D_ROT * (w_ref - vel[:3])
+        data.xfrc_applied[self.pelvis, :3] += f
+        data.xfrc_applied[self.pelvis, 3:] += tau
+        self.force.append(f[2])
+        self.error.append(float(np.linalg.norm(self.p[k] - data.xpos[self.pelvis])))
+
+
+def _targets(s, i: int, n: int, offset: np.ndarray):
+    """The reference variant ``i``'s pelvis (position + ``offset``, rotation) at each physics step."""
+    m = s.comp.model
+    scratch = mujoco.MjData(m)
+    ref, h = s.references[i], s.comp.human
+    pelvis = m.body(h.segment_map["pelvis"]).id
+    out = []
+    for k in range(n + 2):
+        h.set_pose(m, scratch, ref.pose(k * m.opt.timestep))
+        mujoco.mj_kinematics(m, scratch)
+        out.append((scratch.xpos[pelvis] + offset, scratch.xmat[pelvis].reshape(3, 3).copy()))
+    return out
+
+
+def _setup(params, trials: int):
+    return Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
+                           human_controller_options={"params": params}, task_options={"trials": trials}))
+
+
+def walk(s, i: int, seconds: float, lift: float = 0.0, limp: bool = False) -> dict:
+    """One walk on rails from variant ``i``'s start: cycle RMS (rad), rails' vertical force RMS and
+    mean (BW), cadence, and the right leg's median stance ankle and knee (deg). ``lift`` (m) raises
+    the rails (and the body) off the ground; ``limp``: no controller, every muscle unexcited (the
+    physics check: hanging limp in the air, the rails carry the body's weight)."""
+    m, ctx, c = s.comp.model, s.comp.ctx, s.human_ctrl
+    d = mujoco.MjData(m)
+    s.use_reference(i)
+    ref = s.comp.reference
+    s.comp.reset(d, ref.pose(0.0))
+    c.reset(ctx, d, 0.0)
+    if lift:
+        d.qpos[m.jnt_qposadr[m.joint(ctx.human.root_joint).id] + 2] += lift
+        mujoco.mj_forward(m, d)
+    if limp:
+        d.act[:] = 0.0
+        d.ctrl[:] = 0.0
+    pelvis = m.body(ctx.human.segment_map["pelvis"]).id
+    scratch = mujoco.MjData(m)
+    ctx.human.set_pose(m, scratch, ref.pose(0.0))
+    mujoco.mj_kinematics(m, scratch)
+    n = int(round(seconds / m.opt.timestep))
+    rails = Rails(m, pelvis, _targets(s, i, n, d.xpos[pelvis] - scratch.xpos[pelvis]), m.opt.timestep)
+    stepper = Stepper(s.comp, [rails] if limp else [rails, c])
+    rec = Recorder(s.comp, c, None)
+    rec.capture(d, 0.0, ref.pose(0.0))
+    for step in range(1, n + 1):
+        if stepper.step(d, (step - 1) * m.opt.timestep):
+            break
+        if step % RECORD_EVERY == 0:
+            rec.capture(d, step * m.opt.timestep, ref.pose(step * m.opt.timestep))
+    record, meta = rec.arrays(), rec.meta()
+    meta.update(period=ref.period, ref_phase=float(ref.phase), duration_s=d.time)
+    bw = float(meta["body_weight_n"])
+    summary = gait.gait_summary(record, meta, warmup=min(1.0, 0.25 * seconds))
+    stance = np.asarray(record.get("human_stance_r", np.zeros(len(record["t"])))) == 1.0
+    joints = list(meta["human_joints"])
+    q = np.degrees(np.asarray(record["human_q"]))
+    out = {"trial": i, "cycle_rms_rad": round(gait.cycle_rms(record, meta), 4),
+           "rails_bw": round(float(np.sqrt(np.mean(np.square(rails.force)))) / bw, 3),
+           "rails_mean_up_bw": round(float(np.mean(rails.force)) / bw, 3),
+           "pelvis_error_rms_m": round(float(np.sqrt(np.mean(np.square(rails.error)))), 4),
+           "cadence_per_min": round(float(summary.get("cadence_steps_per_min", float("nan"))), 1)}
+    if stance.any():
+        for j in ("knee_angle_r", "ankle_angle_r"):
+            out[f"{j}/stance_median_deg"] = round(float(np.median(q[stance, joints.index(j)])), 1)
+    return out
+
+
+def cost(rows, w_rails: float) -> float:
+    vals = [r["cycle_rms_rad"] + w_rails * r["rails_bw"] for r in rows]
+    return float(np.mean([v if np.isfinite(v) else 2.0 + w_rails * r["rails_bw"] for v, r in zip(vals, rows)]))
+
+
+def fit(params, free, budget: int, trials: int, seconds: float, w_rails: float, step: float, out: str) -> dict:
+    s = _setup(params, trials)
+    base = dict(s.human_ctrl.p)
+    opt, decode = bounded_cma(free, base, budget, step, popsize=16)
+    best, t0 = (float("inf"), None, None), time.time()
+    for k in range(budget):
+        cand = opt.ask()
+        values = decode(cand)
+        s.human_ctrl.set_parameters({n: values[n] for n in free})
+        rows = [walk(s, i, seconds) for i in range(trials)]
+        c = cost(rows, w_rails)
+        opt.tell(cand, c)
+        if c < best[0]:
+            best = (c, values, rows)
+            P.save(out, values, {"study": "reflex_rails fit", "evaluation": k, "cost": c, "rows": rows})
+        if k % 20 == 0:
+            print(json.dumps({"evaluation": k, "best_cost": round(best[0], 4), "best_rows": best[2],
+                              "elapsed_s": round(time.time() - t0)}), flush=True)
+    return {"cost": best[0], "rows": best[2]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="what", required=True)
+    w = sub.add_parser("walk")
+    w.add_argument("--params", required=True)
+    w.add_argument("--set", default="{}")
+    w.add_argument("--trials", type=int, default=2)
+    w.add_argument("--seconds", type=float, default=4.0)
+    f = sub.add_parser("fit")
+    f.add_argument("--params", required=True)
+    f.add_argument("--free", default=None, help="JSON list of parameter names (default: all but init_*)")
+    f.add_argument("--budget", type=int, default=600)
+    f.add_argument("--trials", type=int, default=2)
+    f.add_argument("--seconds", type=float, default=3.0)
+    f.add_argument("--w-rails", type=float, default=1.0, help="cost per BW of the rails' vertical force RMS")
+    f.add_argument("--step", type=float, default=0.05)
+    f.add_argument("--out", required=True)
+    a = ap.parse_args(argv)
+
+    def body():
+        if a.what == "walk":
+            if a.trials < 1 or a.seconds <= 0:
+                raise CodesignError("--trials must be >= 1 and --seconds > 0")
+            s = _setup(a.params, a.trials)
+            s.human_ctrl.set_parameters(parse_changes(a.set))
+            for i in range(a.trials):
+                print(json.dumps(walk(s, i, a.seconds)), flush=True)
+        else:
+            free = json.loads(a.free) if a.free else [n for n in P.NAMES if n not in P.INIT]
+            if not isinstance(free, list) or not set(free) <= set(P.NAMES):
+                raise CodesignError("--free: a JSON list of reflex parameter names")
+            print(json.dumps(fit(a.params, free, a.budget, a.trials, a.seconds, a.w_rails, a.step, a.out)))
+    return run_main(body)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
