@@ -580,6 +580,45 @@ def test_planar_fitting_aid_holds_the_sagittal_plane_and_is_reported(setup):
         ReflexController(params="start", fit_planar=2)
 
 
+def test_rails_fitting_aid_pulls_the_pelvis_along_the_reference_path_and_is_reported(setup):
+    """fit_rails > 0 (a fit's first stages only): a force and moment on the pelvis towards the
+    reference's own pelvis path from the start, reported by aid() exactly as applied; the pelvis
+    keeps to the path where the unfitted reflexes alone fall off it; the path repeats with the
+    cycle's stride."""
+    from codesign_reflex.controller import _rails_path
+    m = setup.comp.model
+    ctx = setup.comp.ctx
+    pel = m.body(setup.human.segment_map["pelvis"]).id
+    ref = setup.references[0]
+    path = _rails_path(m, setup.human, pel, ref)
+    p0, R0, _, _ = path.at(0.1)
+    p1, R1, v1, _ = path.at(0.1 + ref.period)
+    np.testing.assert_allclose(p1 - p0, path.stride, atol=1e-9)
+    np.testing.assert_allclose(R1, R0, atol=1e-6)
+    assert 0.8 < float(np.linalg.norm(path.stride[:2])) / ref.period < 1.6      # the reference's walking speed
+    off = {}
+    for g in (0.0, 1.0):
+        d = mujoco.MjData(m)
+        setup.comp.reset(d, ref.pose(0.0))
+        ctrl = ReflexController(params="start", fit_rails=g)
+        ctrl.reset(ctx, d, 0.0)
+        start = d.xpos[pel] - path.at(0.0)[0]
+        worst = 0.0
+        for step in range(750):
+            d.qfrc_applied[:] = 0.0
+            d.xfrc_applied[:] = 0.0
+            t = step * m.opt.timestep
+            ctrl(ctx, d, t)
+            np.testing.assert_allclose(ctrl.aid(), d.xfrc_applied[pel])
+            assert not np.any(d.qfrc_applied)
+            worst = max(worst, float(np.linalg.norm(d.xpos[pel] - (path.at(t)[0] + start))))
+            mujoco.mj_step(m, d)
+        off[g] = worst
+    assert off[1.0] < 0.1 and off[1.0] < 0.1 * off[0.0], off          # measured: 6 cm against 1.2 m
+    with pytest.raises(CodesignError, match="fit_rails"):
+        ReflexController(params="start", fit_rails=-1)
+
+
 @pytest.mark.slow
 def test_posture_reflex_holds_a_full_body_trunk_up():
     """myofullbody, the pelvis held in the air for 1 s: the stretch reflexes of the 336 muscles

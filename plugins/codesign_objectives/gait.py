@@ -20,7 +20,10 @@ over each leg's own gait cycles against the reference's cycle (``gait.cycle_rms`
 whatever its cadence; a walker whose cadence differs from the reference's drifts out of phase with
 it within a few strides, and the time-locked RMS then measures the phase, not the gait), as
 MyoAssist's reflex fits compare strides with a reference stride; a curriculum term as ``w_track`` is:
-without a complete cycle it pays ``w_cycle`` x 1 rad.
+without a complete cycle it pays ``w_cycle`` x 1 rad.  ``w_aid`` > 0 (default 0) adds ``w_aid`` x the
+help of a fitting aid (``aid_bw``: RMS of the human controller's aid force over body weight plus
+its moment's RMS over body weight x 1 m): under an aid that can carry the body (the reflex
+controller's ``fit_rails``) the cheapest legs would otherwise let it.
 
 A fall ends the episode with a cost above any walking total (``penalty``), lowered by the time
 walked and by ``w_distance`` per metre walked forward before it (``failure_total``; over all the
@@ -51,6 +54,7 @@ INFO = {"CoT": ("net metabolic cost of transport", "J/(kg m)"),
 DIAGNOSTICS = {"speed": ("mean forward speed", "m/s"), "C_metabolic": ("net metabolic rate", "W/kg"),
                "track_rms": ("sagittal angles from the reference, RMS", "rad"),
                "cycle_rms": ("sagittal angles over the gait cycle from the reference's, RMS", "rad"),
+               "aid_bw": ("a fitting aid's force and moment, RMS over body weight (x 1 m)", "1"),
                "distance_m": ("distance walked forward (over an evaluation's trials, in all)", "m")}
 #: the most distance a failed evaluation is credited with (m): keeps every failure above any walk
 #: (3000 - 10 x 100 = 2000, above standing still's 1210 and any walking total)
@@ -70,6 +74,17 @@ def head_acceleration_rms(record: Mapping[str, Any]) -> float:
     dt = float(np.median(np.diff(t)))
     acc = (x[2:] - 2 * x[1:-1] + x[:-2]) / dt ** 2
     return float(np.sqrt(np.mean(np.sum(acc ** 2, axis=1))))
+
+
+def aid_rms_bw(record: Mapping[str, Any], meta: Mapping[str, Any]) -> float:
+    """RMS of the aid's force magnitude over body weight plus RMS of its moment's over body weight x
+    1 m (record ``aid``); NaN without it."""
+    bw = float(meta.get("body_weight_n") or 0.0)
+    if "aid" not in record or not len(record["aid"]) or bw <= 0:
+        return float("nan")
+    a = np.asarray(record["aid"], float)
+    return float(np.sqrt(np.mean(np.sum(a[:, :3] ** 2, axis=1))) / bw
+                 + np.sqrt(np.mean(np.sum(a[:, 3:] ** 2, axis=1))) / bw)
 
 
 def sagittal_rms(record: Mapping[str, Any], meta: Mapping[str, Any]) -> float:
@@ -93,13 +108,13 @@ class Gait(Objective):
 
     def __init__(self, speed_band=(1.1, 1.4), w_speed: float = 10.0, w_limit: float = 10.0,
                  w_head: float = 0.5, head_free: float = 1.0, min_speed: float = 0.3, w_distance: float = 10.0,
-                 w_track: float = 0.0, w_cycle: float = 0.0, fall_pays: str = "posture", cap_credit: bool = True,
+                 w_track: float = 0.0, w_cycle: float = 0.0, w_aid: float = 0.0, fall_pays: str = "posture", cap_credit: bool = True,
                  metabolic_model: str = "umberger2010", warmup: float = 0.0):
         try:
             lo, hi = (float(v) for v in speed_band)
             self.w = {k: float(v) for k, v in (("speed", w_speed), ("limit", w_limit), ("head", w_head),
                                                ("distance", w_distance), ("track", w_track),
-                                                               ("cycle", w_cycle))}
+                                                               ("cycle", w_cycle), ("aid", w_aid))}
             self.head_free, self.min_speed, self.warmup = float(head_free), float(min_speed), float(warmup)
         except (TypeError, ValueError):
             raise CodesignError("gait objective: speed_band is two numbers; the weights, head_free, "
@@ -132,7 +147,8 @@ class Gait(Objective):
         return {"CoT": net / max(speed, self.min_speed) if math.isfinite(speed) else float("nan"),
                 "speed_violation": viol, "limit_torque": lim, "head_acc": head_acceleration_rms(record),
                 "speed": speed, "C_metabolic": net, "distance_m": distance, "track_rms": sagittal_rms(record, meta),
-                "cycle_rms": gait_analysis.cycle_rms(record, meta) if self.w["cycle"] else float("nan")}
+                "cycle_rms": gait_analysis.cycle_rms(record, meta) if self.w["cycle"] else float("nan"),
+                "aid_bw": aid_rms_bw(record, meta)}
 
     def total(self, terms, baseline=None) -> float:
         t = {k: float(terms.get(k, float("nan"))) for k in TERMS}
@@ -177,9 +193,9 @@ class Gait(Objective):
 
     def _track(self, terms) -> float:
         """The curriculum terms: ``w_track`` x the time-locked RMS, ``w_cycle`` x the cycle RMS (1 rad
-        where either is not measured)."""
+        where either is not measured), ``w_aid`` x the aid's help (1 where not measured)."""
         out = 0.0
-        for w, key in ((self.w["track"], "track_rms"), (self.w["cycle"], "cycle_rms")):
+        for w, key in ((self.w["track"], "track_rms"), (self.w["cycle"], "cycle_rms"), (self.w["aid"], "aid_bw")):
             if not w:
                 continue
             r = term_value(terms.get(key))

@@ -28,11 +28,13 @@ default off), ``free`` (the parameters a fit searches, the others kept
 at their values; default all), ``period_ms``, ``delays_ms``, ``posture`` (the gains of
 the stretch reflexes that hold a full body's trunk and arms: ``POSTURE``), and ``fit_aid_nm``
 (default 0): a capped upright moment on the trunk for the first stages of a fit only, and
-``fit_planar`` (default 0): springs that hold the pelvis in its sagittal plane, for a fit's first
+``fit_planar`` (default 0): springs that hold the pelvis in its sagittal plane, and ``fit_rails``
+(default 0): springs that pull the pelvis along the reference's own pelvis path, for a fit's first
 stages only (docs/reflex-human.md); at 0 nothing but muscles act.
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import mujoco
@@ -83,17 +85,65 @@ def _aid_option(name: str, value, upper: float, unit: str) -> float:
     return x
 
 
+class _PelvisPath:
+    """One cycle of a reference's pelvis path (world position and rotation of the pelvis body on a
+    grid at the physics step), repeated with the cycle's displacement: the rails' targets."""
+
+    def __init__(self, ts, pos, mat, period: float):
+        self.ts, self.pos, self.mat, self.period = ts, pos, mat, period
+        self.stride = pos[-1] - pos[0]
+        self.h = float(ts[1] - ts[0])
+        self._err = np.zeros(3)
+
+    def at(self, t: float):
+        """(position, rotation, linear and angular velocity) of the path at reference time ``t``."""
+        u = t / self.period
+        c = math.floor(u)
+        x = (u - c) * (len(self.ts) - 1)
+        i = min(int(x), len(self.ts) - 2)
+        f = x - i
+        p = self.pos[i] * (1.0 - f) + self.pos[i + 1] * f + c * self.stride
+        v = (self.pos[i + 1] - self.pos[i]) / self.h
+        LAW.rotation_vector(self.mat[i + 1] @ self.mat[i].T, self._err)
+        return p, (self.mat[i] if f < 0.5 else self.mat[i + 1]), v, self._err / self.h
+
+
+_PATHS: dict = {}
+
+
+def _rails_path(m, human, pelvis: int, reference) -> _PelvisPath:
+    """The reference's pelvis path for this model, cached (a fit walks the same references again
+    and again)."""
+    key = (id(m), id(reference))
+    hit = _PATHS.get(key)
+    if hit is not None and hit[0] is m and hit[1] is reference:
+        return hit[2]
+    period = float(reference.period)
+    n = max(2, int(math.ceil(period / float(m.opt.timestep)))) + 1
+    ts = np.linspace(0.0, period, n)
+    scratch = mujoco.MjData(m)
+    pos, mat = np.zeros((n, 3)), np.zeros((n, 3, 3))
+    for k, t in enumerate(ts):
+        human.set_pose(m, scratch, reference.pose(float(t)))
+        mujoco.mj_kinematics(m, scratch)
+        pos[k] = scratch.xpos[pelvis]
+        mat[k] = scratch.xmat[pelvis].reshape(3, 3)
+    path = _PelvisPath(ts, pos, mat, period)
+    _PATHS[key] = (m, reference, path)
+    return path
+
+
 class ReflexController(Controller):
     role = "human"
     name = "reflex"
 
     def __init__(self, params=None, speed: float = 1.25, period_ms: float = 4.0,
                  delays_ms=(5.0, 10.0, 20.0), fit_aid_nm: float = 0.0, posture=None, free=None,
-                 start_at_speed: bool = False, fit_planar: float = 0.0, **unknown):
+                 start_at_speed: bool = False, fit_planar: float = 0.0, fit_rails: float = 0.0, **unknown):
         if unknown:
             raise CodesignError(f"reflex controller: unknown option(s) {', '.join(sorted(unknown))} "
-                                "(known: params, speed, period_ms, delays_ms, fit_aid_nm, fit_planar, posture, "
-                                "free, start_at_speed)")
+                                "(known: params, speed, period_ms, delays_ms, fit_aid_nm, fit_planar, fit_rails, "
+                                "posture, free, start_at_speed)")
         if not isinstance(start_at_speed, bool):
             raise CodesignError("reflex controller: start_at_speed must be true or false")
         #: start every episode with the pelvis moving at ``speed`` (the reference's own speed
@@ -120,6 +170,7 @@ class ReflexController(Controller):
                 raise CodesignError("reflex controller: posture values must be >= 0")
         self.fit_aid_nm = _aid_option("fit_aid_nm", fit_aid_nm, 100.0, " N m")
         self.fit_planar = _aid_option("fit_planar", fit_planar, 1.0, "")
+        self.fit_rails = _aid_option("fit_rails", fit_rails, 1.0, "")
         self._aid = np.zeros(6)
         try:
             self.speed = float(speed)
@@ -286,6 +337,14 @@ class ReflexController(Controller):
             self._lat0 = float(data.xpos[self._pelvis] @ self._lat)
             self._R0 = data.xmat[self._pelvis].reshape(3, 3).copy()
             self._err3 = np.zeros(3)
+        if self.fit_rails > 0:
+            if ctx.reference is None or not getattr(ctx.reference, "period", None):
+                raise CodesignError("reflex controller: fit_rails needs a task reference with a period")
+            mujoco.mj_kinematics(m, data)
+            self._path = _rails_path(m, h, self._pelvis, ctx.reference)
+            p0, _, _, _ = self._path.at(t0)
+            self._path_offset = data.xpos[self._pelvis] - p0      # the start is on the rails
+            self._err3r = np.zeros(3)
         # the initial state's muscle activations: what the reflexes ask for in it (an episode that
         # starts mid-stride with every activation at zero drops the stance leg for ~40 ms)
         self(ctx, data, t0)
@@ -388,13 +447,29 @@ class ReflexController(Controller):
                        self._R0, data.xmat[self._root_body].reshape(3, 3), data.qvel[d0 + 3:d0 + 6],
                        self._err3)
 
+    def _rails_aid(self, data, t: float) -> None:
+        """The rails fitting aid (``fit_rails`` > 0 only): springs and dampers pulling the pelvis
+        along the task reference's own pelvis path from where the episode started (position 20,000
+        N/m and 2,000 N s/m, orientation 2,000 N m/rad and 200 N m s/rad), scaled by ``fit_rails``
+        and reported by ``aid()``. It takes the balance and the pelvis' path off the fit, so that
+        the legs' circuits can be fitted to walk under a moving body first; a study never runs
+        with it."""
+        p_t, R_t, v_t, w_t = self._path.at(t)
+        d0 = self._root_dof
+        LAW.rails_aid(data.xfrc_applied[self._pelvis], self._aid, self.fit_rails, p_t + self._path_offset, R_t,
+                      v_t, w_t, data.xpos[self._pelvis], data.xmat[self._pelvis].reshape(3, 3),
+                      data.qvel[d0:d0 + 3], data.xmat[self._root_body].reshape(3, 3) @ data.qvel[d0 + 3:d0 + 6],
+                      self._err3r)
+
     def __call__(self, ctx, data, t: float) -> None:
-        if self.fit_aid_nm > 0 or self.fit_planar > 0:
+        if self.fit_aid_nm > 0 or self.fit_planar > 0 or self.fit_rails > 0:
             self._aid[:] = 0.0
         if self.fit_aid_nm > 0:
             self._upright_aid(data)
         if self.fit_planar > 0:
             self._planar_aid(data)
+        if self.fit_rails > 0:
+            self._rails_aid(data, t)
         k = self._k
         self._k += 1
         if k % self._every:

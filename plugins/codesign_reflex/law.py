@@ -468,3 +468,23 @@ def planar_aid(xfrc, aid, g, p, vel, lat, lat0, R, R0, R_root, w_local, err):
     aid[3] += tau0
     aid[4] += tau1
     aid[5] += tau2
+
+
+#: the rails fitting aid's gains: pelvis position (N/m, N s/m) and orientation (N m/rad, N m s/rad)
+RAILS_K, RAILS_D, RAILS_KR, RAILS_DR = 20000.0, 2000.0, 2000.0, 200.0
+
+
+@njit(cache=True)
+def rails_aid(xfrc, aid, g, p_t, R_t, v_t, w_t, p, R, v, w, err):
+    """The rails fitting aid (controller ``fit_rails``): a spring-damper pulling the pelvis (position
+    ``p``, rotation ``R``, linear and angular velocity ``v``, ``w``; world frame) to its target on
+    the reference's path (``p_t``, ``R_t``, ``v_t``, ``w_t``), scaled by ``g``; added to ``xfrc``
+    (the pelvis' row of ``xfrc_applied``) and to ``aid``. ``err``: scratch (3)."""
+    rotation_vector(R_t @ R.T, err)
+    for i in range(3):
+        f = g * (RAILS_K * (p_t[i] - p[i]) + RAILS_D * (v_t[i] - v[i]))
+        tau = g * (RAILS_KR * err[i] + RAILS_DR * (w_t[i] - w[i]))
+        xfrc[i] += f
+        xfrc[3 + i] += tau
+        aid[i] += f
+        aid[3 + i] += tau
