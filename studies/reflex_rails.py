@@ -135,6 +135,10 @@ def walk(s, i: int, seconds: float, lift: float = 0.0, limp: bool = False) -> di
            "rails_mean_up_bw": round(float(np.mean(rails.force)) / bw, 3),
            "pelvis_error_rms_m": round(float(np.sqrt(np.mean(np.square(rails.error)))), 4),
            "cadence_per_min": round(float(summary.get("cadence_steps_per_min", float("nan"))), 1)}
+    for j in gait.SAGITTAL:
+        if f"normative_rms_deg/{j}" in summary:
+            out[f"{j}/rms_deg"] = round(float(summary[f"normative_rms_deg/{j}"]), 1)
+            out[f"{j}/r"] = round(float(summary[f"normative_r/{j}"]), 2)
     if stance.any():
         for j in ("knee_angle_r", "ankle_angle_r"):
             out[f"{j}/stance_median_deg"] = round(float(np.median(q[stance, joints.index(j)])), 1)
