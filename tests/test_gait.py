@@ -140,12 +140,19 @@ def test_gait_objective_terms_and_total(monkeypatch):
     assert cyc.total({**terms, "cycle_rms": float("nan")}) == pytest.approx(total + 50 * 1.0)
     assert cyc.failure_total({**terms, "cycle_rms": 0.2}, 0.5) == pytest.approx(
         obj.failure_total(terms, 0.5) + 50 * 0.2)
-    # an aid's help: w_aid x (force RMS / BW + moment RMS / (BW 1 m)), measured from the record
-    from codesign_objectives.gait import aid_rms_bw
-    rec["aid"] = np.tile([0.0, 0.0, 70.0, 0.0, 35.0, 0.0], (len(rec["t"]), 1))
+    # an aid's RMS, and its help: w_aid x (|mean force| / BW + mean positive power / (BW 1 m/s))
+    from codesign_objectives.gait import aid_help, aid_rms_bw
+    T = len(rec["t"])
+    rec["aid"] = np.tile([0.0, 0.0, 70.0, 0.0, 35.0, 0.0], (T, 1))
     assert aid_rms_bw(rec, meta) == pytest.approx(70 / 700 + 35 / 700)
+    rec["root_vel"] = np.zeros((T, 6))
+    assert aid_help(rec, meta) == pytest.approx(70 / 700)                 # carries 10 % of the weight
+    sign = np.where(np.arange(T) % 2 == 0, 1.0, -1.0)[:, None]
+    rec["aid"] = sign * np.array([0.0, 140.0, 0.0, 0.0, 0.0, 0.0])        # corrections both ways
+    rec["root_vel"] = np.tile([0.0, -1.25, 0.0, 0.0, 0.0, 0.0], (T, 1))
+    assert aid_help(rec, meta) == pytest.approx(0.5 * 140 * 1.25 / 700)   # no mean force; the pushes' work
     helped = Gait(speed_band=(1.1, 1.4), w_speed=10, w_limit=10, w_head=0.5, head_free=1.0, w_aid=20)
-    assert helped.total({**terms, "aid_bw": 0.15}) == pytest.approx(total + 20 * 0.15)
+    assert helped.total({**terms, "aid_help": 0.15}) == pytest.approx(total + 20 * 0.15)
 
 
 def test_limit_torque_carries_a_torque_that_pushes_a_joint_into_its_limit():

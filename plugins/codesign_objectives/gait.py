@@ -21,9 +21,11 @@ whatever its cadence; a walker whose cadence differs from the reference's drifts
 it within a few strides, and the time-locked RMS then measures the phase, not the gait), as
 MyoAssist's reflex fits compare strides with a reference stride; a curriculum term as ``w_track`` is:
 without a complete cycle it pays ``w_cycle`` x 1 rad.  ``w_aid`` > 0 (default 0) adds ``w_aid`` x the
-help of a fitting aid (``aid_bw``: RMS of the human controller's aid force over body weight plus
-its moment's RMS over body weight x 1 m): under an aid that can carry the body (the reflex
-controller's ``fit_rails``) the cheapest legs would otherwise let it.
+help a fitting aid gives (``aid_help``: the magnitude of its mean force over body weight, the
+weight it carries and the propulsion it gives, plus its mean positive power on the pelvis over body
+weight x 1 m/s, the energy it puts in): under an aid that can carry and pull the body (the reflex
+controller's ``fit_rails``) the cheapest legs would otherwise let it, and an aid's RMS does not tell
+a correction from a carry (``aid_bw``, recorded: its force's and moment's RMS over body weight).
 
 A fall ends the episode with a cost above any walking total (``penalty``), lowered by the time
 walked and by ``w_distance`` per metre walked forward before it (``failure_total``; over all the
@@ -55,6 +57,8 @@ DIAGNOSTICS = {"speed": ("mean forward speed", "m/s"), "C_metabolic": ("net meta
                "track_rms": ("sagittal angles from the reference, RMS", "rad"),
                "cycle_rms": ("sagittal angles over the gait cycle from the reference's, RMS", "rad"),
                "aid_bw": ("a fitting aid's force and moment, RMS over body weight (x 1 m)", "1"),
+               "aid_help": ("a fitting aid's mean force over body weight plus its mean positive power "
+                            "over body weight x 1 m/s", "1"),
                "distance_m": ("distance walked forward (over an evaluation's trials, in all)", "m")}
 #: the most distance a failed evaluation is credited with (m): keeps every failure above any walk
 #: (3000 - 10 x 100 = 2000, above standing still's 1210 and any walking total)
@@ -85,6 +89,18 @@ def aid_rms_bw(record: Mapping[str, Any], meta: Mapping[str, Any]) -> float:
     a = np.asarray(record["aid"], float)
     return float(np.sqrt(np.mean(np.sum(a[:, :3] ** 2, axis=1))) / bw
                  + np.sqrt(np.mean(np.sum(a[:, 3:] ** 2, axis=1))) / bw)
+
+
+def aid_help(record: Mapping[str, Any], meta: Mapping[str, Any]) -> float:
+    """What an aid gives the body: the magnitude of its mean force over body weight (weight carried,
+    propulsion) plus its mean positive power on the pelvis (aid . root velocity, force and moment)
+    over body weight x 1 m/s (energy put in); NaN without the record's ``aid`` and ``root_vel``."""
+    bw = float(meta.get("body_weight_n") or 0.0)
+    if "aid" not in record or "root_vel" not in record or not len(record["aid"]) or bw <= 0:
+        return float("nan")
+    a, v = np.asarray(record["aid"], float), np.asarray(record["root_vel"], float)
+    power = np.sum(a * v, axis=1)
+    return float(np.linalg.norm(a[:, :3].mean(axis=0)) / bw + np.mean(np.maximum(power, 0.0)) / bw)
 
 
 def sagittal_rms(record: Mapping[str, Any], meta: Mapping[str, Any]) -> float:
@@ -148,7 +164,7 @@ class Gait(Objective):
                 "speed_violation": viol, "limit_torque": lim, "head_acc": head_acceleration_rms(record),
                 "speed": speed, "C_metabolic": net, "distance_m": distance, "track_rms": sagittal_rms(record, meta),
                 "cycle_rms": gait_analysis.cycle_rms(record, meta) if self.w["cycle"] else float("nan"),
-                "aid_bw": aid_rms_bw(record, meta)}
+                "aid_bw": aid_rms_bw(record, meta), "aid_help": aid_help(record, meta)}
 
     def total(self, terms, baseline=None) -> float:
         t = {k: float(terms.get(k, float("nan"))) for k in TERMS}
@@ -195,7 +211,7 @@ class Gait(Objective):
         """The curriculum terms: ``w_track`` x the time-locked RMS, ``w_cycle`` x the cycle RMS (1 rad
         where either is not measured), ``w_aid`` x the aid's help (1 where not measured)."""
         out = 0.0
-        for w, key in ((self.w["track"], "track_rms"), (self.w["cycle"], "cycle_rms"), (self.w["aid"], "aid_bw")):
+        for w, key in ((self.w["track"], "track_rms"), (self.w["cycle"], "cycle_rms"), (self.w["aid"], "aid_help")):
             if not w:
                 continue
             r = term_value(terms.get(key))
