@@ -37,7 +37,7 @@ from codesign.sim.setup import Setup, SetupSpec  # noqa: E402
 from codesign.sim.stepper import Stepper  # noqa: E402
 from codesign_reflex import law  # noqa: E402
 from codesign_reflex import params as P  # noqa: E402
-from reflexkit import bounded_cma, parse_changes, run_main  # noqa: E402
+from reflexkit import bounded_cma, parse_changes, run_main, walker_command  # noqa: E402
 
 K_POS, D_POS, K_ROT, D_ROT = 20000.0, 2000.0, 2000.0, 200.0
 RECORD_EVERY = 10
@@ -174,13 +174,10 @@ def fit(params, free, budget: int, trials: int, seconds: float, w_rails: float, 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
-    w = sub.add_parser("walk")
-    w.add_argument("--params", required=True)
-    w.add_argument("--set", default="{}")
+    w = walker_command(sub, "walk")
     w.add_argument("--trials", type=int, default=2)
     w.add_argument("--seconds", type=float, default=4.0)
-    f = sub.add_parser("fit")
-    f.add_argument("--params", required=True)
+    f = walker_command(sub, "fit", changes=False)
     f.add_argument("--free", default=None, help="JSON list of parameter names (default: all but init_*)")
     f.add_argument("--budget", type=int, default=600)
     f.add_argument("--trials", type=int, default=2)
@@ -199,8 +196,11 @@ def main(argv=None) -> int:
             for i in range(a.trials):
                 print(json.dumps(walk(s, i, a.seconds)), flush=True)
         else:
-            free = json.loads(a.free) if a.free else [n for n in P.NAMES if n not in P.INIT]
-            if not isinstance(free, list) or not set(free) <= set(P.NAMES):
+            try:
+                free = json.loads(a.free) if a.free else [n for n in P.NAMES if n not in P.INIT]
+            except json.JSONDecodeError:
+                free = None
+            if not isinstance(free, list) or not free or not set(free) <= set(P.NAMES):
                 raise CodesignError("--free: a JSON list of reflex parameter names")
             print(json.dumps(fit(a.params, free, a.budget, a.trials, a.seconds, a.w_rails, a.step, a.out)))
     return run_main(body)

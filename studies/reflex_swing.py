@@ -20,7 +20,7 @@ import numpy as np
 
 warnings.filterwarnings("ignore")
 from codesign.sim.setup import Setup, SetupSpec  # noqa: E402
-from reflexkit import bounded_cma, parse_changes, run_main  # noqa: E402
+from reflexkit import bounded_cma, parse_changes, run_main, walker_command  # noqa: E402
 
 #: the parameters that act only in swing (the stance and tone parameters are left as they are)
 SWING = ("vas_sw", "alpha_delta", "knee_sw_tgt", "flex_lead", "knee_tgt", "ankle_tgt", "K_TA", "Kp_swing_hfl",
@@ -91,11 +91,8 @@ def _show(bench, values):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
-    sh = sub.add_parser("show")
-    sh.add_argument("--params", required=True)
-    sh.add_argument("--set", default="{}")
-    f = sub.add_parser("fit")
-    f.add_argument("--params", required=True)
+    walker_command(sub, "show")
+    f = walker_command(sub, "fit", changes=False)
     f.add_argument("--budget", type=int, default=600)
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--out", required=True)

@@ -21,6 +21,16 @@ def parse_changes(text: str) -> dict:
     return changes
 
 
+def walker_command(sub, name: str, changes: bool = True):
+    """A sub-command of a reflex study that walks a parameter file: ``--params`` and, with
+    ``changes``, ``--set`` (parameters to change first, a JSON object)."""
+    p = sub.add_parser(name)
+    p.add_argument("--params", required=True)
+    if changes:
+        p.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
+    return p
+
+
 def bounded_cma(names, base: dict, budget: int, step: float, popsize: int | None = None, seed: int = 0):
     """(optimizer, decode): CMA-ES over ``names`` scaled to [0, 1] by their bounds, started at
     ``base``; ``decode(candidate)`` gives ``base`` with those names set."""
