@@ -54,18 +54,35 @@ def landing_ahead(record, meta, strikes: np.ndarray, k: int) -> np.ndarray:
     return strikes[~(ahead <= 0.0)]            # NaN (no heel) keeps the strike
 
 
-def _steps(record, meta) -> tuple[np.ndarray, np.ndarray]:
-    """Each foot's strikes that are steps: landing ahead of the other foot (:func:`landing_ahead`),
-    and alternating (:func:`alternating`)."""
-    return alternating(*(landing_ahead(record, meta, _strikes(record, meta, k), k) for k in (0, 1)))
+def _steps(record, meta, strikes=None) -> tuple[np.ndarray, np.ndarray]:
+    """Each foot's strikes (``strikes``: both feet's :func:`_strikes`, computed here if not given)
+    that are steps: landing ahead of the other foot (:func:`landing_ahead`), and alternating
+    (:func:`alternating`)."""
+    if strikes is None:
+        strikes = [_strikes(record, meta, k) for k in (0, 1)]
+    return alternating(*(landing_ahead(record, meta, strikes[k], k) for k in (0, 1)))
 
 
-def _cycles(record, meta, side: str) -> list[tuple[int, int]]:
-    """Heel strike to heel strike of ``side``, the other foot striking in between (:func:`alternating`);
-    none without two strikes (no fallback to the reference's period: a human that walks by itself
-    keeps its own cadence)."""
-    hs = _steps(record, meta)[{"r": 0, "l": 1}[side[0].lower()]]
+def _cycles(record, meta, side: str, steps=None) -> list[tuple[int, int]]:
+    """Heel strike to heel strike of ``side``, the other foot striking in between (:func:`alternating`;
+    ``steps``: :func:`_steps`, computed here if not given); none without two strikes (no fallback
+    to the reference's period: a human that walks by itself keeps its own cadence)."""
+    hs = (steps if steps is not None else _steps(record, meta))[{"r": 0, "l": 1}[side[0].lower()]]
     return [(int(a), int(b)) for a, b in zip(hs[:-1], hs[1:])]
+
+
+def _reference_cycle(record, meta, i: int) -> np.ndarray:
+    """The reference's angle ``i`` (record ``ref_q`` column) binned by the reference's phase into
+    101 points (0 = its start; NaN in an empty bin, or without a reference)."""
+    ref = np.full(101, np.nan)
+    if "ref_q" in record and meta.get("period"):
+        b = np.minimum((metrics.reference_phase(record, meta) * 101).astype(int), 100)
+        r = np.asarray(record["ref_q"])[:, i]
+        for n in range(101):
+            sel = b == n
+            if sel.any():
+                ref[n] = float(np.nanmean(r[sel]))
+    return ref
 
 
 def stances(fz_bw: np.ndarray, strikes: np.ndarray, threshold: float = 0.05) -> list[np.ndarray]:
@@ -107,16 +124,7 @@ def cycle_profiles(record, meta, side: str = "r") -> dict[str, dict[str, np.ndar
             continue
         i = joints.index(name)
         sim = metrics.normalize_to_cycle(record["human_q"][:, i], cycles).mean(axis=0)
-        ref = np.full(101, np.nan)
-        if "ref_q" in record and meta.get("period"):
-            phase = metrics.reference_phase(record, meta)
-            b = np.minimum((phase * 101).astype(int), 100)
-            r = np.asarray(record["ref_q"])[:, i]
-            for n in range(101):
-                sel = b == n
-                if sel.any():
-                    ref[n] = float(np.nanmean(r[sel]))
-        out[j] = {"sim": sim, "ref": ref}
+        out[j] = {"sim": sim, "ref": _reference_cycle(record, meta, i)}
     return out
 
 
@@ -128,15 +136,13 @@ def cycle_rms(record: Mapping[str, Any], meta: Mapping[str, Any]) -> float:
     if "ref_q" not in record or "human_q" not in record or not meta.get("period") or not len(record["t"]):
         return float("nan")
     joints = list(meta["human_joints"])
-    phase = metrics.reference_phase(record, meta)
-    b = np.minimum((phase * 101).astype(int), 100)
-    cycles = {side: _cycles(record, meta, side) for side in "rl"}
+    steps = _steps(record, meta)
+    cycles = {side: _cycles(record, meta, side, steps) for side in "rl"}
     sq = []
     for j in SAGITTAL:
         if f"{j}_r" not in joints:
             continue
-        r = np.asarray(record["ref_q"])[:, joints.index(f"{j}_r")]
-        ref = np.array([np.nanmean(r[b == n]) if np.any(b == n) else np.nan for n in range(101)])
+        ref = _reference_cycle(record, meta, joints.index(f"{j}_r"))
         for side in "rl":
             if f"{j}_{side}" in joints and cycles[side]:
                 sim = metrics.normalize_to_cycle(np.asarray(record["human_q"])[:, joints.index(f"{j}_{side}")],
@@ -162,7 +168,7 @@ def gait_summary(record: Mapping[str, Any], meta: Mapping[str, Any], warmup: flo
         out["speed_m_s"] = metabolics.forward_speed(rec, meta)
     t = np.asarray(rec["t"], float)
     strikes = [_strikes(rec, meta, k) for k in (0, 1)]
-    steps = _steps(rec, meta)
+    steps = _steps(rec, meta, strikes)
     times = np.sort(np.concatenate([t[s] for s in steps])) if len(t) else np.zeros(0)
     if len(times) >= 2:
         step_time = float(np.median(np.diff(times)))
