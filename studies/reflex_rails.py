@@ -1,10 +1,11 @@
 """The reflex legs with the pelvis on rails: can the leg circuits produce people's joint angles when
 the balance is taken off them entirely?
 
-Every physics step a stiff spring-damper on the pelvis (position 20,000 N/m and 2,000 N s/m,
-orientation 2,000 N m/rad and 200 N m s/rad, in the world frame) pulls it along the reference
-gait's own pelvis trajectory (the walk task's variant, from its start), so the body cannot fall and
-its forward speed, height and orientation are people's; only the legs are left to the reflexes.
+Every physics step the reflex controller's own rails aid (option ``fit_rails`` 1: a stiff
+spring-damper on the pelvis, position 20,000 N/m and 2,000 N s/m, orientation 2,000 N m/rad and 200
+N m s/rad, in the world frame) pulls it along the reference gait's own pelvis path (the walk task's
+variant, from its start), so the body cannot fall and its forward speed, height and orientation are
+people's; only the legs are left to the reflexes.
 Reported per walk: the sagittal hip, knee and ankle angles over each leg's gait cycles against the
 reference's (``gait.cycle_rms``, rad), how much of the body weight the rails carry (RMS of their
 vertical force over body weight: a leg that carries the body leaves them little), and the cadence.
@@ -35,61 +36,26 @@ from codesign.errors import CodesignError  # noqa: E402
 from codesign.sim.rollout import Recorder  # noqa: E402
 from codesign.sim.setup import Setup, SetupSpec  # noqa: E402
 from codesign.sim.stepper import Stepper  # noqa: E402
-from codesign_reflex import law  # noqa: E402
 from codesign_reflex import params as P  # noqa: E402
 from reflexkit import bounded_cma, parse_changes, run_main, walker_command  # noqa: E402
 
-K_POS, D_POS, K_ROT, D_ROT = 20000.0, 2000.0, 2000.0, 200.0
 RECORD_EVERY = 10
 
 
-class Rails:
-    """A before-step hook: the spring-damper pulling the pelvis along ``targets`` ((position,
-    rotation matrix) per physics step; velocities by finite differences)."""
+class _AidOnly:
+    """A before-step hook: the controller's fitting aids (here the rails) without its reflexes."""
 
-    def __init__(self, m, pelvis: int, targets, dt: float):
-        self.m, self.pelvis, self.dt = m, pelvis, dt
-        self.p = np.array([p for p, _ in targets])
-        self.R = np.array([R for _, R in targets])
-        self.k = 0
-        self.force, self.error = [], []
-        self._err = np.zeros(3)
+    def __init__(self, controller):
+        self.c = controller
 
     def __call__(self, ctx, data, t: float) -> None:
-        k = min(self.k, len(self.p) - 2)
-        self.k += 1
-        v_ref = (self.p[k + 1] - self.p[k]) / self.dt
-        dR = self.R[k + 1] @ self.R[k].T
-        law.rotation_vector(dR, self._err)
-        w_ref = self._err / self.dt
-        vel = np.zeros(6)
-        mujoco.mj_objectVelocity(self.m, data, mujoco.mjtObj.mjOBJ_BODY, self.pelvis, vel, 0)   # world frame
-        f = K_POS * (self.p[k] - data.xpos[self.pelvis]) + D_POS * (v_ref - vel[3:])
-        law.rotation_vector(self.R[k] @ data.xmat[self.pelvis].reshape(3, 3).T, self._err)
-        tau = K_ROT * self._err + D_ROT * (w_ref - vel[:3])
-        data.xfrc_applied[self.pelvis, :3] += f
-        data.xfrc_applied[self.pelvis, 3:] += tau
-        self.force.append(f[2])
-        self.error.append(float(np.linalg.norm(self.p[k] - data.xpos[self.pelvis])))
-
-
-def _targets(s, i: int, n: int, offset: np.ndarray):
-    """The reference variant ``i``'s pelvis (position + ``offset``, rotation) at each physics step."""
-    m = s.comp.model
-    scratch = mujoco.MjData(m)
-    ref, h = s.references[i], s.comp.human
-    pelvis = m.body(h.segment_map["pelvis"]).id
-    out = []
-    for k in range(n + 2):
-        h.set_pose(m, scratch, ref.pose(k * m.opt.timestep))
-        mujoco.mj_kinematics(m, scratch)
-        out.append((scratch.xpos[pelvis] + offset, scratch.xmat[pelvis].reshape(3, 3).copy()))
-    return out
+        self.c.fitting_aid(data, t)
 
 
 def _setup(params, trials: int):
     return Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
-                           human_controller_options={"params": params}, task_options={"trials": trials}))
+                           human_controller_options={"params": params, "fit_rails": 1.0},
+                           task_options={"trials": trials}))
 
 
 def walk(s, i: int, seconds: float, lift: float = 0.0, limp: bool = False) -> dict:
@@ -102,25 +68,26 @@ def walk(s, i: int, seconds: float, lift: float = 0.0, limp: bool = False) -> di
     s.use_reference(i)
     ref = s.comp.reference
     s.comp.reset(d, ref.pose(0.0))
-    c.reset(ctx, d, 0.0)
     if lift:
         d.qpos[m.jnt_qposadr[m.joint(ctx.human.root_joint).id] + 2] += lift
         mujoco.mj_forward(m, d)
+    c.reset(ctx, d, 0.0)                 # the rails start where the body is
     if limp:
         d.act[:] = 0.0
         d.ctrl[:] = 0.0
     pelvis = m.body(ctx.human.segment_map["pelvis"]).id
-    scratch = mujoco.MjData(m)
-    ctx.human.set_pose(m, scratch, ref.pose(0.0))
-    mujoco.mj_kinematics(m, scratch)
     n = int(round(seconds / m.opt.timestep))
-    rails = Rails(m, pelvis, _targets(s, i, n, d.xpos[pelvis] - scratch.xpos[pelvis]), m.opt.timestep)
-    stepper = Stepper(s.comp, [rails] if limp else [rails, c])
+    stepper = Stepper(s.comp, [_AidOnly(c)] if limp else [c])
     rec = Recorder(s.comp, c, None)
     rec.capture(d, 0.0, ref.pose(0.0))
+    up, error = [], []
     for step in range(1, n + 1):
-        if stepper.step(d, (step - 1) * m.opt.timestep):
+        t = (step - 1) * m.opt.timestep
+        target = c.rails_target(t)
+        error.append(float(np.linalg.norm(target - d.xpos[pelvis])))
+        if stepper.step(d, t):
             break
+        up.append(float(c.aid()[2]))
         if step % RECORD_EVERY == 0:
             rec.capture(d, step * m.opt.timestep, ref.pose(step * m.opt.timestep))
     record, meta = rec.arrays(), rec.meta()
@@ -131,9 +98,9 @@ def walk(s, i: int, seconds: float, lift: float = 0.0, limp: bool = False) -> di
     joints = list(meta["human_joints"])
     q = np.degrees(np.asarray(record["human_q"]))
     out = {"trial": i, "cycle_rms_rad": round(gait.cycle_rms(record, meta), 4),
-           "rails_bw": round(float(np.sqrt(np.mean(np.square(rails.force)))) / bw, 3),
-           "rails_mean_up_bw": round(float(np.mean(rails.force)) / bw, 3),
-           "pelvis_error_rms_m": round(float(np.sqrt(np.mean(np.square(rails.error)))), 4),
+           "rails_bw": round(float(np.sqrt(np.mean(np.square(up)))) / bw, 3),
+           "rails_mean_up_bw": round(float(np.mean(up)) / bw, 3),
+           "pelvis_error_rms_m": round(float(np.sqrt(np.mean(np.square(error)))), 4),
            "cadence_per_min": round(float(summary.get("cadence_steps_per_min", float("nan"))), 1)}
     for j in gait.SAGITTAL:
         if f"normative_rms_deg/{j}" in summary:

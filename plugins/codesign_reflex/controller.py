@@ -461,7 +461,11 @@ class ReflexController(Controller):
                       data.qvel[d0:d0 + 3], data.xmat[self._root_body].reshape(3, 3) @ data.qvel[d0 + 3:d0 + 6],
                       self._err3r)
 
-    def __call__(self, ctx, data, t: float) -> None:
+    def fitting_aid(self, data, t: float) -> None:
+        """Apply the fitting aids this controller was configured with (``fit_aid_nm``,
+        ``fit_planar``, ``fit_rails``; none by default, when it writes nothing) to ``xfrc_applied``
+        and report them by ``aid()``. Part of every control step; on its own, the aids without the
+        reflexes (``studies/reflex_rails.py`` hangs a limp body from the rails this way)."""
         if self.fit_aid_nm > 0 or self.fit_planar > 0 or self.fit_rails > 0:
             self._aid[:] = 0.0
         if self.fit_aid_nm > 0:
@@ -470,6 +474,14 @@ class ReflexController(Controller):
             self._planar_aid(data)
         if self.fit_rails > 0:
             self._rails_aid(data, t)
+
+    def rails_target(self, t: float) -> np.ndarray:
+        """Where the rails pull the pelvis at episode time ``t`` (world position; ``fit_rails`` > 0,
+        after ``reset``)."""
+        return self._path.at(t)[0] + self._path_offset
+
+    def __call__(self, ctx, data, t: float) -> None:
+        self.fitting_aid(data, t)
         k = self._k
         self._k += 1
         if k % self._every:
