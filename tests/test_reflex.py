@@ -619,6 +619,41 @@ def test_rails_fitting_aid_pulls_the_pelvis_along_the_reference_path_and_is_repo
         ReflexController(params="start", fit_rails=-1)
 
 
+def test_rails_axes_apply_only_the_kept_components_and_leave_the_others_free(setup):
+    """fit_rails_axes ["up", "pitch"]: the applied (and reported) wrench has no force along the
+    stride or sideways and no roll or heading moment, while the full rails' wrench has all of them;
+    the kept components are the full rails' own, so that a body on "up" alone is held up where it
+    would fall; an unknown axis is a one-line error."""
+    m, ctx = setup.comp.model, setup.comp.ctx
+    pel = m.body(setup.human.segment_map["pelvis"]).id
+    ref = setup.references[0]
+    wrench, height = {}, {}
+    for axes in (None, ["up", "pitch"]):
+        d = mujoco.MjData(m)
+        setup.comp.reset(d, ref.pose(0.0))
+        ctrl = ReflexController(params="start", fit_rails=1.0, fit_rails_axes=axes)
+        ctrl.reset(ctx, d, 0.0)
+        fwd = ctrl._path.stride * np.array([1.0, 1.0, 0.0])
+        fwd /= np.linalg.norm(fwd)
+        lat = np.cross((0.0, 0.0, 1.0), fwd)
+        rows = []
+        for step in range(600):
+            d.qfrc_applied[:] = 0.0
+            d.xfrc_applied[:] = 0.0
+            ctrl(ctx, d, step * m.opt.timestep)
+            a = ctrl.aid()
+            np.testing.assert_allclose(a, d.xfrc_applied[pel], atol=1e-9)
+            rows.append((a[:3] @ fwd, a[:3] @ lat, a[3:] @ fwd, a[5]))
+            mujoco.mj_step(m, d)
+        wrench[str(axes)] = np.abs(np.array(rows)).max(axis=0)
+        height[str(axes)] = float(d.xpos[pel, 2])
+    assert np.all(wrench["['up', 'pitch']"] < 1e-6), wrench
+    assert np.all(wrench["None"] > 1.0), wrench                 # N and N m: the full rails use them all
+    assert height["['up', 'pitch']"] > 0.8     # held up: measured 0.89 m, without the rails 0.69 m
+    with pytest.raises(CodesignError, match="fit_rails_axes"):
+        ReflexController(params="start", fit_rails=1.0, fit_rails_axes=["forward"])
+
+
 @pytest.mark.slow
 def test_posture_reflex_holds_a_full_body_trunk_up():
     """myofullbody, the pelvis held in the air for 1 s: the stretch reflexes of the 336 muscles

@@ -29,8 +29,9 @@ at their values; default all), ``period_ms``, ``delays_ms``, ``posture`` (the ga
 the stretch reflexes that hold a full body's trunk and arms: ``POSTURE``), and ``fit_aid_nm``
 (default 0): a capped upright moment on the trunk for the first stages of a fit only, and
 ``fit_planar`` (default 0): springs that hold the pelvis in its sagittal plane, and ``fit_rails``
-(default 0): springs that pull the pelvis along the reference's own pelvis path, for a fit's first
-stages only (docs/reflex-human.md); at 0 nothing but muscles act.
+(default 0): springs that pull the pelvis along the reference's own pelvis path (``fit_rails_axes``:
+which of its components; default all), for a fit's first stages only (docs/reflex-human.md); at 0
+nothing but muscles act.
 """
 from __future__ import annotations
 
@@ -83,6 +84,40 @@ def _aid_option(name: str, value, upper: float, unit: str) -> float:
     if not (0.0 <= x <= upper):
         raise CodesignError(f"reflex controller: {name} must be within 0-{upper:g}{unit}, got {x:g}")
     return x
+
+
+#: the rails' components: forces along the stride (horizontal), sideways and up; moments about them
+RAIL_AXES = ("fwd", "lat", "up", "roll", "pitch", "yaw")
+
+
+def _rails_axes(value) -> tuple:
+    if value is None:
+        return RAIL_AXES
+    if not isinstance(value, (list, tuple)) or not all(isinstance(a, str) for a in value):
+        raise CodesignError(f"reflex controller: fit_rails_axes must be a list of {', '.join(RAIL_AXES)}")
+    bad = sorted(set(value) - set(RAIL_AXES))
+    if bad:
+        raise CodesignError(f"reflex controller: fit_rails_axes: unknown axis {bad[0]!r} "
+                            f"(known: {', '.join(RAIL_AXES)})")
+    return tuple(a for a in RAIL_AXES if a in value)
+
+
+def _rails_projection(stride: np.ndarray, axes) -> np.ndarray | None:
+    """The 6 x 6 projection of a (force, moment) wrench in the world frame onto the rails' kept
+    components (``axes``); None when all are kept."""
+    if set(axes) >= set(RAIL_AXES):
+        return None
+    fwd = np.array([stride[0], stride[1], 0.0])
+    fwd /= max(float(np.linalg.norm(fwd)), 1e-9)
+    frame = {"fwd": fwd, "lat": np.cross((0.0, 0.0, 1.0), fwd), "up": np.array([0.0, 0.0, 1.0])}
+    Pj = np.zeros((6, 6))
+    for k, (f, mom) in enumerate(zip(("fwd", "lat", "up"), ("roll", "pitch", "yaw"))):
+        e = frame[f]
+        if f in axes:
+            Pj[:3, :3] += np.outer(e, e)
+        if mom in axes:
+            Pj[3:, 3:] += np.outer(e, e)
+    return Pj
 
 
 class _PelvisPath:
@@ -139,11 +174,12 @@ class ReflexController(Controller):
 
     def __init__(self, params=None, speed: float = 1.25, period_ms: float = 4.0,
                  delays_ms=(5.0, 10.0, 20.0), fit_aid_nm: float = 0.0, posture=None, free=None,
-                 start_at_speed: bool = False, fit_planar: float = 0.0, fit_rails: float = 0.0, **unknown):
+                 start_at_speed: bool = False, fit_planar: float = 0.0, fit_rails: float = 0.0,
+                 fit_rails_axes=None, **unknown):
         if unknown:
             raise CodesignError(f"reflex controller: unknown option(s) {', '.join(sorted(unknown))} "
                                 "(known: params, speed, period_ms, delays_ms, fit_aid_nm, fit_planar, fit_rails, "
-                                "posture, free, start_at_speed)")
+                                "fit_rails_axes, posture, free, start_at_speed)")
         if not isinstance(start_at_speed, bool):
             raise CodesignError("reflex controller: start_at_speed must be true or false")
         #: start every episode with the pelvis moving at ``speed`` (the reference's own speed
@@ -171,6 +207,9 @@ class ReflexController(Controller):
         self.fit_aid_nm = _aid_option("fit_aid_nm", fit_aid_nm, 100.0, " N m")
         self.fit_planar = _aid_option("fit_planar", fit_planar, 1.0, "")
         self.fit_rails = _aid_option("fit_rails", fit_rails, 1.0, "")
+        #: the rails' components applied (``RAIL_AXES``; the others left free): forward, sideways
+        #: and up along the reference's stride, roll, pitch and heading about those axes
+        self.fit_rails_axes = _rails_axes(fit_rails_axes)
         self._aid = np.zeros(6)
         try:
             self.speed = float(speed)
@@ -345,6 +384,8 @@ class ReflexController(Controller):
             p0, _, _, _ = self._path.at(t0)
             self._path_offset = data.xpos[self._pelvis] - p0      # the start is on the rails
             self._err3r = np.zeros(3)
+            self._rails_P = _rails_projection(self._path.stride, self.fit_rails_axes)
+            self._rails_w, self._rails_x = np.zeros(6), np.zeros(6)
         # the initial state's muscle activations: what the reflexes ask for in it (an episode that
         # starts mid-stride with every activation at zero drops the stance leg for ~40 ms)
         self(ctx, data, t0)
@@ -451,15 +492,24 @@ class ReflexController(Controller):
         """The rails fitting aid (``fit_rails`` > 0 only): springs and dampers pulling the pelvis
         along the task reference's own pelvis path from where the episode started (position 20,000
         N/m and 2,000 N s/m, orientation 2,000 N m/rad and 200 N m s/rad), scaled by ``fit_rails``
-        and reported by ``aid()``. It takes the balance and the pelvis' path off the fit, so that
-        the legs' circuits can be fitted to walk under a moving body first; a study never runs
-        with it."""
+        and reported by ``aid()``; only its components in ``fit_rails_axes``. It takes the balance
+        and the pelvis' path off the fit, so that the legs' circuits can be fitted to walk under a
+        moving body first; a study never runs with it."""
         p_t, R_t, v_t, w_t = self._path.at(t)
         d0 = self._root_dof
-        LAW.rails_aid(data.xfrc_applied[self._pelvis], self._aid, self.fit_rails, p_t + self._path_offset, R_t,
+        full = self._rails_P is None
+        xfrc, aid = (data.xfrc_applied[self._pelvis], self._aid) if full else (self._rails_x, self._rails_w)
+        if not full:
+            xfrc[:] = 0.0
+            aid[:] = 0.0
+        LAW.rails_aid(xfrc, aid, self.fit_rails, p_t + self._path_offset, R_t,
                       v_t, w_t, data.xpos[self._pelvis], data.xmat[self._pelvis].reshape(3, 3),
                       data.qvel[d0:d0 + 3], data.xmat[self._root_body].reshape(3, 3) @ data.qvel[d0 + 3:d0 + 6],
                       self._err3r)
+        if not full:                     # only the kept components (``fit_rails_axes``)
+            kept = self._rails_P @ aid
+            data.xfrc_applied[self._pelvis] += kept
+            self._aid += kept
 
     def fitting_aid(self, data, t: float) -> None:
         """Apply the fitting aids this controller was configured with (``fit_aid_nm``,
