@@ -66,7 +66,7 @@ def fallen(ctx, data, pelvis_fraction: float = 0.65, upper_fraction: float = 0.7
     from the human's ``default_pose`` (myo_sim: pelvis 0.94 m -> fall below 0.61 m; head 1.55 m ->
     below 1.08 m).  Heights are measured from the floor under each body (``ctx.ground_height``
     where a task lays a slope or a step)."""
-    (pelvis, hp), upper = _standing_heights(ctx)
+    (pelvis, hp), upper = standing_heights(ctx)
     floor = getattr(ctx, "ground_height", None)
     p = data.xpos[pelvis]
     if p[2] - (floor(p[0], p[1]) if floor else 0.0) < pelvis_fraction * hp:
@@ -80,8 +80,9 @@ def fallen(ctx, data, pelvis_fraction: float = 0.65, upper_fraction: float = 0.7
 _HEIGHTS: dict[int, tuple] = {}
 
 
-def _standing_heights(ctx):
-    """((pelvis body, height), (head-or-torso body, height) or None), cached per model."""
+def standing_heights(ctx):
+    """((pelvis body, height), (head-or-torso body, height) or None) in the human's default pose,
+    cached per model: what ``fallen`` measures against."""
     m = ctx.model
     hit = _HEIGHTS.get(id(m))
     if hit is not None and hit[0] is m:

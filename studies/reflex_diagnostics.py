@@ -61,7 +61,7 @@ import numpy as np
 
 warnings.filterwarnings("ignore")
 from codesign.errors import CodesignError  # noqa: E402
-from codesign.humankit import _standing_heights, fallen  # noqa: E402
+from codesign.humankit import standing_heights, fallen  # noqa: E402
 from codesign.sim.jobs import repeat_seed  # noqa: E402
 from codesign.sim.rollout import perturb_start  # noqa: E402
 from codesign.sim.setup import Setup, SetupSpec  # noqa: E402
@@ -361,7 +361,7 @@ def falls(params, changes: dict, seconds: float, trials: int, planar: float = 0.
     (above ``COLLAPSE_DEG`` at the fall), or a fall forward, backward or sideways (the head's offset
     from the pelvis in the heading's frame, whichever is larger)."""
     s, m, ctx, c, d = _walker(params, changes, trials, planar)
-    (pelvis, _), (head, _) = _standing_heights(ctx)    # the bodies the fall test measures
+    (pelvis, _), (head, _) = standing_heights(ctx)    # the bodies the fall test measures
     knees = [m.jnt_qposadr[m.joint(f"knee_angle_{x}").id] for x in "rl"]
     rows, kinds = [], {}
     for i, ref in enumerate(s.references[:trials]):

@@ -654,6 +654,41 @@ def test_rails_axes_apply_only_the_kept_components_and_leave_the_others_free(set
         ReflexController(params="start", fit_rails=1.0, fit_rails_axes=["forward"])
 
 
+def test_harness_catches_a_falling_body_and_leaves_a_standing_one_alone(setup):
+    """fit_harness (a fit's first stages only): nothing at all while the pelvis is above 85 % of its
+    standing height and the trunk within 20 deg of upright (the walk's first 0.2 s); a limp body
+    dropped from the start is caught above the fall height, where without the harness it falls; the
+    aid is reported exactly as applied, and pushes only up and towards upright."""
+    from codesign.humankit import fallen
+    m, ctx = setup.comp.model, setup.comp.ctx
+    pel = m.body(setup.human.segment_map["pelvis"]).id
+    ref = setup.references[0]
+    low = {}
+    for g in (0.0, 1.0):
+        d = mujoco.MjData(m)
+        setup.comp.reset(d, ref.pose(0.0))
+        ctrl = ReflexController(params="start", fit_harness=g)
+        ctrl.reset(ctx, d, 0.0)
+        lowest, fell = 9.0, False
+        for step in range(1000):
+            d.qfrc_applied[:] = 0.0
+            d.xfrc_applied[:] = 0.0
+            ctrl(ctx, d, step * m.opt.timestep)
+            d.ctrl[:] = 0.0                                     # limp: only the harness holds it
+            np.testing.assert_allclose(ctrl.aid()[:3], d.xfrc_applied[pel, :3])
+            assert ctrl.aid()[2] >= 0.0 and not np.any(ctrl.aid()[:2])
+            if step < 100:
+                assert not np.any(d.xfrc_applied)               # standing: nothing applied
+            mujoco.mj_step(m, d)
+            lowest = min(lowest, float(d.xpos[pel, 2]))
+            fell = fell or fallen(ctx, d)
+        low[g] = (lowest, fell)
+    assert low[0.0][1] and not low[1.0][1], low     # measured: limp, it falls in 0.34 s; caught at 0.72 m
+    assert low[1.0][0] > 0.65
+    with pytest.raises(CodesignError, match="fit_harness"):
+        ReflexController(params="start", fit_harness=2)
+
+
 @pytest.mark.slow
 def test_posture_reflex_holds_a_full_body_trunk_up():
     """myofullbody, the pelvis held in the air for 1 s: the stretch reflexes of the 336 muscles

@@ -42,7 +42,7 @@ import mujoco
 import numpy as np
 
 from codesign.errors import CodesignError
-from codesign.humankit import apply_couplings, lowest_point, subtree_bodies
+from codesign.humankit import apply_couplings, lowest_point, standing_heights, subtree_bodies
 from codesign.api import muscle_fibres
 from codesign.interfaces import Controller
 
@@ -120,6 +120,13 @@ def _rails_projection(stride: np.ndarray, axes) -> np.ndarray | None:
     return Pj
 
 
+#: the safety harness (``fit_harness``): it catches the pelvis below this fraction of its standing
+#: height (0.80 m on myolegs; walking keeps it at 0.88-0.95 m) and the trunk leaning past this (rad)
+HARNESS_DROP, HARNESS_LEAN = 0.85, 0.35
+#: its gains: up (N/m, N s/m) and towards upright (N m/rad, N m s/rad)
+HARNESS_K, HARNESS_D, HARNESS_KR, HARNESS_DR = 10000.0, 1000.0, 400.0, 40.0
+
+
 class _PelvisPath:
     """One cycle of a reference's pelvis path (world position and rotation of the pelvis body on a
     grid at the physics step), repeated with the cycle's displacement: the rails' targets."""
@@ -175,11 +182,11 @@ class ReflexController(Controller):
     def __init__(self, params=None, speed: float = 1.25, period_ms: float = 4.0,
                  delays_ms=(5.0, 10.0, 20.0), fit_aid_nm: float = 0.0, posture=None, free=None,
                  start_at_speed: bool = False, fit_planar: float = 0.0, fit_rails: float = 0.0,
-                 fit_rails_axes=None, **unknown):
+                 fit_rails_axes=None, fit_harness: float = 0.0, **unknown):
         if unknown:
             raise CodesignError(f"reflex controller: unknown option(s) {', '.join(sorted(unknown))} "
                                 "(known: params, speed, period_ms, delays_ms, fit_aid_nm, fit_planar, fit_rails, "
-                                "fit_rails_axes, posture, free, start_at_speed)")
+                                "fit_rails_axes, fit_harness, posture, free, start_at_speed)")
         if not isinstance(start_at_speed, bool):
             raise CodesignError("reflex controller: start_at_speed must be true or false")
         #: start every episode with the pelvis moving at ``speed`` (the reference's own speed
@@ -210,6 +217,7 @@ class ReflexController(Controller):
         #: the rails' components applied (``RAIL_AXES``; the others left free): forward, sideways
         #: and up along the reference's stride, roll, pitch and heading about those axes
         self.fit_rails_axes = _rails_axes(fit_rails_axes)
+        self.fit_harness = _aid_option("fit_harness", fit_harness, 1.0, "")
         self._aid = np.zeros(6)
         try:
             self.speed = float(speed)
@@ -376,6 +384,10 @@ class ReflexController(Controller):
             self._lat0 = float(data.xpos[self._pelvis] @ self._lat)
             self._R0 = data.xmat[self._pelvis].reshape(3, 3).copy()
             self._err3 = np.zeros(3)
+        if self.fit_harness > 0:
+            (_, hp), _ = standing_heights(ctx)
+            self._harness_h = HARNESS_DROP * hp
+            self._floor = getattr(ctx, "ground_height", None)
         if self.fit_rails > 0:
             if ctx.reference is None or not getattr(ctx.reference, "period", None):
                 raise CodesignError("reflex controller: fit_rails needs a task reference with a period")
@@ -488,6 +500,33 @@ class ReflexController(Controller):
                        self._R0, data.xmat[self._root_body].reshape(3, 3), data.qvel[d0 + 3:d0 + 6],
                        self._err3)
 
+    def _harness_aid(self, data) -> None:
+        """The safety harness (``fit_harness`` > 0 only): one-sided springs and dampers that act
+        only on a body already falling: up on the pelvis once it is below ``HARNESS_DROP`` of its
+        standing height (above the floor under it), and towards upright on the trunk once it leans
+        past ``HARNESS_LEAN``; scaled by ``fit_harness``, reported by ``aid()``. In a walk that
+        stays up it applies nothing, so it follows the walker's own progression (unlike the rails)
+        and its use measures how often and how far the walker falls; a study never runs with it."""
+        g = self.fit_harness
+        p = data.xpos[self._pelvis]
+        floor = self._floor(p[0], p[1]) if self._floor else 0.0
+        drop = self._harness_h - (p[2] - floor)
+        if drop > 0.0:
+            f = g * (HARNESS_K * drop - HARNESS_D * data.qvel[self._root_dof + 2])
+            if f > 0.0:
+                data.xfrc_applied[self._pelvis, 2] += f
+                self._aid[2] += f
+        u = data.xmat[self._trunk].reshape(3, 3) @ self._trunk_up
+        axis = np.cross(u, (0.0, 0.0, 1.0))                 # towards upright, |axis| = sin(lean)
+        n = float(np.linalg.norm(axis))
+        lean = math.atan2(n, float(u[2]))
+        if lean > HARNESS_LEAN and n > 1e-9:
+            axis /= n
+            w = data.xmat[self._root_body].reshape(3, 3) @ data.qvel[self._root_dof + 3:self._root_dof + 6]
+            tau = g * (HARNESS_KR * (lean - HARNESS_LEAN) + HARNESS_DR * max(-float(w @ axis), 0.0)) * axis
+            data.xfrc_applied[self._trunk, 3:] += tau
+            self._aid[3:] += tau
+
     def _rails_aid(self, data, t: float) -> None:
         """The rails fitting aid (``fit_rails`` > 0 only): springs and dampers pulling the pelvis
         along the task reference's own pelvis path from where the episode started (position 20,000
@@ -516,7 +555,7 @@ class ReflexController(Controller):
         ``fit_planar``, ``fit_rails``; none by default, when it writes nothing) to ``xfrc_applied``
         and report them by ``aid()``. Part of every control step; on its own, the aids without the
         reflexes (``studies/reflex_rails.py`` hangs a limp body from the rails this way)."""
-        if self.fit_aid_nm > 0 or self.fit_planar > 0 or self.fit_rails > 0:
+        if self.fit_aid_nm > 0 or self.fit_planar > 0 or self.fit_rails > 0 or self.fit_harness > 0:
             self._aid[:] = 0.0
         if self.fit_aid_nm > 0:
             self._upright_aid(data)
@@ -524,6 +563,8 @@ class ReflexController(Controller):
             self._planar_aid(data)
         if self.fit_rails > 0:
             self._rails_aid(data, t)
+        if self.fit_harness > 0:
+            self._harness_aid(data)
 
     def rails_target(self, t: float) -> np.ndarray:
         """Where the rails pull the pelvis at episode time ``t`` (world position; ``fit_rails`` > 0,
