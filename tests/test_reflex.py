@@ -24,11 +24,13 @@ def setup():
                            human_controller_options={"params": "start"}))
 
 
-def _fresh(setup, pose=None):
+def _fresh(setup, pose=None, **options):
+    """(model, data, controller): the starting values (and ``options``) reset at ``pose`` (the
+    first reference's start)."""
     m = setup.comp.model
     d = mujoco.MjData(m)
     setup.comp.reset(d, pose or setup.references[0].pose(0.0))
-    ctrl = ReflexController(params="start")
+    ctrl = ReflexController(params="start", **options)
     ctrl.reset(setup.comp.ctx, d, 0.0)
     return m, d, ctrl
 
@@ -598,10 +600,7 @@ def test_rails_fitting_aid_pulls_the_pelvis_along_the_reference_path_and_is_repo
     assert 0.8 < float(np.linalg.norm(path.stride[:2])) / ref.period < 1.6      # the reference's walking speed
     off = {}
     for g in (0.0, 1.0):
-        d = mujoco.MjData(m)
-        setup.comp.reset(d, ref.pose(0.0))
-        ctrl = ReflexController(params="start", fit_rails=g)
-        ctrl.reset(ctx, d, 0.0)
+        _, d, ctrl = _fresh(setup, ref.pose(0.0), fit_rails=g)
         start = d.xpos[pel] - path.at(0.0)[0]
         worst = 0.0
         for step in range(750):
@@ -629,10 +628,7 @@ def test_rails_axes_apply_only_the_kept_components_and_leave_the_others_free(set
     ref = setup.references[0]
     wrench, height = {}, {}
     for axes in (None, ["up", "pitch"]):
-        d = mujoco.MjData(m)
-        setup.comp.reset(d, ref.pose(0.0))
-        ctrl = ReflexController(params="start", fit_rails=1.0, fit_rails_axes=axes)
-        ctrl.reset(ctx, d, 0.0)
+        _, d, ctrl = _fresh(setup, ref.pose(0.0), fit_rails=1.0, fit_rails_axes=axes)
         fwd = ctrl._path.stride * np.array([1.0, 1.0, 0.0])
         fwd /= np.linalg.norm(fwd)
         lat = np.cross((0.0, 0.0, 1.0), fwd)
@@ -665,10 +661,7 @@ def test_harness_catches_a_falling_body_and_leaves_a_standing_one_alone(setup):
     ref = setup.references[0]
     low = {}
     for g in (0.0, 1.0):
-        d = mujoco.MjData(m)
-        setup.comp.reset(d, ref.pose(0.0))
-        ctrl = ReflexController(params="start", fit_harness=g)
-        ctrl.reset(ctx, d, 0.0)
+        _, d, ctrl = _fresh(setup, ref.pose(0.0), fit_harness=g)
         lowest, fell = 9.0, False
         for step in range(1000):
             d.qfrc_applied[:] = 0.0
