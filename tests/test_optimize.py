@@ -356,3 +356,36 @@ def test_repeats_walk_each_trial_again_from_perturbed_starts():
     for bad, msg in (({"repeats": 0}, "--repeats"), ({"start_noise": -1.0}, "--start-noise")):
         with pytest.raises(CodesignError, match=msg):
             EpisodeConfig(**bad).check()
+
+
+def test_fresh_starts_draw_new_perturbations_for_each_generation_and_the_same_within_one(tmp_path):
+    """``fresh_starts``: every walk perturbed, the draws the same for two candidates of one
+    generation and new for the next; in a run the engine names each ask's generation (CMA's
+    population of 4: asks 0-3 are generation 1, 4-7 generation 2; the start design generation 0),
+    so the fit is graded on new starts as it goes; without ``start_noise`` it is a one-line error."""
+    from codesign.optimize.config import EpisodeConfig
+    from codesign.optimize import engine
+    spec = SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex", task_options={"trials": 1})
+    sd = dataclasses.asdict(spec)
+    ep = {"duration": 0.2, "warmup": 0.0, "t0": 0.0, "trials": 1, "objective": "gait", "repeats": 1,
+          "start_noise": 0.05, "fresh_starts": True}
+    cot = {g: evaluate(sd, {}, {**ep, "generation": g})["terms"]["CoT"] for g in (1, 1, 2)}
+    fixed = evaluate(sd, {}, {**ep, "fresh_starts": False})["terms"]["CoT"]       # repeat 1 alone: no noise
+    assert len({cot[1], cot[2], fixed}) == 3
+    assert evaluate(sd, {}, {**ep, "generation": 1})["terms"]["CoT"] == cot[1]
+    with pytest.raises(CodesignError, match="--fresh-starts"):
+        EpisodeConfig(fresh_starts=True).check()
+    seen = []
+
+    class Pool:
+        def submit(self, fn, s, design, episode):
+            seen.append(episode.get("generation"))
+            raise RuntimeError("not run")
+
+    run = engine._Search.__new__(engine._Search)
+    run.episode, run.cfg, run.opt, run.workers, run.stage_no, run.bodies = ep, {"popsize": 4}, None, 1, 0, [sd]
+    run.executor = Pool()
+    for ask in (None, 0, 3, 4, 9):
+        with pytest.raises(RuntimeError):
+            run._submit({}, ask)
+    assert seen == [0, 1, 1, 2, 3]

@@ -38,6 +38,9 @@ def add_parser(sub) -> None:
                          "that a walk's luck from one exact start cannot lower (default 1)")
     sp.add_argument("--start-noise", type=float, default=None,
                     help="SD of the repeats' noise on the start's joint speeds, rad/s or m/s (e.g. 0.01)")
+    sp.add_argument("--fresh-starts", action="store_true",
+                    help="perturb every walk (--start-noise) with new draws for each CMA generation, the same "
+                         "within one: the fit cannot keep a gait that only survives a few fixed starts")
     sp.add_argument("--budget", type=int, default=None, help=f"evaluations, the start included (default {FIT_HUMAN_BUDGET})")
     sp.add_argument("--step", type=float, default=0.05,
                     help="CMA's initial step per parameter, as a fraction of its range (default 0.05)")
@@ -87,7 +90,8 @@ def config(args) -> dict:
             "episode": {"duration": args.duration, "warmup": args.warmup, "t0": 0.0, "trials": args.trials,
                         "record_every": args.record_every, **({"all_trials": True} if args.all_trials else {}),
                         **({"repeats": args.repeats} if args.repeats is not None else {}),
-                        **({"start_noise": args.start_noise} if args.start_noise is not None else {})},
+                        **({"start_noise": args.start_noise} if args.start_noise is not None else {}),
+                        **({"fresh_starts": True} if args.fresh_starts else {})},
             "objective": args.objective, "objective_options": json_object(args.objective_options, "--objective-options"),
             "command": "codesign fit-human " + " ".join(sys.argv[2:] if sys.argv[1:2] == ["fit-human"] else [])}
 

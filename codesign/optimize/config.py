@@ -52,6 +52,10 @@ class EpisodeConfig:
     #: ``start_noise`` (rad/s, m/s) on the start's joint speeds; terms averaged over every walk
     repeats: int | None = None
     start_noise: float | None = None
+    #: every walk perturbed (``start_noise``), with new draws for each generation of the optimizer
+    #: (the same within one, so its candidates are ranked on the same starts): a fit cannot select
+    #: a gait that happens to survive a few fixed starts
+    fresh_starts: bool = False
 
     def check(self) -> None:
         d, c, w = self.duration, self.cycles, self.warmup
@@ -73,10 +77,14 @@ class EpisodeConfig:
             check_start_noise(self.start_noise)
         if not isinstance(self.all_trials, bool):
             raise CodesignError(f"all_trials must be true or false, got {self.all_trials!r}")
+        if not isinstance(self.fresh_starts, bool):
+            raise CodesignError(f"fresh_starts must be true or false, got {self.fresh_starts!r}")
+        if self.fresh_starts and not self.start_noise:
+            raise CodesignError("--fresh-starts needs --start-noise (the perturbation drawn anew)")
 
 
 _EPISODE_KEYS = ("duration", "cycles", "warmup", "t0", "trials", "record_every", "all_trials", "repeats",
-                 "start_noise")
+                 "start_noise", "fresh_starts")
 
 
 @dataclasses.dataclass
@@ -130,7 +138,7 @@ class RunConfig:
                                "workers": self.workers, "scheduler": self.scheduler, "seed": self.seed,
                                "episode": dataclasses.asdict(self.episode), "objective": self.objective,
                                "objective_options": self.objective_options}
-        for k in ("record_every", "all_trials", "repeats", "start_noise"):   # left out when unset
+        for k in ("record_every", "all_trials", "repeats", "start_noise", "fresh_starts"):   # left out when unset
             if out["episode"][k] is None or out["episode"][k] is False:
                 del out["episode"][k]
         for k in self._OPTIONAL:

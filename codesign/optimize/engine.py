@@ -282,9 +282,15 @@ class _Search:
         self.opt = None
 
     # -- one evaluation -------------------------------------------------------------------------
-    def _submit(self, design) -> list:
-        """One design's episodes: one job per body."""
-        return [self.executor.submit(evaluate, s, design, self.episode) for s in self.bodies]
+    def _submit(self, design, ask_index: int | None = None) -> list:
+        """One design's episodes: one job per body. With ``fresh_starts`` the episode names the
+        optimizer's generation the ask belongs to (its starts are drawn for it)."""
+        episode = self.episode
+        if episode.get("fresh_starts"):
+            pop = self.cfg.get("popsize") or getattr(self.opt, "_popsize", None) or self.workers
+            gen = 0 if ask_index is None else 1 + ask_index // int(pop)
+            episode = dict(episode, generation=1_000_000 * self.stage_no + gen)
+        return [self.executor.submit(evaluate, s, design, episode) for s in self.bodies]
 
     def _record(self, results, coords, unit, design, ask_index, b):
         """Store one finished evaluation (``results``: one per body): ``coords`` the optimizer's point
@@ -382,7 +388,7 @@ class _Search:
                 self.seen.add(_vec_key(unit))
                 slot = {"c": c, "unit": unit, "design": design, "ai": ai, "results": [None] * len(bodies),
                         "left": len(bodies)}
-                for i, fut in enumerate(self._submit(design)):
+                for i, fut in enumerate(self._submit(design, ai)):
                     pending[fut] = (slot, i)
             for fut in self.executor.as_completed(list(pending)):
                 slot, i = pending[fut]

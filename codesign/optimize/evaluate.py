@@ -48,7 +48,9 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
     even after one fails; default: stop at the first failure), repeats and start_noise (each trial
     walked ``repeats`` times, the repeats after the first with noise of SD ``start_noise`` on the
     start's joint speeds, the same draws for every candidate (seed 1000 x trial + repeat: common
-    random numbers, so candidates are ranked on the same starts); every walk is one of the
+    random numbers, so candidates are ranked on the same starts); with fresh_starts every walk is
+    perturbed, with draws new for each ``generation`` (the engine's, in the episode) and the same
+    within it (``jobs.repeat_seed``); every walk is one of the
     averaged trials), objective, objective_options, bodies (a population run's number of bodies:
     how many setups a worker keeps).  Returns terms, status ("ok", "fell",
     "diverged", "error"), reason, survived (fraction of the simulated time survived), wall_s, worker."""
@@ -67,12 +69,15 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
         per, sim = [], 0.0
         t0 = episode.get("t0", 0.0)
         repeats, noise = int(episode.get("repeats") or 1), float(episode.get("start_noise") or 0.0)
+        fresh = bool(episode.get("fresh_starts"))
+        generation = int(episode.get("generation") or 0) if fresh else None
         walks = [(i, r) for i in range(n) for r in range(repeats)]
         for i, r in walks:
             record, meta = run_job(SetupSpec(**spec), Job(trial=i, t0=None if t0 is None else float(t0),
                                                          duration=duration, design=design,
                                                          record_every=int(episode.get("record_every") or 5),
-                                                         start_noise=noise if r else 0.0, noise_seed=repeat_seed(i, r)))
+                                                         start_noise=noise if (r or fresh) else 0.0,
+                                                         noise_seed=repeat_seed(i, r, generation)))
             sim += float(meta["duration_s"])
             per.append(objective.terms(metrics.after_warmup(record, meta, warmup), meta))
             if (meta["fell"] or meta["diverged"]) and out["status"] == "ok":

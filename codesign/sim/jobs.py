@@ -28,10 +28,18 @@ class Job:
     noise_seed: int = 0
 
 
-def repeat_seed(trial: int, repeat: int) -> int:
+#: fit-human ``--fresh-starts``: generation ``g``'s seeds start at FRESH_SEED_BASE x (g + 1), far from
+#: the fixed repeats' (1000 x trial + repeat) and from validate's (runners.validate.NOISE_SEED_BASE)
+FRESH_SEED_BASE = 2 ** 40
+
+
+def repeat_seed(trial: int, repeat: int, generation: int | None = None) -> int:
     """The noise seed of repeat ``repeat`` of trial ``trial`` (fit-human ``--repeats``): the same for
-    every candidate (common random numbers), and what the sensitivity diagnostic perturbs with."""
-    return 1000 * int(trial) + int(repeat)
+    every candidate (common random numbers), and what the sensitivity diagnostic perturbs with; with
+    ``generation`` (``--fresh-starts``) the same within that generation of the optimizer and new for
+    each."""
+    base = 0 if generation is None else FRESH_SEED_BASE * (int(generation) + 1)
+    return base + 1000 * int(trial) + int(repeat)
 
 
 def start_of(reference, human_ctrl=None) -> float:
