@@ -176,11 +176,13 @@ def main(argv=None) -> int:
     f.add_argument("--out", required=True)
     a = ap.parse_args(argv)
 
+    keep = [k for k in a.keep.split(",") if k]
+
     def body():
         if a.what == "walk":
             if a.trials < 1 or a.seconds <= 0:
                 raise CodesignError("--trials must be >= 1 and --seconds > 0")
-            s = _setup(a.params, a.trials, [k for k in a.keep.split(",") if k])
+            s = _setup(a.params, a.trials, keep)
             s.human_ctrl.set_parameters(parse_changes(a.set))
             for i in range(a.trials):
                 print(json.dumps(walk(s, i, a.seconds)), flush=True)
@@ -191,8 +193,7 @@ def main(argv=None) -> int:
                 free = None
             if not isinstance(free, list) or not free or not set(free) <= set(P.NAMES):
                 raise CodesignError("--free: a JSON list of reflex parameter names")
-            print(json.dumps(fit(a.params, free, a.budget, a.trials, a.seconds, a.w_rails, a.step, a.out,
-                                 [k for k in a.keep.split(",") if k])))
+            print(json.dumps(fit(a.params, free, a.budget, a.trials, a.seconds, a.w_rails, a.step, a.out, keep)))
     return run_main(body)
 
 

@@ -358,7 +358,7 @@ def test_repeats_walk_each_trial_again_from_perturbed_starts():
             EpisodeConfig(**bad).check()
 
 
-def test_fresh_starts_draw_new_perturbations_for_each_generation_and_the_same_within_one(tmp_path):
+def test_fresh_starts_draw_new_perturbations_for_each_generation_and_the_same_within_one():
     """``fresh_starts``: every walk perturbed, the draws the same for two candidates of one
     generation and new for the next; in a run the engine names each ask's generation (CMA's
     population of 4: asks 0-3 are generation 1, 4-7 generation 2; the start design generation 0),

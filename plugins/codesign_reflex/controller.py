@@ -111,7 +111,7 @@ def _rails_projection(stride: np.ndarray, axes) -> np.ndarray | None:
     fwd /= max(float(np.linalg.norm(fwd)), 1e-9)
     frame = {"fwd": fwd, "lat": np.cross((0.0, 0.0, 1.0), fwd), "up": np.array([0.0, 0.0, 1.0])}
     Pj = np.zeros((6, 6))
-    for k, (f, mom) in enumerate(zip(("fwd", "lat", "up"), ("roll", "pitch", "yaw"))):
+    for f, mom in zip(("fwd", "lat", "up"), ("roll", "pitch", "yaw")):
         e = frame[f]
         if f in axes:
             Pj[:3, :3] += np.outer(e, e)
@@ -472,13 +472,18 @@ class ReflexController(Controller):
         return row
 
     # -- the control step -----------------------------------------------------------------------
+    def _trunk_tilt(self, data):
+        """(the trunk's standing-up direction now, axis x sin(lean) towards upright, the root's
+        angular velocity), world frame: what the upright aid and the harness act on."""
+        u = data.xmat[self._trunk].reshape(3, 3) @ self._trunk_up
+        w = data.xmat[self._root_body].reshape(3, 3) @ data.qvel[self._root_dof + 3:self._root_dof + 6]
+        return u, np.cross(u, (0.0, 0.0, 1.0)), w
+
     def _upright_aid(self, data) -> None:
         """The fitting curriculum's aid (``fit_aid_nm`` > 0 only): a moment on the trunk towards
         upright (pitch and roll; 300 N m/rad, 30 N m s/rad), capped at ``fit_aid_nm`` and reported by
         ``aid()``.  Early fit stages lean on it; the last stage, and every study, runs at 0."""
-        u = data.xmat[self._trunk].reshape(3, 3) @ self._trunk_up
-        err = np.cross(u, (0.0, 0.0, 1.0))                  # axis x sin(angle) towards upright
-        w = data.xmat[self._root_body].reshape(3, 3) @ data.qvel[self._root_dof + 3:self._root_dof + 6]
+        _, err, w = self._trunk_tilt(data)
         w[2] = 0.0                                           # heading is left free
         tau = 300.0 * err - 30.0 * w
         tau[2] = 0.0
@@ -516,13 +521,11 @@ class ReflexController(Controller):
             if f > 0.0:
                 data.xfrc_applied[self._pelvis, 2] += f
                 self._aid[2] += f
-        u = data.xmat[self._trunk].reshape(3, 3) @ self._trunk_up
-        axis = np.cross(u, (0.0, 0.0, 1.0))                 # towards upright, |axis| = sin(lean)
+        u, axis, w = self._trunk_tilt(data)                 # |axis| = sin(lean)
         n = float(np.linalg.norm(axis))
         lean = math.atan2(n, float(u[2]))
         if lean > HARNESS_LEAN and n > 1e-9:
             axis /= n
-            w = data.xmat[self._root_body].reshape(3, 3) @ data.qvel[self._root_dof + 3:self._root_dof + 6]
             tau = g * (HARNESS_KR * (lean - HARNESS_LEAN) + HARNESS_DR * max(-float(w @ axis), 0.0)) * axis
             data.xfrc_applied[self._trunk, 3:] += tau
             self._aid[3:] += tau
@@ -536,25 +539,23 @@ class ReflexController(Controller):
         moving body first; a study never runs with it."""
         p_t, R_t, v_t, w_t = self._path.at(t)
         d0 = self._root_dof
-        full = self._rails_P is None
-        xfrc, aid = (data.xfrc_applied[self._pelvis], self._aid) if full else (self._rails_x, self._rails_w)
-        if not full:
-            xfrc[:] = 0.0
-            aid[:] = 0.0
-        LAW.rails_aid(xfrc, aid, self.fit_rails, p_t + self._path_offset, R_t,
+        x, w = self._rails_x, self._rails_w          # the whole wrench, then only its kept part applied
+        x[:] = 0.0
+        w[:] = 0.0
+        LAW.rails_aid(x, w, self.fit_rails, p_t + self._path_offset, R_t,
                       v_t, w_t, data.xpos[self._pelvis], data.xmat[self._pelvis].reshape(3, 3),
                       data.qvel[d0:d0 + 3], data.xmat[self._root_body].reshape(3, 3) @ data.qvel[d0 + 3:d0 + 6],
                       self._err3r)
-        if not full:                     # only the kept components (``fit_rails_axes``)
-            kept = self._rails_P @ aid
-            data.xfrc_applied[self._pelvis] += kept
-            self._aid += kept
+        kept = w if self._rails_P is None else self._rails_P @ w
+        data.xfrc_applied[self._pelvis] += kept
+        self._aid += kept
 
     def fitting_aid(self, data, t: float) -> None:
         """Apply the fitting aids this controller was configured with (``fit_aid_nm``,
-        ``fit_planar``, ``fit_rails``; none by default, when it writes nothing) to ``xfrc_applied``
-        and report them by ``aid()``. Part of every control step; on its own, the aids without the
-        reflexes (``studies/reflex_rails.py`` hangs a limp body from the rails this way)."""
+        ``fit_planar``, ``fit_rails``, ``fit_harness``; none by default, when it writes nothing) to
+        ``xfrc_applied`` and report them by ``aid()``. Part of every control step; on its own, the
+        aids without the reflexes (``studies/reflex_rails.py`` hangs a limp body from the rails
+        this way)."""
         if self.fit_aid_nm > 0 or self.fit_planar > 0 or self.fit_rails > 0 or self.fit_harness > 0:
             self._aid[:] = 0.0
         if self.fit_aid_nm > 0:
