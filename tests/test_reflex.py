@@ -3,6 +3,8 @@ switch follows foot load, positive force feedback raises soleus excitation with 
 leg muscle is driven through a group, and bad parameter files are one-line errors."""
 import json
 
+import math
+
 import mujoco
 import numpy as np
 import pytest
@@ -648,6 +650,72 @@ def test_rails_axes_apply_only_the_kept_components_and_leave_the_others_free(set
     assert height["['up', 'pitch']"] > 0.8     # held up: measured 0.89 m, without the rails 0.69 m
     with pytest.raises(CodesignError, match="fit_rails_axes"):
         ReflexController(params="start", fit_rails=1.0, fit_rails_axes=["forward"])
+
+
+def test_planar_axes_apply_only_the_kept_components(setup):
+    """fit_planar_axes ["lat"]: the applied (and reported) wrench is the full planar aid's sideways
+    force alone (no moment), ["roll", "yaw"] its moments alone (no force), and all three together
+    are the full aid, bit for bit; an unknown axis is a one-line error."""
+    m, ctx = setup.comp.model, setup.comp.ctx
+    pel = m.body(setup.human.segment_map["pelvis"]).id
+    runs = {}
+    for axes in (None, ["lat"], ["roll", "yaw"], ["yaw", "roll", "lat"]):
+        _, d, ctrl = _fresh(setup, fit_planar=1.0, fit_planar_axes=axes)
+        rows = []
+        for step in range(300):
+            d.qfrc_applied[:] = 0.0
+            d.xfrc_applied[:] = 0.0
+            ctrl(ctx, d, step * m.opt.timestep)
+            a = ctrl.aid()
+            np.testing.assert_allclose(a, d.xfrc_applied[pel], atol=1e-9)
+            assert not np.any(d.qfrc_applied)
+            rows.append(a.copy())
+            mujoco.mj_step(m, d)
+        runs[str(axes)] = np.array(rows)
+    every = runs["None"]
+    np.testing.assert_array_equal(runs["['yaw', 'roll', 'lat']"], every)
+    only_lat, only_rot = runs["['lat']"], runs["['roll', 'yaw']"]
+    assert np.abs(only_lat[:, 3:]).max() == 0.0 and np.abs(only_lat[:, :3]).max() > 1.0
+    assert np.abs(only_rot[:, :3]).max() == 0.0 and np.abs(only_rot[:, 3:]).max() > 1.0
+    assert np.abs(every[:, :3]).max() > 1.0 and np.abs(every[:, 3:]).max() > 1.0
+    with pytest.raises(CodesignError, match="fit_planar_axes"):
+        ReflexController(params="start", fit_planar=1.0, fit_planar_axes=["pitch"])
+
+
+def test_heading_reflex_turns_a_stance_hip_against_the_pelvis_heading_error(setup):
+    """K_yaw: with the pelvis turned counter-clockwise (from above) off the target heading, a
+    loaded left stance hip's external rotators are excited and its internal rotators are not (a
+    right one the other way round, by symmetry); the swing leg's rotators are untouched, and with
+    K_yaw = Kd_yaw = 0 the heading error changes nothing."""
+    m, ctx = setup.comp.model, setup.comp.ctx
+
+    def excitations(k_yaw: float, turn: float):
+        d = mujoco.MjData(m)
+        setup.comp.reset(d, setup.references[0].pose(0.0))
+        ctrl = ReflexController(params="start")
+        ctrl.set_parameters({"K_yaw": k_yaw})
+        ctrl.reset(ctx, d, 0.0)
+        c, s_ = math.cos(-turn), math.sin(-turn)       # the target turned clockwise: the pelvis is
+        h = ctrl._heading.copy()                        # counter-clockwise of it by ``turn``
+        ctrl._heading[:] = (c * h[0] - s_ * h[1], s_ * h[0] + c * h[1])
+        for k in range(12):                             # past the long (supraspinal) delay, state held
+            ctrl(ctx, d, k * m.opt.timestep)
+        return ctrl, d.ctrl.copy()
+
+    ctrl, base = excitations(5.0, 0.0)
+    ex = ctrl.extras()
+    assert ex["stance_l"] == 1.0 and ex["stance_r"] == 0.0 and ex["load_l"] > 0.3   # the start: left stance
+    _, turned = excitations(5.0, 0.2)
+    _, off = excitations(0.0, 0.2)
+    _, off0 = excitations(0.0, 0.0)
+    np.testing.assert_array_equal(off, off0)
+    left = ctrl._group_idx >= len(GROUPS)
+    w = ctrl._w_rot
+    idx = ctrl._ctrl_grouped
+    rise = turned[idx] - base[idx]
+    assert rise[left & (w < 0)].max() > 0.1                   # left external rotators
+    assert np.all(rise[left & (w > 0)] <= 1e-12)              # left internal rotators: not driven
+    assert np.all(np.abs(rise[~left]) <= 1e-12)               # the right leg swings: untouched
 
 
 def test_harness_catches_a_falling_body_and_leaves_a_standing_one_alone(setup):

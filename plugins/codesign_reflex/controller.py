@@ -30,7 +30,7 @@ the stretch reflexes that hold a full body's trunk and arms: ``POSTURE``), and `
 (default 0): a capped upright moment on the trunk for the first stages of a fit only, and
 ``fit_planar`` (default 0): springs that hold the pelvis in its sagittal plane, and ``fit_rails``
 (default 0): springs that pull the pelvis along the reference's own pelvis path (``fit_rails_axes``:
-which of its components; default all), for a fit's first stages only (docs/reflex-human.md); at 0
+which of its components; default all; ``fit_planar_axes`` the same for the planar aid), for a fit's first stages only (docs/reflex-human.md); at 0
 nothing but muscles act.
 """
 from __future__ import annotations
@@ -90,16 +90,21 @@ def _aid_option(name: str, value, upper: float, unit: str) -> float:
 RAIL_AXES = ("fwd", "lat", "up", "roll", "pitch", "yaw")
 
 
-def _rails_axes(value) -> tuple:
+#: the planar aid's components: the sideways force, the roll and heading moments
+PLANAR_AXES = ("lat", "roll", "yaw")
+
+
+def _axes(option: str, value, known=RAIL_AXES) -> tuple:
+    """An aid's kept components (``known`` order); None: all."""
     if value is None:
-        return RAIL_AXES
+        return known
     if not isinstance(value, (list, tuple)) or not all(isinstance(a, str) for a in value):
-        raise CodesignError(f"reflex controller: fit_rails_axes must be a list of {', '.join(RAIL_AXES)}")
-    bad = sorted(set(value) - set(RAIL_AXES))
+        raise CodesignError(f"reflex controller: {option} must be a list of {', '.join(known)}")
+    bad = sorted(set(value) - set(known))
     if bad:
-        raise CodesignError(f"reflex controller: fit_rails_axes: unknown axis {bad[0]!r} "
-                            f"(known: {', '.join(RAIL_AXES)})")
-    return tuple(a for a in RAIL_AXES if a in value)
+        raise CodesignError(f"reflex controller: {option}: unknown axis {bad[0]!r} "
+                            f"(known: {', '.join(known)})")
+    return tuple(a for a in known if a in value)
 
 
 def _rails_projection(stride: np.ndarray, axes) -> np.ndarray | None:
@@ -117,6 +122,21 @@ def _rails_projection(stride: np.ndarray, axes) -> np.ndarray | None:
             Pj[:3, :3] += np.outer(e, e)
         if mom in axes:
             Pj[3:, 3:] += np.outer(e, e)
+    return Pj
+
+
+def _planar_projection(lat: np.ndarray, axes) -> np.ndarray | None:
+    """The 6 x 6 projection of the planar aid's wrench (world frame) onto its kept components
+    (``axes``): the force along ``lat`` (horizontal, sideways), the moments about the forward axis
+    (roll) and the vertical (heading); None when all are kept."""
+    if set(axes) >= set(PLANAR_AXES):
+        return None
+    up = np.array([0.0, 0.0, 1.0])
+    frame = {"lat": (0, lat), "roll": (3, np.cross(lat, up)), "yaw": (3, up)}
+    Pj = np.zeros((6, 6))
+    for a in axes:
+        o, e = frame[a]
+        Pj[o:o + 3, o:o + 3] += np.outer(e, e)
     return Pj
 
 
@@ -182,11 +202,11 @@ class ReflexController(Controller):
     def __init__(self, params=None, speed: float = 1.25, period_ms: float = 4.0,
                  delays_ms=(5.0, 10.0, 20.0), fit_aid_nm: float = 0.0, posture=None, free=None,
                  start_at_speed: bool = False, fit_planar: float = 0.0, fit_rails: float = 0.0,
-                 fit_rails_axes=None, fit_harness: float = 0.0, **unknown):
+                 fit_rails_axes=None, fit_harness: float = 0.0, fit_planar_axes=None, **unknown):
         if unknown:
             raise CodesignError(f"reflex controller: unknown option(s) {', '.join(sorted(unknown))} "
                                 "(known: params, speed, period_ms, delays_ms, fit_aid_nm, fit_planar, fit_rails, "
-                                "fit_rails_axes, fit_harness, posture, free, start_at_speed)")
+                                "fit_rails_axes, fit_planar_axes, fit_harness, posture, free, start_at_speed)")
         if not isinstance(start_at_speed, bool):
             raise CodesignError("reflex controller: start_at_speed must be true or false")
         #: start every episode with the pelvis moving at ``speed`` (the reference's own speed
@@ -216,7 +236,9 @@ class ReflexController(Controller):
         self.fit_rails = _aid_option("fit_rails", fit_rails, 1.0, "")
         #: the rails' components applied (``RAIL_AXES``; the others left free): forward, sideways
         #: and up along the reference's stride, roll, pitch and heading about those axes
-        self.fit_rails_axes = _rails_axes(fit_rails_axes)
+        self.fit_rails_axes = _axes("fit_rails_axes", fit_rails_axes)
+        #: the planar aid's components applied (``PLANAR_AXES``), the others left free
+        self.fit_planar_axes = _axes("fit_planar_axes", fit_planar_axes, PLANAR_AXES)
         self.fit_harness = _aid_option("fit_harness", fit_harness, 1.0, "")
         self._aid = np.zeros(6)
         try:
@@ -339,6 +361,8 @@ class ReflexController(Controller):
         self._others_L0 = fibre["L0"][self._others]
         hips = scratch.xanchor[self._hip_j]
         self._half_width = 0.5 * float(np.linalg.norm((hips[0] - hips[1])[:2]))
+        #: the target heading (a horizontal unit vector): the pelvis' heading at each reset
+        self._heading = np.array([1.0, 0.0])
         root = m.joint(h.root_joint)
         self._root_dof = int(root.dofadr[0])
         self._root_body = int(root.bodyid[0])
@@ -367,7 +391,7 @@ class ReflexController(Controller):
         self._phase = None   # set at the first tick from the state itself (LAW.PHASE flags)
         self._stim = np.full(2 * NG, PRE_STIM)
         self._info = np.zeros(4)           # stance and load (right, left) at the last tick
-        self._rates = np.zeros((5, 2))
+        self._rates = np.zeros((6, 2))
         if self.start_at_speed:
             v = data.qvel[self._root_dof:self._root_dof + 2]
             n = float(np.hypot(v[0], v[1]))
@@ -376,6 +400,10 @@ class ReflexController(Controller):
             mujoco.mj_forward(m, data)
         if any(self.p[n] != 0.0 for n in P.INIT):
             self._offset_start(m, data)
+        mujoco.mj_kinematics(m, data)
+        r = data.xanchor[self._hip_j[0]] - data.xanchor[self._hip_j[1]]   # rightward
+        n = max(float(np.hypot(r[0], r[1])), 1e-9)
+        self._heading = np.array([-r[1] / n, r[0] / n])                  # forward: up x right
         if self.fit_planar > 0:
             v = data.qvel[self._root_dof:self._root_dof + 2]
             fwd = np.array([v[0], v[1], 0.0]) / max(float(np.hypot(v[0], v[1])), 1e-9)
@@ -384,6 +412,8 @@ class ReflexController(Controller):
             self._lat0 = float(data.xpos[self._pelvis] @ self._lat)
             self._R0 = data.xmat[self._pelvis].reshape(3, 3).copy()
             self._err3 = np.zeros(3)
+            self._planar_P = _planar_projection(self._lat, self.fit_planar_axes)
+            self._planar_w = np.zeros(6)
         if self.fit_harness > 0:
             (_, hp), _ = standing_heights(ctx)
             self._harness_h = HARNESS_DROP * hp
@@ -465,7 +495,7 @@ class ReflexController(Controller):
         row = self._buf[self._n % self._nbuf]
         LAW.sense(row, data.xanchor, self._hip_j, self._ank_j, data.qpos, self._qadr, self._qsign,
                   data.xmat[self._trunk], self._trunk_up, data.qvel, self._root_dof,
-                  data.xpos[self._pelvis], self._half_width)
+                  data.xpos[self._pelvis], self._half_width, self._heading)
         row[0:2] = self._loads(data)
         LAW.groups(row, data.actuator_force, data.actuator_length, self._muscles, self._grouped,
                    self._group_idx, self._w_force, self._w_len, self._LT, self._L0)
@@ -498,12 +528,21 @@ class ReflexController(Controller):
         pelvis in the sagittal plane it started in (sideways position 2,000 N/m and 300 N s/m; roll
         and heading 400 N m/rad and 40 N m s/rad), scaled by ``fit_planar`` and reported by
         ``aid()``. It takes the frontal balance off the fit, so that a fit can find the sagittal
-        gait first; a study never runs with it."""
+        gait first; a study never runs with it. Only its components in ``fit_planar_axes``."""
         d0 = self._root_dof
-        LAW.planar_aid(data.xfrc_applied[self._pelvis], self._aid, self.fit_planar, data.xpos[self._pelvis],
+        if self._planar_P is None:
+            out, aid = data.xfrc_applied[self._pelvis], self._aid
+        else:                                   # the whole wrench in scratch, its kept part applied
+            out, aid = self._planar_w, np.zeros(6)
+            out[:] = 0.0
+        LAW.planar_aid(out, aid, self.fit_planar, data.xpos[self._pelvis],
                        data.qvel[d0:d0 + 3], self._lat, self._lat0, data.xmat[self._pelvis].reshape(3, 3),
                        self._R0, data.xmat[self._root_body].reshape(3, 3), data.qvel[d0 + 3:d0 + 6],
                        self._err3)
+        if self._planar_P is not None:
+            kept = self._planar_P @ out
+            data.xfrc_applied[self._pelvis] += kept
+            self._aid += kept
 
     def _harness_aid(self, data) -> None:
         """The safety harness (``fit_harness`` > 0 only): one-sided springs and dampers that act
@@ -584,7 +623,7 @@ class ReflexController(Controller):
                  init, self._stim, self._info, self._rates,
                  data.xanchor, self._hip_j, self._ank_j, data.qpos, self._qadr, self._qsign,
                  data.xmat[self._trunk], self._trunk_up, data.qvel, self._root_dof,
-                 data.xpos[self._pelvis], self._half_width,
+                 data.xpos[self._pelvis], self._half_width, self._heading,
                  con.geom, con.efc_address, con.dim, data.efc_force, self._geom_side, self._elliptic,
                  self._bw, data.actuator_force, data.actuator_length, self._muscles, self._grouped,
                  self._group_idx, self._w_force, self._w_len, self._LT, self._L0,

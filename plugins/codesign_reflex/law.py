@@ -15,8 +15,9 @@ Layouts shared with ``controller.py``:
 * a sensor row (``ROW``): foot loads 0-1, sagittal leg angles 2-3, frontal leg angles 4-5, hip /
   knee / ankle angles 6-11 (right, left), trunk pitch 12 and roll 13, pelvis forward and rightward
   speed 14-15, pelvis offsets over each foot 16-17, hip rotations 18-19, the pelvis ahead of each
-  leg's stance foot 20-21 (the other leg's ankle), subtalar angles 22-23 (inversion > 0), group
-  forces ``GF : GF + 2 NG`` (right groups, then left) and group fibre lengths ``GF + 2 NG : GF + 4 NG``;
+  leg's stance foot 20-21 (the other leg's ankle), subtalar angles 22-23 (inversion > 0), the
+  pelvis' heading from the target heading 24 (counter-clockwise from above > 0), group forces
+  ``GF : GF + 2 NG`` (right groups, then left) and group fibre lengths ``GF + 2 NG : GF + 4 NG``;
 * the phase of each leg, one row of 0/1 flags (``PHASE``);
 * the parameters, one array in ``params.NAMES`` order.
 """
@@ -32,7 +33,7 @@ from .groups import GROUPS
 
 NG = len(GROUPS)
 #: the first group column of a sensor row
-GF = 24
+GF = 25
 ROW = GF + 4 * NG
 #: phase flags per leg, in this column order
 PHASE = ("contact", "st", "sw", "flex_k", "hold_k", "stop_l", "hold_l", "unloaded")
@@ -62,9 +63,9 @@ def _stim(x):
 
 @njit(cache=True)
 def sense(row, xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qvel, root_dof,
-          pelvis_pos, half_width):
-    """The kinematic sensors (row 2-17) from MuJoCo's arrays; loads and group signals are filled
-    by the caller."""
+          pelvis_pos, half_width, heading):
+    """The kinematic sensors (row 2-24) from MuJoCo's arrays; loads and group signals are filled
+    by the caller. ``heading``: the target heading, a horizontal unit vector (x, y)."""
     h0, h1 = xanchor[hip_j[0]], xanchor[hip_j[1]]
     a0, a1 = xanchor[ank_j[0]], xanchor[ank_j[1]]
     rx, ry = h0[0] - h1[0], h0[1] - h1[1]
@@ -99,6 +100,8 @@ def sense(row, xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qv
     # pelvis ahead of the other (stance) leg's ankle, forward: the sagittal placement's offset
     row[20] = (pelvis_pos[0] - a1[0]) * fx + (pelvis_pos[1] - a1[1]) * fy
     row[21] = (pelvis_pos[0] - a0[0]) * fx + (pelvis_pos[1] - a0[1]) * fy
+    # the pelvis' heading (forward, square to the hip axis) from the target heading
+    row[24] = math.atan2(heading[0] * fy - heading[1] * fx, heading[0] * fx + heading[1] * fy)
 
 
 @njit(cache=True)
@@ -344,20 +347,33 @@ def _rate(buf, i, nbuf, lo, tick_dt, out):
 
 
 @njit(cache=True)
-def excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, drot, p, w_sub, L, dsub):
+def excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, drot, p, w_sub, L, dsub, info, dyaw):
     """Each grouped muscle's excitation: its group's stimulation plus the hip-rotation reflex, by
     the muscle's rotation moment arm ``w_rot`` (signed, canonical: > 0 rotates the hip internally;
     0 for a muscle that barely rotates it), against the rotation from ``rot_tgt`` (short delay),
-    and the foot-roll reflex, by its subtalar arm ``w_sub`` (> 0 inverts the foot), against the
-    roll from ``sub_tgt`` (long delay, as the ankle)."""
+    and in stance, by load, against the pelvis' heading error and its rate ``dyaw`` (long delay,
+    supraspinal); and the foot-roll reflex, by its subtalar arm ``w_sub`` (> 0 inverts the foot),
+    against the roll from ``sub_tgt`` (long delay, as the ankle). ``info``: stance and load (right,
+    left) as the circuits saw them."""
     K, Kd, tgt = p[Q.K_hip_rot], p[Q.Kd_hip_rot], p[Q.rot_tgt]
     Ks, Kds, stgt = p[Q.K_sub], p[Q.Kd_sub], p[Q.sub_tgt]
+    Ky, Kdy = p[Q.K_yaw], p[Q.Kd_yaw]
+    # heading: a pelvis turned counter-clockwise over the right stance foot has rotated that hip
+    # externally, over the left one internally; each stance hip rotates it back, by load
+    yaw = (0.0, 0.0)
+    if Ky != 0.0 or Kdy != 0.0:
+        turn = Ky * L[24] + Kdy * dyaw
+        l0 = info[2] if info[2] < 1.0 else 1.0
+        l1 = info[3] if info[3] < 1.0 else 1.0
+        yaw = (turn * l0 if info[0] else 0.0, -turn * l1 if info[1] else 0.0)
     for j in range(ctrl_grouped.shape[0]):
         g = group_idx[j]
         u = stim[g]
         s = 0 if g < NG else 1
         w = w_rot[j]
-        if w != 0.0 and (K != 0.0 or Kd != 0.0):
+        if w != 0.0 and (Ky != 0.0 or Kdy != 0.0):
+            u = _stim(u + _pos(w * (yaw[s] - (K * (S[18 + s] - tgt) + Kd * drot[s]))))
+        elif w != 0.0 and (K != 0.0 or Kd != 0.0):
             u = _stim(u + _pos(-w * (K * (S[18 + s] - tgt) + Kd * drot[s])))
         w = w_sub[j]
         if w != 0.0 and (Ks != 0.0 or Kds != 0.0):
@@ -391,16 +407,17 @@ def circuits(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates):
 @njit(cache=True)
 def tick(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates,
          xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qvel, root_dof, pelvis_pos,
-         half_width, con_geom, con_adr, con_dim, efc_force, geom_side, elliptic, bw,
+         half_width, heading, con_geom, con_adr, con_dim, efc_force, geom_side, elliptic, bw,
          act_force, act_length, muscles, grouped, group_idx, w_force, w_len, LT, L0,
          ctrl, ctrl_grouped, w_rot, w_sub):
     """One control tick: sense into row ``n`` of the ring buffer ``buf``, run the circuits on the
     delayed rows, write the grouped muscles' excitations into ``ctrl``. ``info``: stance and load
-    (right, left) as the circuit saw them; ``rates``: scratch (5 x 2)."""
+    (right, left) as the circuit saw them; ``rates``: scratch (6 x 2); ``heading``: the target
+    heading (x, y)."""
     nbuf = buf.shape[0]
     row = buf[n % nbuf]
     sense(row, xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qvel, root_dof,
-          pelvis_pos, half_width)
+          pelvis_pos, half_width, heading)
     loads(row[0:2], con_geom, con_adr, con_dim, efc_force, geom_side, elliptic, bw)
     groups(row, act_force, act_length, muscles, grouped, group_idx, w_force, w_len, LT, L0)
     circuits(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates)
@@ -410,7 +427,8 @@ def tick(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates,
     ll = lags[2]
     L = buf[max(n - ll, 0) % nbuf]
     _rate(buf, n - ll, nbuf, 22, tick_dt, rates[4])     # subtalar rates
-    excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, rates[3], p, w_sub, L, rates[4])
+    _rate(buf, n - ll, nbuf, 23, tick_dt, rates[5])     # subtalar left, heading rates
+    excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, rates[3], p, w_sub, L, rates[4], info, rates[5, 1])
 
 
 @njit(cache=True)

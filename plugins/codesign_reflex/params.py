@@ -93,6 +93,11 @@ _TABLE = (
     ("K_hip_rot", "1/rad", 0.0, 0.0, 10.0, "hip rotators, by their moment arms, against rotation from rot_tgt"),
     ("Kd_hip_rot", "s/rad", 0.0, 0.0, 2.0, "the same on the hip's rotation rate"),
     ("rot_tgt", "rad", -0.3, 0.0, 0.3, "hip rotation the rotators hold (internal > 0)"),
+    # heading: the swing leg's forward swing and the stance glutei (external rotators) spin the
+    # pelvis over the stance foot (50 deg in 0.5 s unaided, where the planar aid holds it); the stance
+    # hip's rotators turn it back to the target heading, a supraspinal signal (0: off, as before)
+    ("K_yaw", "1/rad", 0.0, 0.0, 10.0, "stance hip rotators, by their moment arms and load, against the pelvis' heading error"),
+    ("Kd_yaw", "s/rad", 0.0, 0.0, 2.0, "the same on the heading's rate"),
     # foot roll: the shank's plantarflexors that the SOL group merges invert the foot more than its
     # peroneals evert it, so with the group on in stance every fitted walker stood on the foot's
     # outer edge at the subtalar limit; the muscles are excited by their own subtalar moment arms
