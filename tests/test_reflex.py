@@ -718,6 +718,33 @@ def test_heading_reflex_turns_a_stance_hip_against_the_pelvis_heading_error(setu
     assert np.all(np.abs(rise[~left]) <= 1e-12)               # the right leg swings: untouched
 
 
+def test_hab_rotators_are_the_muscles_that_rotate_more_than_they_abduct(setup):
+    """HAB's rotators on myolegs are piriformis and the posterior gluteus medius, on each leg; with
+    HAB_ext 0.3 they get 0.3 of the group's stimulation (no rotation reflex on at the starting
+    values) and every other muscle is as with 1 (to the group forces' small change at the reset,
+    where the initial activations follow the excitations)."""
+    m, ctx = setup.comp.model, setup.comp.ctx
+    out = {}
+    for share in (1.0, 0.3):
+        d = mujoco.MjData(m)
+        setup.comp.reset(d, setup.references[0].pose(0.0))
+        ctrl = ReflexController(params="start")
+        ctrl.set_parameters({"HAB_ext": share})
+        ctrl.reset(ctx, d, 0.0)
+        for k in range(12):
+            ctrl(ctx, d, k * m.opt.timestep)
+        out[share] = (ctrl, d.ctrl.copy())
+    ctrl, full = out[1.0]
+    _, part = out[0.3]
+    idx = ctrl._ctrl_grouped
+    names = sorted(m.actuator(int(a)).name for a in idx[ctrl._hab_rotators])
+    assert names == ["glmed3_l", "glmed3_r", "piri_l", "piri_r"]
+    rot = ctrl._hab_rotators
+    np.testing.assert_allclose(part[idx[rot]], np.maximum(0.3 * full[idx[rot]], 0.01))
+    np.testing.assert_allclose(part[idx[~rot]], full[idx[~rot]], atol=1e-3)
+    assert full[idx[rot]].max() > 0.05                      # the stance abductors are on at the start
+
+
 def test_harness_catches_a_falling_body_and_leaves_a_standing_one_alone(setup):
     """fit_harness (a fit's first stages only): nothing at all while the pelvis is above 85 % of its
     standing height and the trunk within 20 deg of upright (the walk's first 0.2 s); a limp body

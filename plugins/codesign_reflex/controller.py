@@ -358,6 +358,9 @@ class ReflexController(Controller):
                                 scratch.moment_colind)
         self._w_rot = self._arm_weights(m, R, rot_j, 6) if has_rot else np.zeros(self._grouped.size)
         self._w_sub = self._arm_weights(m, R, sub_j, 8) if has_sub else np.zeros(self._grouped.size)
+        has_add = all(f"hip_adduction_{s}" in jmap for s in "rl")
+        self._hab_rotators = self._rotators(m, R, rot_j, [jid(f"hip_adduction_{s}") for s in "rl"]) \
+            if has_rot and has_add else np.zeros(self._grouped.size, np.bool_)
         self._others_L0 = fibre["L0"][self._others]
         hips = scratch.xanchor[self._hip_j]
         self._half_width = 0.5 * float(np.linalg.norm((hips[0] - hips[1])[:2]))
@@ -481,6 +484,17 @@ class ReflexController(Controller):
                 ws[np.abs(arm) < 0.2 * big] = 0.0
                 w[on] = ws
         return w
+
+    def _rotators(self, m, R, rot_j, add_j) -> np.ndarray:
+        """Per grouped muscle, whether it is one of HAB's rotators: a HAB muscle whose hip-rotation
+        moment arm exceeds its abduction arm in the standing pose (myolegs: piriformis and the
+        posterior gluteus medius), which the group's drive reaches only by ``HAB_ext``."""
+        acts = self._muscles[self._grouped]
+        leg = (self._group_idx >= NG).astype(int)
+        hab = self._group_idx % NG == GROUPS.index("HAB")
+        rot = np.abs(R[acts, m.jnt_dofadr[np.asarray(rot_j)[leg]]])
+        add = np.abs(R[acts, m.jnt_dofadr[np.asarray(add_j)[leg]]])
+        return hab & (rot > add)
 
     def _loads(self, data) -> np.ndarray:
         """Foot loads (right, left) in body weights, from the contacts' normal forces."""
@@ -627,7 +641,7 @@ class ReflexController(Controller):
                  con.geom, con.efc_address, con.dim, data.efc_force, self._geom_side, self._elliptic,
                  self._bw, data.actuator_force, data.actuator_length, self._muscles, self._grouped,
                  self._group_idx, self._w_force, self._w_len, self._LT, self._L0,
-                 data.ctrl, self._ctrl_grouped, self._w_rot, self._w_sub)
+                 data.ctrl, self._ctrl_grouped, self._w_rot, self._w_sub, self._hab_rotators)
         self._n += 1
         if self._others.size:
             self._posture(data)

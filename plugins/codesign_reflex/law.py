@@ -347,17 +347,19 @@ def _rate(buf, i, nbuf, lo, tick_dt, out):
 
 
 @njit(cache=True)
-def excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, drot, p, w_sub, L, dsub, info, dyaw):
+def excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, drot, p, w_sub, L, dsub, info, dyaw, hab_rot):
     """Each grouped muscle's excitation: its group's stimulation plus the hip-rotation reflex, by
     the muscle's rotation moment arm ``w_rot`` (signed, canonical: > 0 rotates the hip internally;
     0 for a muscle that barely rotates it), against the rotation from ``rot_tgt`` (short delay),
     and in stance, by load, against the pelvis' heading error and its rate ``dyaw`` (long delay,
     supraspinal); and the foot-roll reflex, by its subtalar arm ``w_sub`` (> 0 inverts the foot),
     against the roll from ``sub_tgt`` (long delay, as the ankle). ``info``: stance and load (right,
-    left) as the circuits saw them."""
+    left) as the circuits saw them; ``hab_rot``: HAB's rotators, which get ``HAB_ext`` of the group's
+    stimulation."""
     K, Kd, tgt = p[Q.K_hip_rot], p[Q.Kd_hip_rot], p[Q.rot_tgt]
     Ks, Kds, stgt = p[Q.K_sub], p[Q.Kd_sub], p[Q.sub_tgt]
     Ky, Kdy = p[Q.K_yaw], p[Q.Kd_yaw]
+    hab_ext = p[Q.HAB_ext]
     # heading: a pelvis turned counter-clockwise over the right stance foot has rotated that hip
     # externally, over the left one internally; each stance hip rotates it back, by load
     yaw = (0.0, 0.0)
@@ -369,6 +371,8 @@ def excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, drot, p, w_sub, L, dsu
     for j in range(ctrl_grouped.shape[0]):
         g = group_idx[j]
         u = stim[g]
+        if hab_ext != 1.0 and hab_rot[j]:
+            u = _stim(u * hab_ext)
         s = 0 if g < NG else 1
         w = w_rot[j]
         if w != 0.0 and (Ky != 0.0 or Kdy != 0.0):
@@ -409,7 +413,7 @@ def tick(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates,
          xanchor, hip_j, ank_j, qpos, qadr, qsign, trunk_mat, trunk_up, qvel, root_dof, pelvis_pos,
          half_width, heading, con_geom, con_adr, con_dim, efc_force, geom_side, elliptic, bw,
          act_force, act_length, muscles, grouped, group_idx, w_force, w_len, LT, L0,
-         ctrl, ctrl_grouped, w_rot, w_sub):
+         ctrl, ctrl_grouped, w_rot, w_sub, hab_rot):
     """One control tick: sense into row ``n`` of the ring buffer ``buf``, run the circuits on the
     delayed rows, write the grouped muscles' excitations into ``ctrl``. ``info``: stance and load
     (right, left) as the circuit saw them; ``rates``: scratch (6 x 2); ``heading``: the target
@@ -428,7 +432,8 @@ def tick(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates,
     L = buf[max(n - ll, 0) % nbuf]
     _rate(buf, n - ll, nbuf, 22, tick_dt, rates[4])     # subtalar rates
     _rate(buf, n - ll, nbuf, 23, tick_dt, rates[5])     # subtalar left, heading rates
-    excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, rates[3], p, w_sub, L, rates[4], info, rates[5, 1])
+    excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, rates[3], p, w_sub, L, rates[4], info, rates[5, 1],
+           hab_rot)
 
 
 @njit(cache=True)

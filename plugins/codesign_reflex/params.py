@@ -98,6 +98,10 @@ _TABLE = (
     # hip's rotators turn it back to the target heading, a supraspinal signal (0: off, as before)
     ("K_yaw", "1/rad", 0.0, 0.0, 10.0, "stance hip rotators, by their moment arms and load, against the pelvis' heading error"),
     ("Kd_yaw", "s/rad", 0.0, 0.0, 2.0, "the same on the heading's rate"),
+    # HAB's rotators: piriformis and the posterior gluteus medius rotate the hip externally more
+    # than they abduct it; with the group saturating in stance they turned the fitted walkers' stance
+    # hips to the rotation stop (1: the group's full stimulation, as before)
+    ("HAB_ext", "1", 0.0, 1.0, 1.0, "share of the HAB group's stimulation its rotators (rotation arm above abduction arm) get"),
     # foot roll: the shank's plantarflexors that the SOL group merges invert the foot more than its
     # peroneals evert it, so with the group on in stance every fitted walker stood on the foot's
     # outer edge at the subtalar limit; the muscles are excited by their own subtalar moment arms

@@ -1,0 +1,186 @@
+"""How the reflex walker (myolegs) turns, and how its feet hold the ground; each prints a small table.
+
+* ``heading``: from each start state, the pelvis' heading (from the start's, counter-clockwise seen
+  from above > 0) over the walk: its largest turn and when, each hip's rotation range (internal > 0),
+  and the largest turn of a stance foot while it lies within 25 deg of flat. Unaided, the fitted walkers turn
+  50 deg within 0.6 s, their hips on the rotation stops, where the planar aid's heading spring
+  holds them (docs/reflex-human.md, "Twelfth round").
+* ``slip``: how fast the loaded foot contacts slide. At every physics step each foot-floor contact
+  carrying more than 50 N is followed as a material point of its foot to the next step; its
+  horizontal speed, weighted by the load, over all such contacts and over those of a foot that
+  barely rotates (below 0.5 rad/s: a flat foot), with the friction used (tangential over normal
+  force). A Coulomb foot below its friction limit does not slide at all.
+
+    python studies/reflex_heading.py heading --params FILE [--set JSON] [--planar G --axes lat roll yaw]
+    python studies/reflex_heading.py slip --params FILE [--human-options '{"foot_contact": "myosim"}']
+
+Both take ``--trials`` (start states: the built-in gait's variants), ``--seconds``, and
+``--human-options`` (the myo_sim human's options, e.g. its ``foot_contact``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import warnings
+
+import mujoco
+import numpy as np
+
+warnings.filterwarnings("ignore")
+from codesign.errors import CodesignError  # noqa: E402
+from codesign.humankit import fallen  # noqa: E402
+from codesign.sim.setup import Setup, SetupSpec  # noqa: E402
+from reflex_diagnostics import _tick  # noqa: E402
+from reflexkit import parse_changes, run_main  # noqa: E402
+
+FEET = ("calcn_r", "toes_r", "calcn_l", "toes_l")
+#: a contact counts as loaded above this normal force (N); a foot as flat below this rotation speed
+LOADED_N, FLAT_RAD_S = 50.0, 0.5
+FLAT_COS = math.cos(math.radians(25.0))
+
+
+def _walker(params, changes: dict, trials: int, planar: float, axes, human_options: dict):
+    options = {"params": params}
+    if planar:
+        options["fit_planar"] = planar
+        if axes:
+            options["fit_planar_axes"] = list(axes)
+    s = Setup(SetupSpec(human="myolegs", human_options=human_options, device=None, task="walk",
+                        human_controller="reflex", human_controller_options=options,
+                        task_options={"trials": trials}))
+    s.human_ctrl.set_parameters(changes)
+    return s, s.comp.model, s.comp.ctx, s.human_ctrl, mujoco.MjData(s.comp.model)
+
+
+def _yaw(R) -> float:
+    """Heading of a body's x axis on the ground (rad)."""
+    return math.atan2(R[1, 0], R[0, 0])
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def heading(params, changes, seconds, trials, planar=0.0, axes=None, human_options=None) -> list[dict]:
+    s, m, ctx, c, d = _walker(params, changes, trials, planar, axes, human_options or {})
+    hips = [m.joint(f"hip_rotation_{x}") for x in "rl"]
+    hip_j = [ctx.human_joints[f"hip_flexion_{x}"] for x in "rl"]
+    calcn = [m.body(f"calcn_{x}").id for x in "rl"]
+    rows = []
+    for i, ref in enumerate(s.references[:trials]):
+        s.comp.reset(d, ref.pose(0.0))
+        c.reset(ctx, d, 0.0)
+        mujoco.mj_kinematics(m, d)
+
+        def pelvis_heading():
+            r = d.xanchor[hip_j[0]] - d.xanchor[hip_j[1]]          # rightward; forward = up x right
+            return math.atan2(r[0], -r[1])
+
+        h0 = pelvis_heading()
+        peak, t_peak = 0.0, 0.0
+        rot = [[math.inf, -math.inf], [math.inf, -math.inf]]
+        foot0 = [None, None]
+        foot_turn = 0.0
+        for k in range(int(round(seconds / m.opt.timestep))):
+            _tick(m, ctx, c, d, k * m.opt.timestep)
+            h = math.degrees(_wrap(pelvis_heading() - h0))
+            if abs(h) > abs(peak):
+                peak, t_peak = h, float(d.time)
+            ex = c.extras()
+            for side in range(2):
+                q = math.degrees(float(d.qpos[hips[side].qposadr[0]]) * c._qsign[6 + side])
+                rot[side] = [min(rot[side][0], q), max(rot[side][1], q)]
+                R = d.xmat[calcn[side]].reshape(3, 3)
+                # a stance foot's heading, while it lies within 25 deg of flat (tilted further, the
+                # heading of its long axis is mostly its pitch)
+                stance = ex["stance_r" if side == 0 else "stance_l"] == 1.0 and math.hypot(R[0, 0], R[1, 0]) > FLAT_COS
+                yaw = _yaw(R)
+                if stance and foot0[side] is None:
+                    foot0[side] = yaw
+                elif stance:
+                    foot_turn = max(foot_turn, abs(math.degrees(_wrap(yaw - foot0[side]))))
+                else:
+                    foot0[side] = None
+            if fallen(ctx, d):
+                break
+        out = {"trial": i, "walked_s": round(float(d.time), 2), "peak_turn_deg": round(peak, 1),
+               "peak_turn_at_s": round(t_peak, 2),
+               "hip_rotation_r_deg": [round(v, 1) for v in rot[0]],
+               "hip_rotation_l_deg": [round(v, 1) for v in rot[1]],
+               "stance_foot_turn_max_deg": round(foot_turn, 1)}
+        rows.append(out)
+        print(json.dumps(out), flush=True)
+    return rows
+
+
+def slip(params, changes, seconds, trials, planar=0.0, axes=None, human_options=None) -> list[dict]:
+    s, m, ctx, c, d = _walker(params, changes, trials, planar, axes, human_options or {})
+    feet = {g for g in range(m.ngeom) if m.body(m.geom_bodyid[g]).name in FEET}
+    f6, w6 = np.zeros(6), np.zeros(6)
+    rows = []
+    for i, ref in enumerate(s.references[:trials]):
+        s.comp.reset(d, ref.pose(0.0))
+        c.reset(ctx, d, 0.0)
+        speed, load, flat, used = [], [], [], []
+        for k in range(int(round(seconds / m.opt.timestep))):
+            points = []
+            for j in range(d.ncon):
+                con = d.contact[j]
+                g = con.geom2 if con.geom2 in feet else (con.geom1 if con.geom1 in feet else None)
+                if g is None:
+                    continue
+                mujoco.mj_contactForce(m, d, j, f6)
+                if f6[0] < LOADED_N:
+                    continue
+                b = int(m.geom_bodyid[g])
+                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b, w6, 0)
+                R = d.xmat[b].reshape(3, 3)
+                points.append((b, R.T @ (con.pos - d.xpos[b]), con.pos.copy(), float(f6[0]),
+                               float(np.linalg.norm(w6[:3])) < FLAT_RAD_S, float(np.hypot(f6[1], f6[2]) / f6[0])))
+            _tick(m, ctx, c, d, k * m.opt.timestep)
+            for b, local, p0, fn, is_flat, mu in points:    # the same material point, one step on
+                v = (d.xpos[b] + d.xmat[b].reshape(3, 3) @ local - p0) / m.opt.timestep
+                speed.append(float(np.hypot(v[0], v[1])))
+                load.append(fn)
+                flat.append(is_flat)
+                used.append(mu)
+            if fallen(ctx, d):
+                break
+        speed, load, flat, used = map(np.array, (speed, load, flat, used))
+        out = {"trial": i, "walked_s": round(float(d.time), 2), "loaded_contacts": int(speed.size)}
+        for name, sel in (("all", np.ones(speed.size, bool)), ("flat_foot", flat)):
+            if sel.any():
+                out[f"{name}_slip_mm_s"] = {"load_weighted_mean": round(1e3 * float(np.average(speed[sel], weights=load[sel]))),
+                                            "median": round(1e3 * float(np.median(speed[sel]))),
+                                            "p90": round(1e3 * float(np.percentile(speed[sel], 90)))}
+                out[f"{name}_friction_used_median"] = round(float(np.median(used[sel])), 2)
+        rows.append(out)
+        print(json.dumps(out), flush=True)
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("what", choices=("heading", "slip"))
+    ap.add_argument("--params", required=True, help="a reflex parameter file")
+    ap.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
+    ap.add_argument("--trials", type=int, default=3)
+    ap.add_argument("--seconds", type=float, default=6.0)
+    ap.add_argument("--planar", type=float, default=0.0, help="the planar fitting aid's strength (0: none)")
+    ap.add_argument("--axes", nargs="+", default=None, help="the planar aid's components kept (lat roll yaw)")
+    ap.add_argument("--human-options", default="{}", help="the human's options, a JSON object")
+    a = ap.parse_args(argv)
+
+    def body():
+        try:
+            ho = json.loads(a.human_options)
+        except json.JSONDecodeError as e:
+            raise CodesignError(f"--human-options is not JSON: {e}") from None
+        fn = heading if a.what == "heading" else slip
+        fn(a.params, parse_changes(a.set), a.seconds, a.trials, a.planar, a.axes, ho)
+    return run_main(body)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
