@@ -2,7 +2,9 @@
 
 * ``heading``: from each start state, the pelvis' heading (from the start's, counter-clockwise seen
   from above > 0) over the walk: its largest turn and when, each hip's rotation range (internal > 0),
-  and the largest turn of a stance foot while it lies within 25 deg of flat. Unaided, the fitted walkers turn
+  and the largest turn of a stance foot while it lies within 25 deg of flat; in each leg's stance,
+  the muscles' median hip rotation moment (N m, internal > 0) and how often the HAB group is
+  saturated. Unaided, the fitted walkers turn
   50 deg within 0.6 s, their hips on the rotation stops, where the planar aid's heading spring
   holds them (docs/reflex-human.md, "Twelfth round").
 * ``slip``: how fast the loaded foot contacts slide. At every physics step each foot-floor contact
@@ -31,6 +33,7 @@ warnings.filterwarnings("ignore")
 from codesign.errors import CodesignError  # noqa: E402
 from codesign.humankit import fallen  # noqa: E402
 from codesign.sim.setup import Setup, SetupSpec  # noqa: E402
+from codesign_reflex.groups import GROUPS  # noqa: E402
 from reflex_diagnostics import _tick  # noqa: E402
 from reflexkit import parse_changes, run_main  # noqa: E402
 
@@ -82,6 +85,8 @@ def heading(params, changes, seconds, trials, planar=0.0, axes=None, human_optio
         rot = [[math.inf, -math.inf], [math.inf, -math.inf]]
         foot0 = [None, None]
         foot_turn = 0.0
+        moment, saturated = [[], []], [[], []]
+        hab = [GROUPS.index("HAB"), len(GROUPS) + GROUPS.index("HAB")]
         for k in range(int(round(seconds / m.opt.timestep))):
             _tick(m, ctx, c, d, k * m.opt.timestep)
             h = math.degrees(_wrap(pelvis_heading() - h0))
@@ -94,7 +99,11 @@ def heading(params, changes, seconds, trials, planar=0.0, axes=None, human_optio
                 R = d.xmat[calcn[side]].reshape(3, 3)
                 # a stance foot's heading, while it lies within 25 deg of flat (tilted further, the
                 # heading of its long axis is mostly its pitch)
-                stance = ex["stance_r" if side == 0 else "stance_l"] == 1.0 and math.hypot(R[0, 0], R[1, 0]) > FLAT_COS
+                on = ex["stance_r" if side == 0 else "stance_l"] == 1.0
+                if on:
+                    moment[side].append(float(d.qfrc_actuator[hips[side].dofadr[0]]) * c._qsign[6 + side])
+                    saturated[side].append(c._stim[hab[side]] >= 0.99)
+                stance = on and math.hypot(R[0, 0], R[1, 0]) > FLAT_COS
                 yaw = _yaw(R)
                 if stance and foot0[side] is None:
                     foot0[side] = yaw
@@ -109,6 +118,10 @@ def heading(params, changes, seconds, trials, planar=0.0, axes=None, human_optio
                "hip_rotation_r_deg": [round(v, 1) for v in rot[0]],
                "hip_rotation_l_deg": [round(v, 1) for v in rot[1]],
                "stance_foot_turn_max_deg": round(foot_turn, 1)}
+        for side, x in enumerate("rl"):
+            if moment[side]:
+                out[f"stance_hip_rotation_moment_{x}_nm"] = round(float(np.median(moment[side])), 1)
+                out[f"stance_HAB_saturated_{x}"] = round(float(np.mean(saturated[side])), 2)
         rows.append(out)
         print(json.dumps(out), flush=True)
     return rows
