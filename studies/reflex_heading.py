@@ -4,7 +4,7 @@
   from above > 0) over the walk: its largest turn and when, each hip's rotation range (internal > 0),
   and the largest turn of a stance foot while it lies within 25 deg of flat; in each leg's stance,
   the muscles' median hip rotation moment (N m, internal > 0) and how often the HAB group is
-  saturated. Unaided, the fitted walkers turn
+  saturated; with the planar aid, its heading moment's RMS and peak. Unaided, the fitted walkers turn
   50 deg within 0.6 s, their hips on the rotation stops, where the planar aid's heading spring
   holds them (docs/reflex-human.md, "Twelfth round").
 * ``slip``: how fast the loaded foot contacts slide. At every physics step each foot-floor contact
@@ -15,9 +15,12 @@
 
     python studies/reflex_heading.py heading --params FILE [--set JSON] [--planar G --axes lat roll yaw]
     python studies/reflex_heading.py slip --params FILE [--human-options '{"foot_contact": "myosim"}']
+    python studies/reflex_heading.py slip --human-controller tracking
 
-Both take ``--trials`` (start states: the built-in gait's variants), ``--seconds``, and
-``--human-options`` (the myo_sim human's options, e.g. its ``foot_contact``).
+Both take ``--trials`` (start states: the built-in gait's variants), ``--seconds``,
+``--human-options`` (the myo_sim human's options, e.g. its ``foot_contact``), and two run-time model
+changes for diagnosis only: ``--mj-opt`` (MuJoCo options, e.g. an elliptic cone and ``impratio``)
+and ``--torsion`` (torsional friction on the feet, m, which their condim 3 leaves out).
 """
 from __future__ import annotations
 
@@ -43,7 +46,33 @@ LOADED_N, FLAT_RAD_S = 50.0, 0.5
 FLAT_COS = math.cos(math.radians(25.0))
 
 
-def _walker(params, changes: dict, trials: int, planar: float, axes, human_options: dict):
+#: run-time changes to the model for a diagnostic (``--mj-opt``, ``--torsion``); none by default
+MODEL_CHANGES: dict = {}
+
+
+def _changed(s):
+    """The walker with MODEL_CHANGES applied: ``opt`` (mjOption fields, e.g. cone, impratio,
+    noslip_iterations) and ``torsion`` (m: condim 4 with this torsional friction on the feet)."""
+    m = s.comp.model
+    for k, v in MODEL_CHANGES.get("opt", {}).items():
+        if not hasattr(m.opt, k):
+            raise CodesignError(f"--mj-opt: MuJoCo has no option {k!r}")
+        setattr(m.opt, k, v)
+    torsion = MODEL_CHANGES.get("torsion")
+    if torsion:
+        for g in range(m.ngeom):
+            if m.body(m.geom_bodyid[g]).name in FEET and (m.geom_contype[g] or m.geom_conaffinity[g]):
+                m.geom_condim[g] = 4
+                m.geom_friction[g, 1] = torsion
+    return s, m, s.comp.ctx, s.human_ctrl, mujoco.MjData(m)
+
+
+def _walker(params, changes: dict, trials: int, planar: float, axes, human_options: dict,
+            controller: str = "reflex"):
+    if controller != "reflex":                  # another human controller, with its own defaults
+        return _changed(Setup(SetupSpec(human="myolegs", human_options=human_options, device=None,
+                                        task="walk", human_controller=controller,
+                                        task_options={"trials": trials})))
     options = {"params": params}
     if planar:
         options["fit_planar"] = planar
@@ -53,7 +82,7 @@ def _walker(params, changes: dict, trials: int, planar: float, axes, human_optio
                         human_controller="reflex", human_controller_options=options,
                         task_options={"trials": trials}))
     s.human_ctrl.set_parameters(changes)
-    return s, s.comp.model, s.comp.ctx, s.human_ctrl, mujoco.MjData(s.comp.model)
+    return _changed(s)
 
 
 def _yaw(R) -> float:
@@ -86,6 +115,7 @@ def heading(params, changes, seconds, trials, planar=0.0, axes=None, human_optio
         foot0 = [None, None]
         foot_turn = 0.0
         moment, saturated = [[], []], [[], []]
+        aid_yaw = []
         hab = [GROUPS.index("HAB"), len(GROUPS) + GROUPS.index("HAB")]
         for k in range(int(round(seconds / m.opt.timestep))):
             _tick(m, ctx, c, d, k * m.opt.timestep)
@@ -93,6 +123,7 @@ def heading(params, changes, seconds, trials, planar=0.0, axes=None, human_optio
             if abs(h) > abs(peak):
                 peak, t_peak = h, float(d.time)
             ex = c.extras()
+            aid_yaw.append(float(c.aid()[5]))          # the planar aid's heading moment, if any
             for side in range(2):
                 q = math.degrees(float(d.qpos[hips[side].qposadr[0]]) * c._qsign[6 + side])
                 rot[side] = [min(rot[side][0], q), max(rot[side][1], q)]
@@ -118,6 +149,9 @@ def heading(params, changes, seconds, trials, planar=0.0, axes=None, human_optio
                "hip_rotation_r_deg": [round(v, 1) for v in rot[0]],
                "hip_rotation_l_deg": [round(v, 1) for v in rot[1]],
                "stance_foot_turn_max_deg": round(foot_turn, 1)}
+        if planar:
+            out["aid_yaw_moment_nm"] = {"rms": round(float(np.sqrt(np.mean(np.square(aid_yaw)))), 1),
+                                        "peak": round(float(np.max(np.abs(aid_yaw))), 1)}
         for side, x in enumerate("rl"):
             if moment[side]:
                 out[f"stance_hip_rotation_moment_{x}_nm"] = round(float(np.median(moment[side])), 1)
@@ -127,8 +161,9 @@ def heading(params, changes, seconds, trials, planar=0.0, axes=None, human_optio
     return rows
 
 
-def slip(params, changes, seconds, trials, planar=0.0, axes=None, human_options=None) -> list[dict]:
-    s, m, ctx, c, d = _walker(params, changes, trials, planar, axes, human_options or {})
+def slip(params, changes, seconds, trials, planar=0.0, axes=None, human_options=None,
+         controller: str = "reflex") -> list[dict]:
+    s, m, ctx, c, d = _walker(params, changes, trials, planar, axes, human_options or {}, controller)
     feet = {g for g in range(m.ngeom) if m.body(m.geom_bodyid[g]).name in FEET}
     f6, w6 = np.zeros(6), np.zeros(6)
     rows = []
@@ -176,22 +211,34 @@ def slip(params, changes, seconds, trials, planar=0.0, axes=None, human_options=
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("what", choices=("heading", "slip"))
-    ap.add_argument("--params", required=True, help="a reflex parameter file")
+    ap.add_argument("--params", default=None, help="a reflex parameter file (default: the shipped one)")
+    ap.add_argument("--human-controller", default="reflex",
+                    help="slip only: another human controller (e.g. tracking, with its fitting aid)")
     ap.add_argument("--set", default="{}", help="parameters to change first, a JSON object")
     ap.add_argument("--trials", type=int, default=3)
     ap.add_argument("--seconds", type=float, default=6.0)
     ap.add_argument("--planar", type=float, default=0.0, help="the planar fitting aid's strength (0: none)")
     ap.add_argument("--axes", nargs="+", default=None, help="the planar aid's components kept (lat roll yaw)")
     ap.add_argument("--human-options", default="{}", help="the human's options, a JSON object")
+    ap.add_argument("--mj-opt", default="{}", help="MuJoCo options changed at run time, a JSON object "
+                    '(e.g. {"cone": 1, "impratio": 10})')
+    ap.add_argument("--torsion", type=float, default=0.0,
+                    help="torsional friction on the feet (m; condim 4), set at run time (0: as built)")
     a = ap.parse_args(argv)
 
     def body():
         try:
             ho = json.loads(a.human_options)
+            MODEL_CHANGES["opt"] = json.loads(a.mj_opt)
         except json.JSONDecodeError as e:
-            raise CodesignError(f"--human-options is not JSON: {e}") from None
-        fn = heading if a.what == "heading" else slip
-        fn(a.params, parse_changes(a.set), a.seconds, a.trials, a.planar, a.axes, ho)
+            raise CodesignError(f"--human-options / --mj-opt: not JSON: {e}") from None
+        if a.torsion < 0:
+            raise CodesignError("--torsion must be >= 0")
+        MODEL_CHANGES["torsion"] = a.torsion
+        if a.what == "heading":
+            heading(a.params, parse_changes(a.set), a.seconds, a.trials, a.planar, a.axes, ho)
+        else:
+            slip(a.params, parse_changes(a.set), a.seconds, a.trials, a.planar, a.axes, ho, a.human_controller)
     return run_main(body)
 
 
