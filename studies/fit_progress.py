@@ -1,5 +1,7 @@
 """Progress of a ``codesign fit-human`` run: per evaluation the time walked before a fall (or the
-whole episode) and the cost, with their running bests; writes PREFIX.json and PREFIX.png.
+whole episode) and the cost, with their running bests; for a run graded on new starts each
+generation (``--fresh-starts``), each CMA generation's median and best walk as well, the one
+measure there that compares candidates on equal starts; writes PREFIX.json and PREFIX.png.
 
     python studies/fit_progress.py RUN_DIR --out bench/results/reflex_fit_s1_progress
 """
@@ -20,11 +22,11 @@ def progress(run: Path) -> dict:
         raise CodesignError(f"{run}: no evaluations stored")
     cfg = read_config(run)
     length = float(cfg["episode"]["duration"]) + float(cfg["episode"].get("warmup") or 0.0)
-    # an evaluation walks its trials one after the other and stops at the first fall (unless
-    # ``all_trials``), and ``survived`` is the simulated time over all trials' length: times the
-    # trials, it is the time walked in all (without all_trials: the first trial's walk, unless that
-    # one was walked through)
-    trials = int(cfg["episode"].get("trials") or 1)
+    # an evaluation walks its trials (each ``repeats`` times) one after the other and stops at the
+    # first fall (unless ``all_trials``), and ``survived`` is the simulated time over all walks'
+    # length: times the walks, it is the time walked in all (without all_trials: the first walk's,
+    # unless that one was walked through)
+    trials = int(cfg["episode"].get("trials") or 1) * int(cfg["episode"].get("repeats") or 1)
     walked = np.array([float(r.get("survived") or 0.0) * length * trials for r in rows])
     cost = np.array([float(r["total"]) for r in rows])
     best = min(rows, key=lambda r: r["total"])
@@ -35,7 +37,20 @@ def progress(run: Path) -> dict:
             "walked_all": int((np.array([r["status"] for r in rows]) == "ok").sum()),
             "best": {"id": best["id"], "total": best["total"], "status": best["status"],
                      "reason": best["reason"], "terms": best["terms"]},
-            "mean_wall_s_per_evaluation": float(np.nanmean([r["wall_s"] for r in rows]))}
+            "mean_wall_s_per_evaluation": float(np.nanmean([r["wall_s"] for r in rows])),
+            "generations": _generations(rows, walked, cfg) if cfg["episode"].get("fresh_starts") else None}
+
+
+def _generations(rows, walked, cfg) -> list[dict]:
+    """Per CMA generation (the engine's ask index over the population size; the start design
+    apart), the median and best time walked in all, on the starts drawn for that generation."""
+    pop = int(cfg.get("popsize") or 16)
+    by = {}
+    for r, w in zip(rows, walked):
+        if r.get("ask_index") is not None:
+            by.setdefault(1 + int(r["ask_index"]) // pop, []).append(float(w))
+    return [{"generation": g, "n": len(v), "median_walked_s": round(float(np.median(v)), 2),
+             "best_walked_s": round(float(np.max(v)), 2)} for g, v in sorted(by.items()) if len(v) == pop]
 
 
 def plot(p: dict, path: Path) -> None:
@@ -44,7 +59,9 @@ def plot(p: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
     w = np.array(p["walked_s"])
     n = np.arange(1, len(w) + 1)
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    gens = p.get("generations")
+    fig, axes = plt.subplots(1, 2 if gens else 1, figsize=(12 if gens else 7, 3.6), squeeze=False)
+    ax = axes[0, 0]
     ax.plot(n, w, ".", ms=2, alpha=0.3, label="each evaluation")
     ax.plot(n, np.maximum.accumulate(w), "-", lw=2, label="best so far")
     for k in range(1, p["trials"] + 1):      # the end of each trial (an evaluation walks them in turn)
@@ -56,6 +73,15 @@ def plot(p: dict, path: Path) -> None:
     ax.set_title(f"fit-human: {p['walked_all']} of {p['evaluations']} evaluations walked all "
                  f"{p['trials']} trial{'s' if p['trials'] > 1 else ''}", fontsize=9)
     ax.legend(fontsize=8)
+    if gens:
+        g = axes[0, 1]
+        x = [r["generation"] for r in gens]
+        g.plot(x, [r["median_walked_s"] for r in gens], "-", lw=1.5, label="median of the generation")
+        g.plot(x, [r["best_walked_s"] for r in gens], ".", ms=3, alpha=0.5, label="best of the generation")
+        g.axhline(p["trials"] * p["episode_s"], color="k", ls=":", lw=1, label="every walk through")
+        g.set_xlabel("CMA generation (new starts each)")
+        g.set_ylabel("time walked over all walks (s)")
+        g.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
