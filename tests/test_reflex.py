@@ -37,6 +37,22 @@ def _fresh(setup, pose=None, **options):
     return m, d, ctrl
 
 
+def _aid_rows(m, ctx, d, ctrl, pel, steps: int) -> np.ndarray:
+    """The aid (``aid()``, force and moment) over ``steps`` physics steps, each checked to be
+    exactly what the controller applied on the pelvis, with no generalized force applied."""
+    rows = []
+    for step in range(steps):
+        d.qfrc_applied[:] = 0.0
+        d.xfrc_applied[:] = 0.0
+        ctrl(ctx, d, step * m.opt.timestep)
+        a = ctrl.aid()
+        np.testing.assert_allclose(a, d.xfrc_applied[pel], atol=1e-9)
+        assert not np.any(d.qfrc_applied)
+        rows.append(a)
+        mujoco.mj_step(m, d)
+    return np.array(rows)
+
+
 def test_every_leg_muscle_has_a_group(setup):
     m = setup.comp.model
     names = [m.actuator(a).name for a in setup.comp.ctx.human_actuators]
@@ -634,16 +650,9 @@ def test_rails_axes_apply_only_the_kept_components_and_leave_the_others_free(set
         fwd = ctrl._path.stride * np.array([1.0, 1.0, 0.0])
         fwd /= np.linalg.norm(fwd)
         lat = np.cross((0.0, 0.0, 1.0), fwd)
-        rows = []
-        for step in range(600):
-            d.qfrc_applied[:] = 0.0
-            d.xfrc_applied[:] = 0.0
-            ctrl(ctx, d, step * m.opt.timestep)
-            a = ctrl.aid()
-            np.testing.assert_allclose(a, d.xfrc_applied[pel], atol=1e-9)
-            rows.append((a[:3] @ fwd, a[:3] @ lat, a[3:] @ fwd, a[5]))
-            mujoco.mj_step(m, d)
-        wrench[str(axes)] = np.abs(np.array(rows)).max(axis=0)
+        a = _aid_rows(m, ctx, d, ctrl, pel, 600)
+        rows = np.stack([a[:, :3] @ fwd, a[:, :3] @ lat, a[:, 3:] @ fwd, a[:, 5]], axis=1)
+        wrench[str(axes)] = np.abs(rows).max(axis=0)
         height[str(axes)] = float(d.xpos[pel, 2])
     assert np.all(wrench["['up', 'pitch']"] < 1e-6), wrench
     assert np.all(wrench["None"] > 1.0), wrench                 # N and N m: the full rails use them all
@@ -661,17 +670,7 @@ def test_planar_axes_apply_only_the_kept_components(setup):
     runs = {}
     for axes in (None, ["lat"], ["roll", "yaw"], ["yaw", "roll", "lat"]):
         _, d, ctrl = _fresh(setup, fit_planar=1.0, fit_planar_axes=axes)
-        rows = []
-        for step in range(300):
-            d.qfrc_applied[:] = 0.0
-            d.xfrc_applied[:] = 0.0
-            ctrl(ctx, d, step * m.opt.timestep)
-            a = ctrl.aid()
-            np.testing.assert_allclose(a, d.xfrc_applied[pel], atol=1e-9)
-            assert not np.any(d.qfrc_applied)
-            rows.append(a.copy())
-            mujoco.mj_step(m, d)
-        runs[str(axes)] = np.array(rows)
+        runs[str(axes)] = _aid_rows(m, ctx, d, ctrl, pel, 300)
     every = runs["None"]
     np.testing.assert_array_equal(runs["['yaw', 'roll', 'lat']"], every)
     only_lat, only_rot = runs["['lat']"], runs["['roll', 'yaw']"]
