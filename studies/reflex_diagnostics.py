@@ -142,12 +142,16 @@ def starts(samples: int = 10) -> list[dict]:
     return rows
 
 
-def _walker(params, changes: dict, trials: int, planar: float = 0.0):
-    """(setup, model, ctx, controller, data): myolegs + reflex with ``params`` and ``changes``, and
-    the planar fitting aid at ``planar`` (0: none)."""
+def _walker(params, changes: dict, trials: int, planar: float = 0.0, axes=None, human_options=None):
+    """(setup, model, ctx, controller, data): myolegs + reflex with ``params`` and ``changes``, the
+    planar fitting aid at ``planar`` (0: none) with its components ``axes`` (None: all), and the
+    human's options ``human_options``."""
     options = {"params": params, **({"fit_planar": planar} if planar else {})}
-    s = Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
-                        human_controller_options=options, task_options={"trials": trials}))
+    if planar and axes:
+        options["fit_planar_axes"] = list(axes)
+    s = Setup(SetupSpec(human="myolegs", human_options=human_options or {}, device=None, task="walk",
+                        human_controller="reflex", human_controller_options=options,
+                        task_options={"trials": trials}))
     s.human_ctrl.set_parameters(changes)
     return s, s.comp.model, s.comp.ctx, s.human_ctrl, mujoco.MjData(s.comp.model)
 

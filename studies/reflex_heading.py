@@ -37,7 +37,7 @@ from codesign.errors import CodesignError  # noqa: E402
 from codesign.humankit import fallen  # noqa: E402
 from codesign.sim.setup import Setup, SetupSpec  # noqa: E402
 from codesign_reflex.groups import GROUPS  # noqa: E402
-from reflex_diagnostics import _tick  # noqa: E402
+from reflex_diagnostics import _tick, _walker as reflex_walker  # noqa: E402
 from reflexkit import parse_changes, run_main  # noqa: E402
 
 FEET = ("calcn_r", "toes_r", "calcn_l", "toes_l")
@@ -73,16 +73,7 @@ def _walker(params, changes: dict, trials: int, planar: float, axes, human_optio
         return _changed(Setup(SetupSpec(human="myolegs", human_options=human_options, device=None,
                                         task="walk", human_controller=controller,
                                         task_options={"trials": trials})))
-    options = {"params": params}
-    if planar:
-        options["fit_planar"] = planar
-        if axes:
-            options["fit_planar_axes"] = list(axes)
-    s = Setup(SetupSpec(human="myolegs", human_options=human_options, device=None, task="walk",
-                        human_controller="reflex", human_controller_options=options,
-                        task_options={"trials": trials}))
-    s.human_ctrl.set_parameters(changes)
-    return _changed(s)
+    return _changed(reflex_walker(params, changes, trials, planar, axes, human_options)[0])
 
 
 def _yaw(R) -> float:

@@ -403,7 +403,7 @@ class ReflexController(Controller):
             mujoco.mj_forward(m, data)
         if any(self.p[n] != 0.0 for n in P.INIT):
             self._offset_start(m, data)
-        mujoco.mj_kinematics(m, data)
+        mujoco.mj_kinematics(m, data)          # for the heading here and the aids' start below
         r = data.xanchor[self._hip_j[0]] - data.xanchor[self._hip_j[1]]   # rightward
         n = max(float(np.hypot(r[0], r[1])), 1e-9)
         self._heading = np.array([-r[1] / n, r[0] / n])                  # forward: up x right
@@ -411,12 +411,11 @@ class ReflexController(Controller):
             v = data.qvel[self._root_dof:self._root_dof + 2]
             fwd = np.array([v[0], v[1], 0.0]) / max(float(np.hypot(v[0], v[1])), 1e-9)
             self._lat = np.cross((0.0, 0.0, 1.0), fwd)       # the sideways direction
-            mujoco.mj_kinematics(m, data)
             self._lat0 = float(data.xpos[self._pelvis] @ self._lat)
             self._R0 = data.xmat[self._pelvis].reshape(3, 3).copy()
             self._err3 = np.zeros(3)
             self._planar_P = _planar_projection(self._lat, self.fit_planar_axes)
-            self._planar_w = np.zeros(6)
+            self._planar_x, self._planar_w = np.zeros(6), np.zeros(6)
         if self.fit_harness > 0:
             (_, hp), _ = standing_heights(ctx)
             self._harness_h = HARNESS_DROP * hp
@@ -424,7 +423,6 @@ class ReflexController(Controller):
         if self.fit_rails > 0:
             if ctx.reference is None or not getattr(ctx.reference, "period", None):
                 raise CodesignError("reflex controller: fit_rails needs a task reference with a period")
-            mujoco.mj_kinematics(m, data)
             self._path = _rails_path(m, h, self._pelvis, ctx.reference)
             p0, _, _, _ = self._path.at(t0)
             self._path_offset = data.xpos[self._pelvis] - p0      # the start is on the rails
@@ -544,19 +542,16 @@ class ReflexController(Controller):
         ``aid()``. It takes the frontal balance off the fit, so that a fit can find the sagittal
         gait first; a study never runs with it. Only its components in ``fit_planar_axes``."""
         d0 = self._root_dof
-        if self._planar_P is None:
-            out, aid = data.xfrc_applied[self._pelvis], self._aid
-        else:                                   # the whole wrench in scratch, its kept part applied
-            out, aid = self._planar_w, np.zeros(6)
-            out[:] = 0.0
-        LAW.planar_aid(out, aid, self.fit_planar, data.xpos[self._pelvis],
+        x, w = self._planar_x, self._planar_w        # the whole wrench, then only its kept part applied
+        x[:] = 0.0
+        w[:] = 0.0
+        LAW.planar_aid(x, w, self.fit_planar, data.xpos[self._pelvis],
                        data.qvel[d0:d0 + 3], self._lat, self._lat0, data.xmat[self._pelvis].reshape(3, 3),
                        self._R0, data.xmat[self._root_body].reshape(3, 3), data.qvel[d0 + 3:d0 + 6],
                        self._err3)
-        if self._planar_P is not None:
-            kept = self._planar_P @ out
-            data.xfrc_applied[self._pelvis] += kept
-            self._aid += kept
+        kept = w if self._planar_P is None else self._planar_P @ w
+        data.xfrc_applied[self._pelvis] += kept
+        self._aid += kept
 
     def _harness_aid(self, data) -> None:
         """The safety harness (``fit_harness`` > 0 only): one-sided springs and dampers that act

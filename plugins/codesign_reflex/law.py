@@ -375,10 +375,9 @@ def excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, drot, p, w_sub, L, dsu
             u = _stim(u * hab_ext)
         s = 0 if g < NG else 1
         w = w_rot[j]
-        if w != 0.0 and (Ky != 0.0 or Kdy != 0.0):
+        # w x (0 - x) is -w x x exactly: with the heading reflex off, the rotation reflex as before
+        if w != 0.0 and (K != 0.0 or Kd != 0.0 or Ky != 0.0 or Kdy != 0.0):
             u = _stim(u + _pos(w * (yaw[s] - (K * (S[18 + s] - tgt) + Kd * drot[s]))))
-        elif w != 0.0 and (K != 0.0 or Kd != 0.0):
-            u = _stim(u + _pos(-w * (K * (S[18 + s] - tgt) + Kd * drot[s])))
         w = w_sub[j]
         if w != 0.0 and (Ks != 0.0 or Kds != 0.0):
             u = _stim(u + _pos(-w * (Ks * (L[22 + s] - stgt) + Kds * dsub[s])))
