@@ -681,6 +681,30 @@ def test_planar_axes_apply_only_the_kept_components(setup):
         ReflexController(params="start", fit_planar=1.0, fit_planar_axes=["pitch"])
 
 
+def test_planar_axes_shares_scale_each_component(setup):
+    """fit_planar_axes {"lat": 1, "yaw": 0.5}: every step the applied wrench is the whole planar
+    aid's sideways force in full and half its heading moment, with no roll moment; a share outside
+    [0, 1] or of an unknown axis is a one-line error."""
+    m, ctx = setup.comp.model, setup.comp.ctx
+    pel = m.body(setup.human.segment_map["pelvis"]).id
+    _, d, ctrl = _fresh(setup, fit_planar=1.0, fit_planar_axes={"lat": 1, "yaw": 0.5})
+    lat, up = ctrl._lat, np.array([0.0, 0.0, 1.0])
+    seen = np.zeros(2)
+    for step in range(300):
+        d.qfrc_applied[:] = 0.0
+        d.xfrc_applied[:] = 0.0
+        ctrl(ctx, d, step * m.opt.timestep)
+        whole, applied = ctrl._planar_w, d.xfrc_applied[pel]
+        np.testing.assert_allclose(applied[:3], (whole[:3] @ lat) * lat, atol=1e-9)
+        np.testing.assert_allclose(applied[3:], 0.5 * whole[5] * up, atol=1e-9)
+        seen = np.maximum(seen, np.abs([whole[:3] @ lat, whole[5]]))
+        mujoco.mj_step(m, d)
+    assert np.all(seen > 1.0), seen                 # N and N m: both components were at work
+    for bad in ({"yaw": 1.5}, {"yaw": "half"}, {"pitch": 1.0}):
+        with pytest.raises(CodesignError, match="fit_planar_axes"):
+            ReflexController(params="start", fit_planar=1.0, fit_planar_axes=bad)
+
+
 def test_heading_reflex_turns_a_stance_hip_against_the_pelvis_heading_error(setup):
     """K_yaw: with the pelvis turned counter-clockwise (from above) off the target heading, a
     loaded left stance hip's external rotators are excited and its internal rotators are not (a

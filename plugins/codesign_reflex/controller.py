@@ -30,7 +30,8 @@ the stretch reflexes that hold a full body's trunk and arms: ``POSTURE``), and `
 (default 0): a capped upright moment on the trunk for the first stages of a fit only, and
 ``fit_planar`` (default 0): springs that hold the pelvis in its sagittal plane, and ``fit_rails``
 (default 0): springs that pull the pelvis along the reference's own pelvis path (``fit_rails_axes``:
-which of its components; default all; ``fit_planar_axes`` the same for the planar aid), for a fit's first stages only (docs/reflex-human.md); at 0
+which of its components; default all; ``fit_planar_axes`` the same for the planar aid, or a
+mapping of its components to the share of each applied), for a fit's first stages only (docs/reflex-human.md); at 0
 nothing but muscles act.
 """
 from __future__ import annotations
@@ -125,18 +126,37 @@ def _rails_projection(stride: np.ndarray, axes) -> np.ndarray | None:
     return Pj
 
 
-def _planar_projection(lat: np.ndarray, axes) -> np.ndarray | None:
+def _planar_axes(value) -> dict:
+    """The planar aid's components and the share of each applied: a list of ``PLANAR_AXES`` (each
+    whole, the others free) or a mapping axis -> share in [0, 1] (a curriculum that lowers one
+    component while another stays whole); None: all whole."""
+    if not isinstance(value, dict):
+        return {a: 1.0 for a in _axes("fit_planar_axes", value, PLANAR_AXES)}
+    _axes("fit_planar_axes", list(value), PLANAR_AXES)        # the names checked
+    out = {}
+    for a in PLANAR_AXES:
+        if a in value:
+            w = value[a]
+            if isinstance(w, bool) or not isinstance(w, (int, float)) or not 0.0 <= w <= 1.0:
+                raise CodesignError(f"reflex controller: fit_planar_axes: {a}'s share must be a "
+                                    f"number in [0, 1], got {w!r}")
+            out[a] = float(w)
+    return out
+
+
+def _planar_projection(lat: np.ndarray, axes: dict) -> np.ndarray | None:
     """The 6 x 6 projection of the planar aid's wrench (world frame) onto its kept components
-    (``axes``): the force along ``lat`` (horizontal, sideways), the moments about the forward axis
-    (roll) and the vertical (heading); None when all are kept."""
-    if set(axes) >= set(PLANAR_AXES):
+    (``axes``: axis -> share): the force along ``lat`` (horizontal, sideways), the moments about
+    the forward axis (roll) and the vertical (heading), each times its share; None when all are
+    kept whole."""
+    if all(axes.get(a) == 1.0 for a in PLANAR_AXES):
         return None
     up = np.array([0.0, 0.0, 1.0])
     frame = {"lat": (0, lat), "roll": (3, np.cross(lat, up)), "yaw": (3, up)}
     Pj = np.zeros((6, 6))
-    for a in axes:
+    for a, share in axes.items():
         o, e = frame[a]
-        Pj[o:o + 3, o:o + 3] += np.outer(e, e)
+        Pj[o:o + 3, o:o + 3] += share * np.outer(e, e)
     return Pj
 
 
@@ -237,8 +257,8 @@ class ReflexController(Controller):
         #: the rails' components applied (``RAIL_AXES``; the others left free): forward, sideways
         #: and up along the reference's stride, roll, pitch and heading about those axes
         self.fit_rails_axes = _axes("fit_rails_axes", fit_rails_axes)
-        #: the planar aid's components applied (``PLANAR_AXES``), the others left free
-        self.fit_planar_axes = _axes("fit_planar_axes", fit_planar_axes, PLANAR_AXES)
+        #: the planar aid's components applied (``PLANAR_AXES``) -> the share of each, the others free
+        self.fit_planar_axes = _planar_axes(fit_planar_axes)
         self.fit_harness = _aid_option("fit_harness", fit_harness, 1.0, "")
         self._aid = np.zeros(6)
         try:
