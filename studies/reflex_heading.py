@@ -12,12 +12,21 @@
   horizontal speed, weighted by the load, over all such contacts and over those of a foot that
   barely rotates (below 0.5 rad/s: a flat foot), with the friction used (tangential over normal
   force). A Coulomb foot below its friction limit does not slide at all.
+* ``lateral``: the sideways balance, step by step. At each touch-down, the margin of stability
+  (Hof et al. 2005, J Biomech 38:1): the landing ankle's distance outside the extrapolated centre
+  of mass (the whole body's centre of mass plus its sideways speed over ``omega0 = sqrt(g / l)``,
+  ``l`` its height at the start), in the pelvis' frame; and the body's sideways speed there. A
+  negative margin is a step that lands inside the extrapolated centre of mass: the body's sideways
+  motion then carries it over the new stance foot. Per walk: the margins' median and smallest, the
+  share of negative ones, the largest sideways speed at a touch-down, the step width (ankles
+  apart at touch-down, sideways), and the last three steps before the end.
 
     python studies/reflex_heading.py heading --params FILE [--set JSON] [--planar G --axes lat roll yaw]
     python studies/reflex_heading.py slip --params FILE [--human-options '{"foot_contact": "myosim"}']
     python studies/reflex_heading.py slip --human-controller tracking
+    python studies/reflex_heading.py lateral --params FILE [--planar 1 --axes yaw lat=0.5]
 
-Both take ``--trials`` (start states: the built-in gait's variants), ``--seconds``,
+Each takes ``--trials`` (start states: the built-in gait's variants), ``--seconds``,
 ``--human-options`` (the myo_sim human's options, e.g. its ``foot_contact``), and two run-time model
 changes for diagnosis only: ``--mj-opt`` (MuJoCo options, e.g. an elliptic cone and ``impratio``)
 and ``--torsion`` (torsional friction on the feet, m, which their condim 3 leaves out).
@@ -199,9 +208,77 @@ def slip(params, changes, seconds, trials, planar=0.0, axes=None, human_options=
     return rows
 
 
+def margin_of_stability(com, com_vel, ankle, right, omega0: float, side: int) -> float:
+    """Hof's margin (m): the ankle's distance outside the extrapolated centre of mass along the
+    pelvis' rightward axis ``right`` (``side`` 0: a right foot, outside is rightward; 1: left)."""
+    xcom = float(np.dot(com[:2], right[:2])) + float(np.dot(com_vel[:2], right[:2])) / omega0
+    a = float(np.dot(ankle[:2], right[:2]))
+    return a - xcom if side == 0 else xcom - a
+
+
+def lateral(params, changes, seconds, trials, planar=0.0, axes=None, human_options=None) -> list[dict]:
+    s, m, ctx, c, d = _walker(params, changes, trials, planar, axes, human_options or {})
+    hip_j = [m.joint(f"hip_flexion_{x}").id for x in "rl"]
+    ank_j = [m.joint(f"ankle_angle_{x}").id for x in "rl"]
+    root = int(m.body_rootid[m.body(s.human.segment_map["pelvis"]).id])
+    rows = []
+    for i, ref in enumerate(s.references[:trials]):
+        s.comp.reset(d, ref.pose(0.0))
+        c.reset(ctx, d, 0.0)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        omega0 = math.sqrt(-m.opt.gravity[2] / float(d.subtree_com[root][2]))
+        prev = (c.extras()["stance_r"] == 1.0, c.extras()["stance_l"] == 1.0)
+        steps = []                       # (time, leg, margin m, sideways speed m/s, width m)
+        for k in range(int(round(seconds / m.opt.timestep))):
+            _tick(m, ctx, c, d, k * m.opt.timestep)
+            ex = c.extras()
+            now = (ex["stance_r"] == 1.0, ex["stance_l"] == 1.0)
+            for side in range(2):
+                if now[side] and not prev[side]:
+                    mujoco.mj_subtreeVel(m, d)
+                    r = d.xanchor[hip_j[0]] - d.xanchor[hip_j[1]]
+                    r = np.array([r[0], r[1]]) / max(float(np.hypot(r[0], r[1])), 1e-9)
+                    mos = margin_of_stability(d.subtree_com[root], d.subtree_linvel[root],
+                                              d.xanchor[ank_j[side]], r, omega0, side)
+                    width = float(np.dot((d.xanchor[ank_j[0]] - d.xanchor[ank_j[1]])[:2], r))
+                    steps.append((float(d.time), "rl"[side], mos,
+                                  float(np.dot(d.subtree_linvel[root][:2], r)), width))
+            prev = now
+            if fallen(ctx, d):
+                break
+        out = {"trial": i, "walked_s": round(float(d.time), 2), "steps": len(steps)}
+        if steps:
+            mos = np.array([x[2] for x in steps])
+            out.update({"margin_cm_median": round(100 * float(np.median(mos)), 1),
+                        "margin_cm_min": round(100 * float(mos.min()), 1),
+                        "negative_share": round(float(np.mean(mos < 0)), 2),
+                        "sideways_speed_max_mps": round(max(abs(x[3]) for x in steps), 2),
+                        "step_width_cm_median": round(100 * float(np.median([x[4] for x in steps])), 1),
+                        "last_steps": [{"t": round(t, 2), "leg": leg, "margin_cm": round(100 * mg, 1),
+                                        "sideways_mps": round(v, 2)} for t, leg, mg, v, _ in steps[-3:]]})
+        rows.append(out)
+        print(json.dumps(out), flush=True)
+    return rows
+
+
+def _axes_arg(items):
+    """``--axes``: names (each whole) or name=share items (a mapping), as ``fit_planar_axes`` takes."""
+    if not items or not any("=" in x for x in items):
+        return items
+    out = {}
+    for x in items:
+        name, _, share = x.partition("=")
+        try:
+            out[name] = float(share) if share else 1.0
+        except ValueError:
+            raise CodesignError(f"--axes: {x!r} is not NAME or NAME=SHARE") from None
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("what", choices=("heading", "slip"))
+    ap.add_argument("what", choices=("heading", "slip", "lateral"))
     ap.add_argument("--params", default=None, help="a reflex parameter file (default: the shipped one)")
     ap.add_argument("--human-controller", default="reflex",
                     help="slip only: another human controller (e.g. tracking, with its fitting aid)")
@@ -209,7 +286,7 @@ def main(argv=None) -> int:
     ap.add_argument("--trials", type=int, default=3)
     ap.add_argument("--seconds", type=float, default=6.0)
     ap.add_argument("--planar", type=float, default=0.0, help="the planar fitting aid's strength (0: none)")
-    ap.add_argument("--axes", nargs="+", default=None, help="the planar aid's components kept (lat roll yaw)")
+    ap.add_argument("--axes", nargs="+", default=None, help="the planar aid's components kept (lat roll yaw), or NAME=SHARE each")
     ap.add_argument("--human-options", default="{}", help="the human's options, a JSON object")
     ap.add_argument("--mj-opt", default="{}", help="MuJoCo options changed at run time, a JSON object "
                     '(e.g. {"cone": 1, "impratio": 10})')
@@ -226,10 +303,13 @@ def main(argv=None) -> int:
         if a.torsion < 0:
             raise CodesignError("--torsion must be >= 0")
         MODEL_CHANGES["torsion"] = a.torsion
+        axes = _axes_arg(a.axes)
         if a.what == "heading":
-            heading(a.params, parse_changes(a.set), a.seconds, a.trials, a.planar, a.axes, ho)
+            heading(a.params, parse_changes(a.set), a.seconds, a.trials, a.planar, axes, ho)
+        elif a.what == "lateral":
+            lateral(a.params, parse_changes(a.set), a.seconds, a.trials, a.planar, axes, ho)
         else:
-            slip(a.params, parse_changes(a.set), a.seconds, a.trials, a.planar, a.axes, ho, a.human_controller)
+            slip(a.params, parse_changes(a.set), a.seconds, a.trials, a.planar, axes, ho, a.human_controller)
     return run_main(body)
 
 
