@@ -2,6 +2,7 @@
 switch follows foot load, positive force feedback raises soleus excitation with its force, every
 leg muscle is driven through a group, and bad parameter files are one-line errors."""
 import json
+import sys
 
 import math
 
@@ -528,6 +529,35 @@ def test_fit_human_with_a_free_subset_writes_the_fixed_parameters_too(tmp_path):
     written = json.loads((out / "params.json").read_text())["parameters"]
     assert set(written) == set(P.NAMES)
     assert written["alpha_land"] == 0.3 and written["K_TA"] == 2.5
+
+
+def test_fit_human_centroid_is_the_mean_of_a_full_generation(tmp_path):
+    """--pick centroid writes the mean design of the last full CMA generation (start = generation
+    0, then 1 + ask // popsize), the fixed parameters kept; studies/fit_centroid.py reads any full
+    generation of a run without touching the run's own file; a partial one is a one-line error."""
+    from conftest import ROOT, load_study
+    sys.path.insert(0, str(ROOT / "studies"))          # the studies import their shared helpers
+    out = tmp_path / "fit"
+    run_cli("fit-human", "--init", "start", "--human-controller-options", json.dumps({"free": ["alpha0", "c_v"]}),
+            "--budget", "11", "--popsize", "4", "--duration", "0.3", "--warmup", "0.1", "--workers", "1",
+            "--quiet", "--pick", "centroid", "--out", out)
+    rows = [json.loads(r) for r in (out / "evaluations.jsonl").read_text().splitlines()]
+    gen = {}
+    for r in rows[1:]:
+        gen.setdefault(1 + r["ask_index"] // 4, []).append(r["design"])
+    assert sorted(gen) == [1, 2, 3] and [len(v) for v in gen.values()] == [4, 4, 2]
+    written = json.loads((out / "params.json").read_text())
+    assert written["provenance"]["centroid_of_generation"] == 2
+    for k in ("alpha0", "c_v"):
+        assert written["parameters"][k] == pytest.approx(np.mean([d[k] for d in gen[2]]), abs=1e-12)
+    assert written["parameters"]["K_TA"] == P.START["K_TA"]
+    mod = load_study("fit_centroid")
+    before = (out / "params.json").read_text()
+    assert mod.main([str(out), "--out", str(tmp_path / "g1.json"), "--generation", "1"]) == 0
+    g1 = json.loads((tmp_path / "g1.json").read_text())["parameters"]
+    assert g1["alpha0"] == pytest.approx(np.mean([d["alpha0"] for d in gen[1]]), abs=1e-12)
+    assert (out / "params.json").read_text() == before
+    assert mod.main([str(out), "--out", str(tmp_path / "g3.json"), "--generation", "3"]) == 2
 
 
 def test_simulate_summary_has_gait_figures_as_strict_json(tmp_path):

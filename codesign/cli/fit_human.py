@@ -63,6 +63,10 @@ def add_parser(sub) -> None:
     sp.add_argument("--resume", default=None, metavar="DIR", help="continue the fit in DIR")
     sp.add_argument("--write", default=None, metavar="FILE",
                     help="also write the best parameters to FILE (e.g. the plugin's shipped file)")
+    sp.add_argument("--pick", choices=("best", "centroid"), default="best",
+                    help="what params.json and --write hold: the best evaluation (default), or the "
+                         "centroid: the mean design of the last full CMA generation, which with "
+                         "--fresh-starts is the fit's estimate (the best row is its luckiest draw)")
     sp.add_argument("--quiet", action="store_true", help="no progress output")
     sp.set_defaults(func=run)
 
@@ -110,37 +114,76 @@ def run(args) -> int:
         check_config(cfg)
         summary = run_optimization(args.out, cfg, show_progress=not args.quiet)
         out = Path(args.out)
-    written = write_parameters(out, read_config(out), args.write)
+    written = write_parameters(out, read_config(out), args.write, args.pick)
     print(json.dumps({k: summary[k] for k in ("n_evaluations", "best_cost", "default_cost", "wall_s")}, default=float))
     print(f"wrote {', '.join(str(w) for w in written)}")
     return 0
 
 
-def write_parameters(out: Path, cfg: dict, extra: str | None) -> list[Path]:
-    """The best evaluation's human parameters as a parameter file (params.json in the run, and
-    ``extra``), with the run that made it."""
+def generation_of(row: dict, popsize: int) -> int:
+    """A stored evaluation's CMA generation, numbered as the engine draws ``--fresh-starts`` for
+    it: 0 the start, then 1 + ask // popsize."""
+    ask = row.get("ask_index")
+    return 0 if ask is None else 1 + int(ask) // int(popsize)
+
+
+def centroid(stored: list[dict], popsize: int, generation: int | None = None) -> tuple[int, dict, list[dict]]:
+    """(generation, mean design, its rows): the mean of one full CMA generation's designs (default
+    the last full one). With fresh starts it is the fit's estimate of the gait; the best row is the
+    luckiest draw on one generation's starts."""
+    gens: dict[int, list[dict]] = {}
+    for r in stored:
+        if r.get("ask_index") is not None:
+            gens.setdefault(generation_of(r, popsize), []).append(r)
+    full = sorted(g for g, rows in gens.items() if len(rows) >= popsize)
+    if not full:
+        raise CodesignError(f"no full generation of {popsize} evaluations stored yet")
+    g = full[-1] if generation is None else generation
+    if g not in full:
+        raise CodesignError(f"generation {g} is not a full one (full: {full[0]}-{full[-1]})")
+    rows = gens[g]
+    keys = rows[0]["design"].keys()
+    return g, {k: sum(float(r["design"][k]) for r in rows) / len(rows) for k in keys}, rows
+
+
+def write_parameters(out: Path, cfg: dict, extra: str | None, pick: str = "best",
+                     generation: int | None = None, own: bool = True) -> list[Path]:
+    """The human parameters a fit found as a parameter file (params.json in the run unless not
+    ``own``, and ``extra``), with the run that made it: the best evaluation's (``pick`` "best"), or
+    the mean design of a full CMA generation ("centroid"; ``generation`` None: the last full one)."""
     from ..optimize.store import Store, code_version
     stored = Store(out).read()
     if not stored:
         raise CodesignError(f"{out}: no evaluation stored yet")
     best = min([r for r in stored if r["status"] == "ok"] or stored, key=lambda r: r["total"])
+    if pick == "centroid":
+        popsize = cfg.get("popsize")
+        if not popsize:
+            raise CodesignError(f"{out}: the run has no fixed --popsize, so no generation to average")
+        g, design, rows = centroid(stored, popsize, generation)
+        picked = {"centroid_of_generation": g, "of": max(generation_of(r, popsize) for r in stored),
+                  "generation_walked_share_median": sorted(r.get("survived", 0.0) for r in rows)[len(rows) // 2]}
+    elif pick == "best":
+        design = best["design"]
+        picked = {"evaluation": best["id"], "status": best["status"], "cost": best["total"], "terms": best["terms"]}
+    else:
+        raise CodesignError(f"pick must be 'best' or 'centroid', got {pick!r}")
     setup_human = registry.create("controllers", cfg["spec"]["human_controller"],
                                   **cfg["spec"]["human_controller_options"])
     names = [d.name for d in setup_human.parameter_space()]
     # the parameters the fit held fixed (a controller's ``free`` subset) are written too: the file
     # must reproduce the walker without the run's options
-    values = {**setup_human.parameter_values(), **{k: best["design"][k] for k in names if k in best["design"]}}
+    values = {**setup_human.parameter_values(), **{k: design[k] for k in names if k in design}}
     doc = {"parameters": values,
            "provenance": {"command": cfg.get("command", "codesign fit-human"), "run": str(out),
-                          "evaluation": best["id"], "status": best["status"], "cost": best["total"],
-                          "terms": best["terms"], "evaluations": len(stored),
+                          **picked, "evaluations": len(stored),
                           "human": cfg["spec"]["human"], "device": cfg["spec"]["device"],
                           "episode": cfg["episode"], "objective": cfg["objective"],
                           "objective_options": cfg["objective_options"],
                           "code_version": code_version(), "date": datetime.date.today().isoformat()}}
     if cfg["spec"]["device"] and cfg["strategy"] == "joint":
-        doc["device_design"] = {k: v for k, v in best["design"].items() if k not in names}
-    paths = [out / "params.json"] + ([Path(extra)] if extra else [])
+        doc["device_design"] = {k: v for k, v in design.items() if k not in names}
+    paths = ([out / "params.json"] if own else []) + ([Path(extra)] if extra else [])
     for p in paths:
         p.parent.mkdir(parents=True, exist_ok=True)
         p.write_text(json.dumps(doc, indent=1, default=float) + "\n")
