@@ -228,6 +228,34 @@ def test_swing_placement_moves_ahead_with_the_pelvis_over_the_stance_foot(setup)
     assert _replayed(setup, {**swing_r, 20: 0.2}, group="HFL", c_d=0.0, **gains) == pytest.approx(base, abs=1e-12)
 
 
+def test_swing_frontal_placement_is_damped_by_the_leg_rate(setup):
+    """Kd_swing_had / Kd_swing_hab: a swinging right leg moving outward at 0.5 rad/s (its frontal
+    angle at the placement target, P terms off) excites HAD by Kd_swing_had x 0.5 and leaves HAB at
+    its floor; moving inward, HAB by Kd_swing_hab x 0.5; at 0 the rate drives nothing."""
+    from codesign_reflex import law as LAW
+
+    def swing(rate, group, **gains):
+        _, _, ctrl = _fresh(setup)
+        ctrl.p.update(dict(alpha_f0=0.0, c_fv=0.0, c_fd=0.0, Kp_swing_hab=0.0, Kp_swing_had=0.0, **gains))
+        ctrl._phase, ctrl._n = None, 0
+        ctrl._buf[:] = 0.0
+        row = np.zeros(ctrl._buf.shape[1])
+        row[GF + 2 * len(GROUPS):] = 1.0
+        row[1] = 1.0                                   # the left foot loaded: the right leg swings
+        for k in range(ctrl._nbuf + 2):
+            row[4] = 0.01 + rate * k * ctrl._tick_dt   # the right leg's frontal angle (outward > 0)
+            stim = ctrl.replay(row)
+        return float(stim[GROUPS.index(group)])
+
+    gains = dict(Kd_swing_hab=0.6, Kd_swing_had=0.8)
+    # the target is 0, the leg 0.01 + rate x t out: with the P terms off only the rate acts
+    assert swing(0.5, "HAD", **gains) == pytest.approx(LAW.PRE_STIM + 0.8 * 0.5, abs=1e-9)
+    assert swing(0.5, "HAB", **gains) == pytest.approx(LAW.PRE_STIM, abs=1e-12)
+    assert swing(-0.5, "HAB", **gains) == pytest.approx(LAW.PRE_STIM + 0.6 * 0.5, abs=1e-9)
+    assert swing(-0.5, "HAD", **gains) == pytest.approx(LAW.PRE_STIM, abs=1e-12)
+    assert swing(0.5, "HAD", Kd_swing_hab=0.0, Kd_swing_had=0.0) == pytest.approx(LAW.PRE_STIM, abs=1e-12)
+
+
 def test_stance_stretch_reflex_excites_a_lengthened_soleus(setup):
     """Length feedback: in stance the soleus group is excited in proportion to its stretch beyond
     L_SOL0 (per optimal fibre length); not below it, and not in swing."""

@@ -414,7 +414,7 @@ class ReflexController(Controller):
         self._phase = None   # set at the first tick from the state itself (LAW.PHASE flags)
         self._stim = np.full(2 * NG, PRE_STIM)
         self._info = np.zeros(4)           # stance and load (right, left) at the last tick
-        self._rates = np.zeros((6, 2))
+        self._rates = np.zeros((7, 2))
         if self.start_at_speed:
             v = data.qvel[self._root_dof:self._root_dof + 2]
             n = float(np.hypot(v[0], v[1]))

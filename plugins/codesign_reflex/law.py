@@ -171,9 +171,9 @@ def _update_phase(phase, s, contact, alpha, dalpha, knee, a_tgt, knee_sw_tgt, al
 
 
 @njit(cache=True)
-def law(S, M, L, dS, dK, dT, p, speed, phase, stim, tick_dt):
+def law(S, M, L, dS, dK, dT, dF, p, speed, phase, stim, tick_dt):
     """The reflex circuits on the delayed rows S (short), M (medium), L (long delay) and the rates
-    dS (leg angles), dK (knees), dT (trunk pitch, roll); updates ``phase`` and writes ``stim``
+    dS (leg angles), dK (knees), dT (trunk pitch, roll), dF (frontal leg angles); updates ``phase`` and writes ``stim``
     (right groups, then left). ``tick_dt``: the tick's period (s)."""
     load0, load1 = S[0], S[1]
     # supraspinal layer (long delay): placement targets
@@ -237,8 +237,8 @@ def law(S, M, L, dS, dK, dT, p, speed, phase, stim, tick_dt):
         hab3 = ld * (p[Q.tone_HAB] + _pos(p[Q.Kp_roll_hab] * -roll + p[Q.Kd_roll_hab] * -droll)) \
             if st else 0.0
         had3 = ld * _pos(p[Q.Kp_roll_had] * roll + p[Q.Kd_roll_had] * droll) if st else 0.0
-        hab6 = swing_w * _pos(p[Q.Kp_swing_hab] * e_f)
-        had6 = swing_w * _pos(-p[Q.Kp_swing_had] * e_f)
+        hab6 = swing_w * _pos(p[Q.Kp_swing_hab] * e_f - p[Q.Kd_swing_hab] * dF[s])
+        had6 = swing_w * _pos(-p[Q.Kp_swing_had] * e_f + p[Q.Kd_swing_had] * dF[s])
         # hamstrings: trunk share in stance, braking near the target in swing
         ham9 = (1.0 if phase[s, STOP_L] else 0.0) \
             * _pos(p[Q.K_HAM_stop] * (alpha - (a_tgt - p[Q.alpha_delta])))
@@ -397,10 +397,11 @@ def circuits(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates):
     _rate(buf, n - ls, nbuf, 2, tick_dt, rates[0])      # leg angle rates
     _rate(buf, n - lm, nbuf, 8, tick_dt, rates[1])      # knee rates
     _rate(buf, n - ls, nbuf, 12, tick_dt, rates[2])     # trunk pitch, roll rates
+    _rate(buf, n - ls, nbuf, 4, tick_dt, rates[6])      # frontal leg angle rates (outward > 0)
     if init:
         for s in range(2):
             initial_phase(phase, s, S[s], S[2 + s], p[Q.alpha0])
-    law(S, M, L, rates[0], rates[1], rates[2], p, speed, phase, stim, tick_dt)
+    law(S, M, L, rates[0], rates[1], rates[2], rates[6], p, speed, phase, stim, tick_dt)
     info[0] = phase[0, ST]
     info[1] = phase[1, ST]
     info[2] = S[0]
@@ -415,7 +416,7 @@ def tick(buf, n, lags, tick_dt, p, speed, phase, init, stim, info, rates,
          ctrl, ctrl_grouped, w_rot, w_sub, hab_rot):
     """One control tick: sense into row ``n`` of the ring buffer ``buf``, run the circuits on the
     delayed rows, write the grouped muscles' excitations into ``ctrl``. ``info``: stance and load
-    (right, left) as the circuit saw them; ``rates``: scratch (6 x 2); ``heading``: the target
+    (right, left) as the circuit saw them; ``rates``: scratch (7 x 2); ``heading``: the target
     heading (x, y)."""
     nbuf = buf.shape[0]
     row = buf[n % nbuf]

@@ -79,6 +79,11 @@ _TABLE = (
     ("Kd_swing_glu", "s/rad", 0.0, 0.2, 1.5, "GLU damping of the leg's swing rate"),
     ("Kp_swing_hab", "1/rad", 0.0, 2.0, 10.0, "HAB towards the frontal placement angle"),
     ("Kp_swing_had", "1/rad", 0.0, 2.0, 10.0, "HAD towards the frontal placement angle"),
+    # the frontal placement's damping: on the P terms alone the swing leg overshot or fell short of
+    # its frontal target by 3-18 deg at touch-down, where a step 5 cm too wide drives the body
+    # sideways at 0.6-0.9 m/s by the next one (0: off, the circuit as before)
+    ("Kd_swing_hab", "s/rad", 0.0, 0.0, 2.0, "HAB against the swing leg's inward frontal rate"),
+    ("Kd_swing_had", "s/rad", 0.0, 0.0, 2.0, "HAD against the swing leg's outward frontal rate"),
     ("K_BFSH_flex", "1/rad", 0.0, 1.5, 6.0, "BFSH flexing the knee in early swing"),
     ("Kd_BFSH_alpha", "s/rad", 0.0, 0.2, 1.5, "BFSH with the leg's forward swing rate"),
     ("Kd_RF_hold", "s/rad", 0.0, 0.1, 1.0, "RF resisting knee flexion while the knee is held"),
