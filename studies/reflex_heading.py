@@ -19,7 +19,9 @@
   negative margin is a step that lands inside the extrapolated centre of mass: the body's sideways
   motion then carries it over the new stance foot. Per walk: the margins' median and smallest, the
   share of negative ones, the largest sideways speed at a touch-down, the step width (ankles
-  apart at touch-down, sideways), and the last three steps before the end.
+  apart at touch-down, sideways), how far the landing leg's frontal angle is from the frontal
+  placement target (``alpha_f0 + c_fv v + c_fd d`` on the newest sensor row; the circuit reads it
+  20 ms older), and the last three steps before the end.
 
     python studies/reflex_heading.py heading --params FILE [--set JSON] [--planar G --axes lat roll yaw]
     python studies/reflex_heading.py slip --params FILE [--human-options '{"foot_contact": "myosim"}']
@@ -229,7 +231,8 @@ def lateral(params, changes, seconds, trials, planar=0.0, axes=None, human_optio
         mujoco.mj_comPos(m, d)
         omega0 = math.sqrt(-m.opt.gravity[2] / float(d.subtree_com[root][2]))
         prev = (c.extras()["stance_r"] == 1.0, c.extras()["stance_l"] == 1.0)
-        steps = []                       # (time, leg, margin m, sideways speed m/s, width m)
+        steps = []            # (time, leg, margin m, sideways speed m/s, width m, target rad, leg rad)
+        p = c.parameter_values()
         for k in range(int(round(seconds / m.opt.timestep))):
             _tick(m, ctx, c, d, k * m.opt.timestep)
             ex = c.extras()
@@ -242,8 +245,11 @@ def lateral(params, changes, seconds, trials, planar=0.0, axes=None, human_optio
                     mos = margin_of_stability(d.subtree_com[root], d.subtree_linvel[root],
                                               d.xanchor[ank_j[side]], r, omega0, side)
                     width = float(np.dot((d.xanchor[ank_j[0]] - d.xanchor[ank_j[1]])[:2], r))
+                    row = c._buf[(c._n - 1) % c._nbuf]          # the newest sensor row
+                    v_out = row[15] if side == 0 else -row[15]
+                    target = p["alpha_f0"] + p["c_fv"] * v_out + p["c_fd"] * row[16 + side]
                     steps.append((float(d.time), "rl"[side], mos,
-                                  float(np.dot(d.subtree_linvel[root][:2], r)), width))
+                                  float(np.dot(d.subtree_linvel[root][:2], r)), width, target, float(row[4 + side])))
             prev = now
             if fallen(ctx, d):
                 break
@@ -255,8 +261,11 @@ def lateral(params, changes, seconds, trials, planar=0.0, axes=None, human_optio
                         "negative_share": round(float(np.mean(mos < 0)), 2),
                         "sideways_speed_max_mps": round(max(abs(x[3]) for x in steps), 2),
                         "step_width_cm_median": round(100 * float(np.median([x[4] for x in steps])), 1),
+                        "placement_error_deg_median": round(float(np.degrees(np.median([abs(x[6] - x[5]) for x in steps]))), 1),
                         "last_steps": [{"t": round(t, 2), "leg": leg, "margin_cm": round(100 * mg, 1),
-                                        "sideways_mps": round(v, 2)} for t, leg, mg, v, _ in steps[-3:]]})
+                                        "sideways_mps": round(v, 2), "target_deg": round(math.degrees(tg), 1),
+                                        "leg_deg": round(math.degrees(a), 1)}
+                                       for t, leg, mg, v, _, tg, a in steps[-3:]]})
         rows.append(out)
         print(json.dumps(out), flush=True)
     return rows
