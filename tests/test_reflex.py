@@ -799,6 +799,37 @@ def test_heading_reflex_turns_a_stance_hip_against_the_pelvis_heading_error(setu
     assert np.all(np.abs(rise[~left]) <= 1e-12)               # the right leg swings: untouched
 
 
+def test_rotation_drive_inhibits_the_wrong_way_rotators_by_rot_inh(setup):
+    """rot_inh: the heading reflex's drive on a loaded left stance hip (pelvis turned counter-
+    clockwise) that excites its external rotators also inhibits its internal rotators by rot_inh of
+    it (down to the floor); the external rotators and the swinging right leg are as at rot_inh 0."""
+    m, ctx = setup.comp.model, setup.comp.ctx
+
+    def excitations(inh: float):
+        d = mujoco.MjData(m)
+        setup.comp.reset(d, setup.references[0].pose(0.0))
+        ctrl = ReflexController(params="start")
+        ctrl.set_parameters({"K_yaw": 5.0, "rot_inh": inh, "tone_HAB": 0.3, "tone_hip": 0.2})
+        ctrl.reset(ctx, d, 0.0)
+        c, s_ = math.cos(-0.2), math.sin(-0.2)
+        h = ctrl._heading.copy()
+        ctrl._heading[:] = (c * h[0] - s_ * h[1], s_ * h[0] + c * h[1])
+        for k in range(12):
+            ctrl(ctx, d, k * m.opt.timestep)
+        return ctrl, d.ctrl.copy()
+
+    ctrl, off = excitations(0.0)
+    _, on = excitations(1.0)
+    assert ctrl.extras()["stance_l"] == 1.0
+    left, w, idx = ctrl._group_idx >= len(GROUPS), ctrl._w_rot, ctrl._ctrl_grouped
+    drop = on[idx] - off[idx]
+    assert drop[left & (w > 0)].min() < -0.05                  # left internal rotators inhibited
+    assert np.all(drop[left & (w > 0)] <= 1e-12)
+    assert np.all(on[idx][left & (w > 0)] >= 0.01 - 1e-12)     # not below the floor
+    assert np.all(np.abs(drop[left & (w <= 0)]) <= 1e-12)      # external rotators, non-rotators
+    assert np.all(np.abs(drop[~left]) <= 1e-12)                # the swinging right leg
+
+
 def test_hab_rotators_are_the_muscles_that_rotate_more_than_they_abduct(setup):
     """HAB's rotators on myolegs are piriformis and the posterior gluteus medius, on each leg; with
     HAB_ext 0.3 they get 0.3 of the group's stimulation (no rotation reflex on at the starting

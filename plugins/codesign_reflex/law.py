@@ -355,11 +355,12 @@ def excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, drot, p, w_sub, L, dsu
     supraspinal); and the foot-roll reflex, by its subtalar arm ``w_sub`` (> 0 inverts the foot),
     against the roll from ``sub_tgt`` (long delay, as the ankle). ``info``: stance and load (right,
     left) as the circuits saw them; ``hab_rot``: HAB's rotators, which get ``HAB_ext`` of the group's
-    stimulation."""
+    stimulation. ``rot_inh``: the share of the rotation drive that inhibits the wrong-way rotators."""
     K, Kd, tgt = p[Q.K_hip_rot], p[Q.Kd_hip_rot], p[Q.rot_tgt]
     Ks, Kds, stgt = p[Q.K_sub], p[Q.Kd_sub], p[Q.sub_tgt]
     Ky, Kdy = p[Q.K_yaw], p[Q.Kd_yaw]
     hab_ext = p[Q.HAB_ext]
+    inh = p[Q.rot_inh]
     # heading: a pelvis turned counter-clockwise over the right stance foot has rotated that hip
     # externally, over the left one internally; each stance hip rotates it back, by load
     yaw = (0.0, 0.0)
@@ -377,7 +378,10 @@ def excite(ctrl, ctrl_grouped, group_idx, stim, w_rot, S, drot, p, w_sub, L, dsu
         w = w_rot[j]
         # w x (0 - x) is -w x x exactly: with the heading reflex off, the rotation reflex as before
         if w != 0.0 and (K != 0.0 or Kd != 0.0 or Ky != 0.0 or Kdy != 0.0):
-            u = _stim(u + _pos(w * (yaw[s] - (K * (S[18 + s] - tgt) + Kd * drot[s]))))
+            v = w * (yaw[s] - (K * (S[18 + s] - tgt) + Kd * drot[s]))
+            # a muscle that turns the hip the way the drive turns it back is excited, one that turns
+            # it further inhibited by rot_inh of the same drive (x - 0 * y is x exactly: as before)
+            u = _stim(u + _pos(v) - inh * _pos(-v))
         w = w_sub[j]
         if w != 0.0 and (Ks != 0.0 or Kds != 0.0):
             u = _stim(u + _pos(-w * (Ks * (L[22 + s] - stgt) + Kds * dsub[s])))

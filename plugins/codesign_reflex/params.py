@@ -107,6 +107,13 @@ _TABLE = (
     # than they abduct it; with the group saturating in stance they turned the fitted walkers' stance
     # hips to the rotation stop (1: the group's full stimulation, as before)
     ("HAB_ext", "1", 0.0, 1.0, 1.0, "share of the HAB group's stimulation its rotators (rotation arm above abduction arm) get"),
+    # reciprocal inhibition of the hip's rotators: the rotation and heading reflexes above excite
+    # the muscles that turn the hip back; on myolegs the external rotators' capacity (the glutei
+    # maximi, piriformis, posterior gluteus medius: about 135 N m at full excitation) is five times
+    # the internal rotators' (about 25 N m), so a stance GLU drive that holds the trunk turns the
+    # hip out beyond anything excitation can undo; this share of the same drive inhibits the
+    # muscles that turn it the wrong way (0: off, the circuit as before)
+    ("rot_inh", "1", 0.0, 0.0, 1.0, "inhibition of the hip's wrong-way rotators per unit of the rotation reflexes' drive"),
     # foot roll: the shank's plantarflexors that the SOL group merges invert the foot more than its
     # peroneals evert it, so with the group on in stance every fitted walker stood on the foot's
     # outer edge at the subtalar limit; the muscles are excited by their own subtalar moment arms
