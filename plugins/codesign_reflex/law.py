@@ -173,8 +173,8 @@ def _update_phase(phase, s, contact, alpha, dalpha, knee, a_tgt, knee_sw_tgt, al
 @njit(cache=True)
 def law(S, M, L, dS, dK, dT, dF, p, speed, phase, stim, tick_dt):
     """The reflex circuits on the delayed rows S (short), M (medium), L (long delay) and the rates
-    dS (leg angles), dK (knees), dT (trunk pitch, roll), dF (frontal leg angles); updates ``phase`` and writes ``stim``
-    (right groups, then left). ``tick_dt``: the tick's period (s)."""
+    dS (leg angles), dK (knees), dT (trunk pitch, roll), dF (frontal leg angles); updates ``phase``
+    and writes ``stim`` (right groups, then left). ``tick_dt``: the tick's period (s)."""
     load0, load1 = S[0], S[1]
     # supraspinal layer (long delay): placement targets
     v_err = L[14] - speed
