@@ -109,9 +109,9 @@ _TABLE = (
     ("HAB_ext", "1", 0.0, 1.0, 1.0, "share of the HAB group's stimulation its rotators (rotation arm above abduction arm) get"),
     # reciprocal inhibition of the hip's rotators: the rotation and heading reflexes above excite
     # the muscles that turn the hip back; on myolegs the external rotators' capacity (the glutei
-    # maximi, piriformis, posterior gluteus medius: about 135 N m at full excitation) is five times
-    # the internal rotators' (about 25 N m), so a stance GLU drive that holds the trunk turns the
-    # hip out beyond anything excitation can undo; this share of the same drive inhibits the
+    # maximi, piriformis, posterior gluteus medius: about 137 N m at full excitation) is four to
+    # five times the internal rotators' (25-34 N m), so a stance HAB or GLU drive near saturation
+    # turns the hip out beyond what excitation can undo; this share of the same drive inhibits the
     # muscles that turn it the wrong way (0: off, the circuit as before)
     ("rot_inh", "1", 0.0, 0.0, 1.0, "inhibition of the hip's wrong-way rotators per unit of the rotation reflexes' drive"),
     # foot roll: the shank's plantarflexors that the SOL group merges invert the foot more than its
