@@ -529,6 +529,22 @@ def test_shipped_parameters_walk_five_seconds():
     assert not np.any(rec["aid"])
 
 
+@pytest.mark.skipif(not SHIPPED.exists(), reason="no shipped parameter file yet")
+def test_shipped_parameters_walk_thirty_seconds_from_a_perturbed_start_with_no_aid():
+    """The shipped walker (fit G5) from a held-out perturbation of the second variant's start (the
+    validation's SD, a seed of its own): 30 s without a fall, at least 0.9 m/s on average, the aid
+    zero at every recorded step."""
+    from codesign.sim.rollout import rollout
+    s = Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
+                        task_options={"trials": 2}))
+    s.use_reference(1)
+    rec, meta = rollout(s.comp, s.human_ctrl, None, 30.0, record_every=20, start_noise=0.01, noise_seed=7)
+    assert not meta["fell"], meta["reason"]
+    fwd = np.array(meta["forward"])
+    assert (rec["root_pos"][-1] - rec["root_pos"][0]) @ fwd > 27.0
+    assert not np.any(rec["aid"])
+
+
 @pytest.mark.slow
 def test_fit_human_writes_a_loadable_parameter_file_and_resumes(tmp_path):
     out = tmp_path / "fit"
