@@ -148,7 +148,7 @@ def _walker(params, changes: dict, trials: int, planar: float = 0.0, axes=None, 
     human's options ``human_options``."""
     options = {"params": params, **({"fit_planar": planar} if planar else {})}
     if planar and axes:
-        options["fit_planar_axes"] = dict(axes) if isinstance(axes, dict) else list(axes)
+        options["fit_planar_axes"] = axes           # names, or a mapping name -> share
     s = Setup(SetupSpec(human="myolegs", human_options=human_options or {}, device=None, task="walk",
                         human_controller="reflex", human_controller_options=options,
                         task_options={"trials": trials}))

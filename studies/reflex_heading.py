@@ -223,6 +223,7 @@ def lateral(params, changes, seconds, trials, planar=0.0, axes=None, human_optio
     hip_j = [m.joint(f"hip_flexion_{x}").id for x in "rl"]
     ank_j = [m.joint(f"ankle_angle_{x}").id for x in "rl"]
     root = int(m.body_rootid[m.body(s.human.segment_map["pelvis"]).id])
+    p = c.parameter_values()
     rows = []
     for i, ref in enumerate(s.references[:trials]):
         s.comp.reset(d, ref.pose(0.0))
@@ -230,9 +231,9 @@ def lateral(params, changes, seconds, trials, planar=0.0, axes=None, human_optio
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         omega0 = math.sqrt(-m.opt.gravity[2] / float(d.subtree_com[root][2]))
-        prev = (c.extras()["stance_r"] == 1.0, c.extras()["stance_l"] == 1.0)
+        ex = c.extras()
+        prev = (ex["stance_r"] == 1.0, ex["stance_l"] == 1.0)
         steps = []            # (time, leg, margin m, sideways speed m/s, width m, target rad, leg rad)
-        p = c.parameter_values()
         for k in range(int(round(seconds / m.opt.timestep))):
             _tick(m, ctx, c, d, k * m.opt.timestep)
             ex = c.extras()

@@ -201,8 +201,9 @@ def test_positive_force_feedback_raises_soleus_excitation(setup):
     assert excitation(0.8, True) == pytest.approx(excitation(0.05, True), abs=1e-9)
 
 
-def _replayed(setup, row_updates, group="SOL", **params):
-    """The right ``group``'s stimulation after a sensor row held longer than every delay."""
+def _replayed(setup, row_updates, group="SOL", ramp=None, **params):
+    """The right ``group``'s stimulation after a sensor row held longer than every delay; ``ramp``
+    (column -> rate per s): those columns grow at that rate from their value, tick by tick."""
     _, _, ctrl = _fresh(setup)
     ctrl.p.update(params)
     ctrl._phase, ctrl._n = None, 0
@@ -211,7 +212,10 @@ def _replayed(setup, row_updates, group="SOL", **params):
     row[GF + 2 * len(GROUPS):] = 1.0                  # every group at its optimal fibre length
     for k, v in row_updates.items():
         row[k] = v
-    for _ in range(ctrl._nbuf + 2):
+    start = row.copy()
+    for tick in range(ctrl._nbuf + 2):
+        for k, rate in (ramp or {}).items():
+            row[k] = start[k] + rate * tick * ctrl._tick_dt
         stim = ctrl.replay(row)
     return float(stim[GROUPS.index(group)])
 
@@ -235,17 +239,9 @@ def test_swing_frontal_placement_is_damped_by_the_leg_rate(setup):
     from codesign_reflex import law as LAW
 
     def swing(rate, group, **gains):
-        _, _, ctrl = _fresh(setup)
-        ctrl.p.update(dict(alpha_f0=0.0, c_fv=0.0, c_fd=0.0, Kp_swing_hab=0.0, Kp_swing_had=0.0, **gains))
-        ctrl._phase, ctrl._n = None, 0
-        ctrl._buf[:] = 0.0
-        row = np.zeros(ctrl._buf.shape[1])
-        row[GF + 2 * len(GROUPS):] = 1.0
-        row[1] = 1.0                                   # the left foot loaded: the right leg swings
-        for k in range(ctrl._nbuf + 2):
-            row[4] = 0.01 + rate * k * ctrl._tick_dt   # the right leg's frontal angle (outward > 0)
-            stim = ctrl.replay(row)
-        return float(stim[GROUPS.index(group)])
+        # the left foot loaded (the right leg swings), the right leg's frontal angle 0.01 + rate x t
+        return _replayed(setup, {1: 1.0, 4: 0.01}, group=group, ramp={4: rate}, alpha_f0=0.0, c_fv=0.0,
+                         c_fd=0.0, Kp_swing_hab=0.0, Kp_swing_had=0.0, **gains)
 
     gains = dict(Kd_swing_hab=0.6, Kd_swing_had=0.8)
     # the target is 0, the leg 0.01 + rate x t out: with the P terms off only the rate acts
@@ -779,25 +775,31 @@ def test_planar_axes_shares_scale_each_component(setup):
             ReflexController(params="start", fit_planar=1.0, fit_planar_axes=bad)
 
 
+def _turned_excitations(setup, turn: float, **params):
+    """(controller, excitations) from the task's start (left stance) with the target heading turned
+    clockwise by ``turn`` (the pelvis counter-clockwise of it), ``params`` set, after 12 physics
+    steps: past the long (supraspinal) delay, the state held."""
+    m, ctx = setup.comp.model, setup.comp.ctx
+    d = mujoco.MjData(m)
+    setup.comp.reset(d, setup.references[0].pose(0.0))
+    ctrl = ReflexController(params="start")
+    ctrl.set_parameters(params)
+    ctrl.reset(ctx, d, 0.0)
+    c, s_ = math.cos(-turn), math.sin(-turn)
+    h = ctrl._heading.copy()
+    ctrl._heading[:] = (c * h[0] - s_ * h[1], s_ * h[0] + c * h[1])
+    for k in range(12):
+        ctrl(ctx, d, k * m.opt.timestep)
+    return ctrl, d.ctrl.copy()
+
+
 def test_heading_reflex_turns_a_stance_hip_against_the_pelvis_heading_error(setup):
     """K_yaw: with the pelvis turned counter-clockwise (from above) off the target heading, a
     loaded left stance hip's external rotators are excited and its internal rotators are not (a
     right one the other way round, by symmetry); the swing leg's rotators are untouched, and with
     K_yaw = Kd_yaw = 0 the heading error changes nothing."""
-    m, ctx = setup.comp.model, setup.comp.ctx
-
     def excitations(k_yaw: float, turn: float):
-        d = mujoco.MjData(m)
-        setup.comp.reset(d, setup.references[0].pose(0.0))
-        ctrl = ReflexController(params="start")
-        ctrl.set_parameters({"K_yaw": k_yaw})
-        ctrl.reset(ctx, d, 0.0)
-        c, s_ = math.cos(-turn), math.sin(-turn)       # the target turned clockwise: the pelvis is
-        h = ctrl._heading.copy()                        # counter-clockwise of it by ``turn``
-        ctrl._heading[:] = (c * h[0] - s_ * h[1], s_ * h[0] + c * h[1])
-        for k in range(12):                             # past the long (supraspinal) delay, state held
-            ctrl(ctx, d, k * m.opt.timestep)
-        return ctrl, d.ctrl.copy()
+        return _turned_excitations(setup, turn, K_yaw=k_yaw)
 
     ctrl, base = excitations(5.0, 0.0)
     ex = ctrl.extras()
@@ -819,20 +821,8 @@ def test_rotation_drive_inhibits_the_wrong_way_rotators_by_rot_inh(setup):
     """rot_inh: the heading reflex's drive on a loaded left stance hip (pelvis turned counter-
     clockwise) that excites its external rotators also inhibits its internal rotators by rot_inh of
     it (down to the floor); the external rotators and the swinging right leg are as at rot_inh 0."""
-    m, ctx = setup.comp.model, setup.comp.ctx
-
     def excitations(inh: float):
-        d = mujoco.MjData(m)
-        setup.comp.reset(d, setup.references[0].pose(0.0))
-        ctrl = ReflexController(params="start")
-        ctrl.set_parameters({"K_yaw": 5.0, "rot_inh": inh, "tone_HAB": 0.3, "tone_hip": 0.2})
-        ctrl.reset(ctx, d, 0.0)
-        c, s_ = math.cos(-0.2), math.sin(-0.2)
-        h = ctrl._heading.copy()
-        ctrl._heading[:] = (c * h[0] - s_ * h[1], s_ * h[0] + c * h[1])
-        for k in range(12):
-            ctrl(ctx, d, k * m.opt.timestep)
-        return ctrl, d.ctrl.copy()
+        return _turned_excitations(setup, 0.2, K_yaw=5.0, rot_inh=inh, tone_HAB=0.3, tone_hip=0.2)
 
     ctrl, off = excitations(0.0)
     _, on = excitations(1.0)

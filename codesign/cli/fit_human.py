@@ -155,7 +155,6 @@ def write_parameters(out: Path, cfg: dict, extra: str | None, pick: str = "best"
     stored = Store(out).read()
     if not stored:
         raise CodesignError(f"{out}: no evaluation stored yet")
-    best = min([r for r in stored if r["status"] == "ok"] or stored, key=lambda r: r["total"])
     if pick == "centroid":
         popsize = cfg.get("popsize")
         if not popsize:
@@ -164,6 +163,7 @@ def write_parameters(out: Path, cfg: dict, extra: str | None, pick: str = "best"
         picked = {"centroid_of_generation": g, "of": max(generation_of(r, popsize) for r in stored),
                   "generation_walked_share_median": sorted(r.get("survived", 0.0) for r in rows)[len(rows) // 2]}
     elif pick == "best":
+        best = min([r for r in stored if r["status"] == "ok"] or stored, key=lambda r: r["total"])
         design = best["design"]
         picked = {"evaluation": best["id"], "status": best["status"], "cost": best["total"], "terms": best["terms"]}
     else:
