@@ -36,43 +36,20 @@ from codesign.analysis.statistics import paired_change
 from codesign.runners.validate import start_time
 from codesign.cli.options import json_object, run_study
 from codesign.errors import CodesignError
-from codesign.interfaces import MAJOR_JOINTS, Controller
+from codesign.interfaces import MAJOR_JOINTS
 from codesign.sim.rollout import rollout
 from codesign.sim.setup import Setup, SetupSpec
-from codesign_openexo_control.controllers import ZhangCollins, reference_percent_gait, zhang_collins_torque
+from codesign_openexo_control.controllers import ZhangCollins, reference_percent_gait
+from codesign_openexo_control.ideal import TORQUE_MAX
 
 GENERIC = {d.name: d.default for d in ZhangCollins().parameter_space()}
 
 
-class IdealAnkleTorque(Controller):
-    """The Zhang-Collins plantarflexion torque applied straight to the human's ankle DoFs, on the
-    reference clock: an ideal device (no mass, no straps, no sensors).  Run as the device
-    controller of a setup without a device, so the human controller's plan sees it (the rollout
-    calls the device first)."""
-    role, name = "device", "ideal_ankle"
-
-    def __init__(self, torque_Nm_kg: float, peak_time: float, rise_time: float, fall_time: float):
-        self.p = (float(torque_Nm_kg), float(peak_time), float(rise_time), float(fall_time))
-        self.work = 0.0
-
-    def reset(self, ctx, data, t0):
-        m = ctx.model
-        self.dofs = {s: int(m.jnt_dofadr[m.joint(ctx.human.joint_map[f"ankle_angle_{s}"]).id]) for s in "rl"}
-        self.mass = float(np.sum(m.body_mass))
-        self.ref, self.work = ctx.reference, 0.0
-
-    def torque(self, side: str, t: float) -> float:
-        """Plantarflexion torque (N m) at time t."""
-        return zhang_collins_torque(reference_percent_gait(self.ref, t, side), self.p[0] * self.mass, *self.p[1:])
-
-    def __call__(self, ctx, data, t):
-        for s, d in self.dofs.items():
-            tau = self.torque(s, t)
-            data.qfrc_applied[d] = -tau        # ankle_angle is dorsiflexion-positive
-            self.work += -tau * float(data.qvel[d]) * float(ctx.model.opt.timestep)
-
-    def extras(self):
-        return {}
+def ideal_controller(opts):
+    """The ideal ankle torque (the plugin's ``ideal_ankle``) on the reference clock's phase: no mass,
+    no straps, no sensors.  Run as the device controller, so the human controller's plan sees it
+    (the rollout calls the device first); with the exoskeleton worn its motors stay at zero."""
+    return registry.create("controllers", "ideal_ankle", phase_source="reference", **opts)
 
 
 def episode(setup: Setup, trial: int, trials: int, warmup: float, cycles: float, device_ctrl) -> dict:
@@ -86,8 +63,9 @@ def episode(setup: Setup, trial: int, trials: int, warmup: float, cycles: float,
     out = {"trial": trial, "fell": bool(meta["fell"] or meta["diverged"]),
            "net_w_kg": float(met["mean_w_per_kg"]["net"]), "per_muscle_w": dict(met["per_muscle_mean_w"]),
            "joint_rms_rad": float(metrics.tracking_error(cut, meta, joints=joints)["rms_rad"])}
-    if isinstance(device_ctrl, IdealAnkleTorque):
-        out["torque_power_mean_w"] = device_ctrl.work / float(meta["duration_s"])
+    if getattr(device_ctrl, "name", None) == "ideal_ankle":       # its power over the whole episode
+        power = sum(np.nan_to_num(np.asarray(record[f"device_power_ankle_{s}"], float)) for s in "rl")
+        out["torque_power_mean_w"] = float(np.mean(power))
     elif "device_percent_gait_r" in record:        # an OpenExo controller: its phase and power
         t = np.asarray(record["t"], float)
         est = np.asarray(record["device_percent_gait_r"], float)
@@ -142,7 +120,7 @@ def run(args) -> dict:
         setup = Setup(registry.apply_spec_defaults(spec))     # what `codesign simulate` would walk
         per = []
         for i in range(args.trials):
-            ctrl = IdealAnkleTorque(**opts) if dc == "ideal" else setup.device_ctrl
+            ctrl = ideal_controller(opts) if dc == "ideal" else setup.device_ctrl
             per.append(episode(setup, i, args.trials, args.warmup, args.cycles, ctrl))
             print(f"[{label}] trial {i + 1}/{args.trials}: net {per[-1]['net_w_kg']:.2f} W/kg"
                   f"{' (fell)' if per[-1]['fell'] else ''}", file=sys.stderr, flush=True)
@@ -199,8 +177,8 @@ def parse_torques(text) -> tuple[float, ...]:
         out = tuple(float(x) for x in text.split(","))
     except ValueError:
         raise CodesignError(f"--ideal-torques must be comma-separated N m/kg, got {text!r}") from None
-    if any(not 0 < x <= 3 for x in out):
-        raise CodesignError(f"--ideal-torques must each lie in (0, 3] N m/kg, got {text!r}")
+    if any(not 0 < x <= TORQUE_MAX for x in out):
+        raise CodesignError(f"--ideal-torques must each lie in (0, {TORQUE_MAX:g}] N m/kg, got {text!r}")
     return out
 
 

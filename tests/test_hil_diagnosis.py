@@ -16,7 +16,7 @@ def test_bad_input_is_a_one_line_error(tmp_path, capsys):
     for argv, words in ((["--shifted", "48,25"], "PEAK,RISE,FALL"), (["--shifted", "30,40,10"], "outside 0-100"),
                         (["--trials", "0"], "--trials"), (["--human-controller-options", "[1]"], "JSON object"),
                         (["--device-options", "{"], "--device-options"),
-                        (["--ideal-torques", "0.5,x"], "comma-separated"), (["--ideal-torques", "0,0.5"], "(0, 3]")):
+                        (["--ideal-torques", "0.5,x"], "comma-separated"), (["--ideal-torques", "0,0.5"], "(0, 1]")):
         assert mod.main(["--out", str(tmp_path / "x"), *argv]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and words in err[0], (argv, err)
@@ -54,8 +54,9 @@ def test_ideal_torque_is_the_profile_on_the_ankle_dofs_only():
     setup = Setup(SetupSpec(human="myolegs", device=None, task_options={"trials": 1}))
     ctx, m = setup.comp.ctx, setup.comp.model
     data = mujoco.MjData(m)
-    ctrl = mod.IdealAnkleTorque(**mod.GENERIC)
+    ctrl = mod.ideal_controller(mod.GENERIC)
     ctrl.reset(ctx, data, 0.0)
+    dofs = {s: d for s, (d, _) in ctrl._dofs.items()}
     mass = float(np.sum(m.body_mass))
     assert mass == pytest.approx(75.0, rel=0.05)          # myolegs' 75 kg: the torque is per body mass
     T = float(ctx.reference.period)
@@ -64,11 +65,11 @@ def test_ideal_torque_is_the_profile_on_the_ankle_dofs_only():
         t = frac * T
         data.qfrc_applied[:] = 0.0
         ctrl(ctx, data, t)
-        for side, dof in ctrl.dofs.items():
+        for side, dof in dofs.items():
             want = zhang_collins_torque(reference_percent_gait(ctx.reference, t, side), 0.25 * mass, 53.0, 25.0, 10.0)
             assert data.qfrc_applied[dof] == pytest.approx(-want)      # plantarflexion: negative ankle angle
             seen = max(seen, want)
-        others = np.delete(data.qfrc_applied, list(ctrl.dofs.values()))
+        others = np.delete(data.qfrc_applied, list(dofs.values()))
         assert np.all(others == 0.0)
     assert seen == pytest.approx(0.25 * mass, rel=0.1)      # the profile's peak is reached on the 5 % grid
     # the left side is the right half a cycle later

@@ -7,4 +7,5 @@ from codesign import hookimpl
 def codesign_controllers():
     return {"zhang_collins": "codesign_openexo_control.controllers:ZhangCollins",
             "pjmc": "codesign_openexo_control.controllers:ProportionalJointMoment",
-            "hip_profile": "codesign_openexo_control.controllers:HipProfile"}
+            "hip_profile": "codesign_openexo_control.controllers:HipProfile",
+            "ideal_ankle": "codesign_openexo_control.ideal:IdealAnkleTorque"}

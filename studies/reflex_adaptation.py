@@ -1,0 +1,235 @@
+"""The reflex walker under an ideal ankle torque: the dose-response of the net metabolic rate, with
+the walker's parameters frozen and after a warm-started re-fit (issue "A human that walks by
+reflexes", adaptation).
+
+Each condition is a parameter file walked at a peak torque (N m/kg) of the Zhang-Collins generic
+profile (53 / 25 / 10 % gait) applied straight on the ankles (device controller ``ideal_ankle``,
+timed by the walker's own heel strikes; dose 0 is the walker with no device controller at all):
+
+* ``frozen D``: ``--params`` at each dose of ``--doses``: the reflexes respond to the torque through
+  their feedback, the gait is not re-planned;
+* ``re-fit D``: a file from ``codesign fit-human --device none --device-controller ideal_ankle
+  --device-controller-options '{"torque_Nm_kg": D}' --init PARAMS ...`` (``--refit D=FILE``),
+  walked at its dose.  A re-fit at dose 0 with the same budget (``--refit 0=FILE``) is the control:
+  the unassisted walker is not at a minimum of its cost, so a re-fit lowers its energy with no
+  torque at all, and only the difference between the two re-fits is the adaptation.
+
+Every condition walks the same ``--trials`` held-out starts (the walk task's variant starts, speeds
+perturbed by ``--start-noise`` with validate's seeds for ``--seed``), so conditions are paired by
+trial.  Per condition: falls, the mean net metabolic rate (Umberger 2010, after ``--warmup`` s),
+cost of transport, speed, the torque's mean positive and net power, each muscle's mean power; per
+comparison the paired change (mean, sd, bootstrap interval of the median, sign test) and the
+muscles whose power changed most.  Writes ``summary.json``, ``table.md`` and
+``dose_response.png``.
+
+    python studies/reflex_adaptation.py --params plugins/codesign_reflex/data/myolegs_walk.json \\
+        --doses 0,0.1,0.25,0.4 --trials 10 --seconds 30 --out runs/adaptation [--refit 0.25=FILE ...]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from codesign import registry
+from codesign.analysis.metabolics import metabolic_rate
+from codesign.analysis.statistics import paired_change
+from codesign.errors import CodesignError
+from codesign.progress import Progress
+from codesign.runners.validate import trial_jobs
+from codesign.sim.jobs import run_jobs
+from codesign.sim.setup import SetupSpec
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from reflexkit import run_main  # noqa: E402
+
+TOP_MUSCLES = 8
+
+
+def spec_for(human: str, params: str, dose: float) -> SetupSpec:
+    dc = {"device_controller": "ideal_ankle", "device_controller_options": {"torque_Nm_kg": float(dose)}} if dose else {}
+    return registry.apply_spec_defaults(SetupSpec(human=human, device=None, human_controller="reflex",
+                                                  human_controller_options={"params": params}, **dc))
+
+
+def trial_figures(record, meta, warmup: float) -> dict:
+    met = metabolic_rate(record, meta, warmup=warmup)
+    t = np.asarray(record["t"], float)
+    keep = t >= t[0] + warmup
+    power = [np.asarray(record[f"device_power_ankle_{s}"], float)[keep] for s in "rl"
+             if f"device_power_ankle_{s}" in record]
+    total = np.nansum(power, axis=0) if power else np.zeros(int(keep.sum()))
+    return {"fell": bool(meta["fell"] or meta["diverged"]), "walked_s": float(meta["duration_s"]),
+            "net_w_kg": float(met["mean_w_per_kg"]["net"]), "cot_j_kg_m": float(met["net_cost_of_transport"]),
+            "speed_m_s": float(met["speed_m_s"]), "per_muscle_w": {k: float(v) for k, v in met["per_muscle_mean_w"].items()},
+            "torque_power_net_w": float(np.nanmean(total)) if total.size else 0.0,
+            "torque_power_positive_w": float(np.nanmean(np.clip(total, 0.0, None))) if total.size else 0.0}
+
+
+def walk(human: str, params: str, dose: float, args, label: str) -> dict:
+    spec = spec_for(human, params, dose)
+    from codesign.sim.jobs import setup_for
+    refs = setup_for(spec).references
+    jobs = trial_jobs(refs, {}, args.trials, args.seconds / float(refs[0].period), warmup=args.warmup,
+                      same_start=True, start_noise=args.start_noise, seed=args.seed)
+    bar = Progress(args.trials, label, unit="trial")
+    done: list[int] = []
+    results = run_jobs(spec, jobs, args.workers, None, on_done=lambda i, m: (done.append(i), bar.set(len(done))))
+    bar.close()
+    per = [trial_figures(r, m, args.warmup) for r, m in results]
+    walked = [p for p in per if not p["fell"]]
+
+    def mean(key):
+        return float(np.mean([p[key] for p in walked])) if walked else float("nan")
+    return {"params": params, "dose_Nm_kg": float(dose), "trials": per, "falls": len(per) - len(walked),
+            **{f"{k}_mean": mean(k) for k in ("net_w_kg", "cot_j_kg_m", "speed_m_s", "torque_power_net_w",
+                                               "torque_power_positive_w")},
+            "per_muscle_w_mean": {k: float(np.mean([p["per_muscle_w"][k] for p in walked or per]))
+                                  for k in per[0]["per_muscle_w"]}}
+
+
+def compare(a: dict, b: dict) -> dict | None:
+    """``a`` against ``b``, paired by trial over the trials both walked; the muscles that changed."""
+    both = [(x["net_w_kg"], y["net_w_kg"]) for x, y in zip(a["trials"], b["trials"]) if not (x["fell"] or y["fell"])]
+    if len(both) < 2:
+        return None
+    pc = paired_change(*np.array(both).T)
+    dm = {k: a["per_muscle_w_mean"][k] - b["per_muscle_w_mean"][k] for k in a["per_muscle_w_mean"]}
+    top = sorted(dm, key=lambda k: -abs(dm[k]))[:TOP_MUSCLES]
+    return {"paired_net_metabolic": pc, "muscles_changed_w": {k: dm[k] for k in top},
+            "muscles_total_change_w": float(sum(dm.values()))}
+
+
+def parse_doses(text: str) -> list[float]:
+    try:
+        doses = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise CodesignError(f"--doses must be comma-separated N m/kg, got {text!r}") from None
+    if not doses or any(not 0.0 <= d <= 1.0 for d in doses):
+        raise CodesignError(f"--doses must lie in [0, 1] N m/kg, got {text!r}")
+    return sorted(set([0.0] + doses))
+
+
+def parse_refit(items) -> dict[float, str]:
+    out = {}
+    for item in items or ():
+        dose, sep, path = item.partition("=")
+        try:
+            d = float(dose)
+        except ValueError:
+            d = None
+        if not sep or d is None or not path:
+            raise CodesignError(f"--refit must be DOSE=FILE, got {item!r}")
+        if not Path(path).is_file():
+            raise CodesignError(f"--refit {item}: no such file")
+        out[d] = path
+    return out
+
+
+def table(out: dict) -> str:
+    lines = ["| condition | falls | net metabolic (W/kg) | CoT (J/kg/m) | speed (m/s) | torque power +/net (W) | "
+             "vs | paired change (%, mean ± sd; median [95 % CI]; lower in) | sign p |", "|---|---|---|---|---|---|---|---|---|"]
+    n = out["protocol"]["trials"]
+    for label, c in out["conditions"].items():
+        cells = [label, f"{c['falls']}/{n}", f"{c['net_w_kg_mean']:.2f}", f"{c['cot_j_kg_m_mean']:.2f}",
+                 f"{c['speed_m_s_mean']:.2f}", f"{c['torque_power_positive_w_mean']:.1f} / {c['torque_power_net_w_mean']:.1f}"]
+        cmp = out["comparisons"].get(label)
+        if cmp and cmp["result"]:
+            p = cmp["result"]["paired_net_metabolic"]
+            ci = p["ci_pct"] or [float("nan")] * 2
+            cells += [cmp["vs"], f"{p['mean_pct']:+.1f} ± {p['sd_pct']:.1f}; {p['median_pct']:+.1f} [{ci[0]:+.1f}, "
+                      f"{ci[1]:+.1f}]; {p['n_lower']} of {p['n']}", f"{p['sign_test_p']:.3g}"]
+        else:
+            cells += [cmp["vs"] if cmp else "-", "-", "-"]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    for label, cmp in out["comparisons"].items():
+        if cmp["result"]:
+            mus = ", ".join(f"{k} {v:+.1f}" for k, v in cmp["result"]["muscles_changed_w"].items())
+            lines.append(f"* {label} vs {cmp['vs']}: muscles changed most (W): {mus}; all muscles "
+                         f"{cmp['result']['muscles_total_change_w']:+.1f} W")
+    return "\n".join(lines) + "\n"
+
+
+def plot(out: dict, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    for kind, marker in (("frozen", "o"), ("re-fit", "s")):
+        xs, ys, es = [], [], []
+        for label, cmp in out["comparisons"].items():
+            if label.startswith(kind + " ") and cmp["result"]:
+                p = cmp["result"]["paired_net_metabolic"]
+                xs.append(out["conditions"][label]["dose_Nm_kg"])
+                ys.append(p["mean_pct"])
+                es.append(p["sd_pct"] or 0.0)
+        if xs:
+            ax.errorbar(xs, ys, yerr=es, marker=marker, capsize=3, label=f"{kind} (vs its own zero torque)")
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.axhline(-10.0, color="grey", ls=":", lw=0.8, label="-10 % (acceptance)")
+    ax.set_xlabel("peak ankle torque (N m/kg), generic Zhang-Collins timing")
+    ax.set_ylabel("net metabolic change (%)")
+    ax.set_title("reflex walker under an ideal ankle torque", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--params", default="shipped", help="the unassisted parameter file (default: the shipped one)")
+    p.add_argument("--human", default="myolegs")
+    p.add_argument("--doses", default="0,0.1,0.25,0.4", help="peak torques walked frozen, N m/kg")
+    p.add_argument("--refit", action="append", metavar="DOSE=FILE", help="a re-fitted parameter file and its dose")
+    p.add_argument("--trials", type=int, default=10)
+    p.add_argument("--seconds", type=float, default=30.0)
+    p.add_argument("--warmup", type=float, default=1.0)
+    p.add_argument("--start-noise", type=float, default=0.01)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--out", required=True)
+    args = p.parse_args(argv)
+
+    def body():
+        if args.trials < 2 or args.seconds <= args.warmup:
+            raise CodesignError("need --trials >= 2 and --seconds > --warmup")
+        doses, refits = parse_doses(args.doses), parse_refit(args.refit)
+        params = args.params
+        if params == "shipped":
+            from codesign_reflex.controller import SHIPPED
+            params = str(SHIPPED)
+        conds: dict[str, dict] = {}
+        for d in doses:
+            conds[f"frozen {d:g}"] = walk(args.human, params, d, args, f"frozen {d:g} N m/kg")
+        for d, f in sorted(refits.items()):
+            conds[f"re-fit {d:g}"] = walk(args.human, f, d, args, f"re-fit {d:g} N m/kg")
+        comparisons = {}
+        for label, c in conds.items():
+            kind, d = label.split(" ")
+            if float(d) == 0.0 and kind == "frozen":
+                continue
+            base = f"{kind} 0" if f"{kind} 0" in conds and label != f"{kind} 0" else "frozen 0"
+            comparisons[label] = {"vs": base, "result": compare(c, conds[base])}
+        out = {"protocol": {"human": args.human, "params": params, "doses_Nm_kg": doses,
+                            "refits": {str(k): v for k, v in refits.items()}, "trials": args.trials,
+                            "seconds": args.seconds, "warmup_s": args.warmup, "start_noise": args.start_noise,
+                            "seed": args.seed, "profile": "Zhang-Collins generic: peak 53 %, rise 25 %, fall 10 % gait, "
+                            "timed by the walker's own heel strikes", "metabolic_model": "Umberger 2010"},
+               "conditions": conds, "comparisons": comparisons}
+        d = Path(args.out)
+        d.mkdir(parents=True, exist_ok=True)
+        (d / "summary.json").write_text(json.dumps(out, indent=1, default=float))
+        (d / "table.md").write_text(table(out))
+        plot(out, d / "dose_response.png")
+        print(table(out))
+        print(f"wrote {d / 'summary.json'}, table.md, dose_response.png")
+    return run_main(body)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

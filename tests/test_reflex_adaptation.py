@@ -1,0 +1,50 @@
+"""studies/reflex_adaptation.py: conditions paired by trial, the muscles named, bad input one line."""
+import json
+
+import pytest
+
+from conftest import load_study
+
+
+def _study():
+    return load_study("reflex_adaptation")
+
+
+def test_bad_input_is_a_one_line_error(tmp_path, capsys):
+    mod = _study()
+    for argv, words in ((["--doses", "0.1,x"], "comma-separated"), (["--doses", "1.5"], "[0, 1]"),
+                        (["--refit", "0.25"], "DOSE=FILE"), (["--refit", f"0.25={tmp_path / 'none.json'}"], "no such file"),
+                        (["--trials", "1"], "--trials >= 2")):
+        assert mod.main(["--out", str(tmp_path / "x"), *argv]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], (argv, err)
+
+
+def test_compare_pairs_walked_trials_and_names_the_muscles():
+    mod = _study()
+    base = {"trials": [{"net_w_kg": 10.0, "fell": False}, {"net_w_kg": 20.0, "fell": False},
+                       {"net_w_kg": 10.0, "fell": False}],
+            "per_muscle_w_mean": {"soleus_r": 30.0, "tibant_r": 5.0, "vaslat_r": 12.0}}
+    cond = {"trials": [{"net_w_kg": 9.0, "fell": False}, {"net_w_kg": 5.0, "fell": True},
+                       {"net_w_kg": 9.5, "fell": False}],
+            "per_muscle_w_mean": {"soleus_r": 20.0, "tibant_r": 5.5, "vaslat_r": 14.0}}
+    out = mod.compare(cond, base)
+    pc = out["paired_net_metabolic"]
+    assert pc["n"] == 2 and pc["n_lower"] == 2 and pc["pct"] == pytest.approx([-10.0, -5.0])
+    assert list(out["muscles_changed_w"]) == ["soleus_r", "vaslat_r", "tibant_r"]     # by |change|
+    assert out["muscles_total_change_w"] == pytest.approx(-7.5)
+    assert mod.compare({**cond, "trials": cond["trials"][:2]}, base) is None             # one pair: none
+    assert mod.parse_doses("0.4,0.1") == [0.0, 0.1, 0.4]                               # 0 always walked
+
+
+def test_a_short_run_walks_the_doses_on_the_same_starts(tmp_path):
+    mod = _study()
+    out = tmp_path / "a"
+    assert mod.main(["--doses", "0.25", "--trials", "2", "--seconds", "2", "--warmup", "0.5",
+                     "--workers", "1", "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    zero, dose = s["conditions"]["frozen 0"], s["conditions"]["frozen 0.25"]
+    assert zero["torque_power_positive_w_mean"] == 0.0
+    assert dose["torque_power_positive_w_mean"] > 1.0            # the torque did positive work
+    assert s["comparisons"]["frozen 0.25"]["vs"] == "frozen 0"
+    assert sum(l.startswith("| frozen") for l in (out / "table.md").read_text().splitlines()) == 2 and (out / "dose_response.png").stat().st_size > 0
