@@ -133,3 +133,39 @@ def test_a_controller_fitted_from_another_start_starts_there_by_default():
         for ref in s.references:
             assert start_of(ref, s.human_ctrl) == pytest.approx(expect(ref))
     assert s.references[0].mid_stance_time() > 0.1
+
+
+def test_muscle_power_is_the_power_of_the_muscles_joint_torques():
+    """Walking 1 s (reflex, myolegs): the recorded muscles' summed power, force x shortening speed,
+    is at each step the power of their generalized forces on the joints, qfrc_actuator . qvel (the
+    muscles are myolegs' only actuators), so its time mean is the muscles' net work rate; and on two
+    antagonists, one shortening at +10 W while the other absorbs 6 W, the split and the
+    cancellation index are as defined."""
+    import mujoco
+    s = Setup(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
+                        task_options={"trials": 1}))
+    m, ctx = s.comp.model, s.comp.ctx
+    assert all(m.actuator_dyntype[i] == mujoco.mjtDyn.mjDYN_MUSCLE for i in range(m.nu))
+    data = mujoco.MjData(m)
+    stepper = Stepper.for_episode(s.comp, s.human_ctrl, None, (), 0.0)
+    s.comp.reset(data, s.references[0].pose(0.0))
+    s.human_ctrl.reset(ctx, data, 0.0)
+    forces, vels, joint_power = [], [], []
+    for k in range(200):
+        stepper.step(data, k * m.opt.timestep)
+        mujoco.mj_forward(m, data)                  # forces and speeds of the same state
+        forces.append(-data.actuator_force.copy())
+        vels.append(data.actuator_velocity.copy())
+        joint_power.append(float(data.qfrc_actuator @ data.qvel))
+    rec = {"muscle_force": np.array(forces), "muscle_velocity": np.array(vels), "t": np.arange(200) * m.opt.timestep}
+    meta = {"muscles": [m.actuator(i).name for i in range(m.nu)]}
+    mp = metrics.muscle_power(rec, meta)
+    assert mp["net_w"] == pytest.approx(np.mean(joint_power), rel=1e-6, abs=1e-6)
+    assert mp["positive_w"] > 0 > mp["negative_w"]
+    assert mp["positive_w"] + mp["negative_w"] == pytest.approx(mp["net_w"])
+    two = metrics.muscle_power({"muscle_force": np.array([[100.0, 60.0]]), "muscle_velocity": np.array([[-0.1, 0.1]]),
+                                "t": np.zeros(1)}, {"muscles": ["agonist", "antagonist"]})
+    assert two["per_muscle"]["agonist"]["positive_w"] == pytest.approx(10.0)
+    assert two["per_muscle"]["antagonist"]["negative_w"] == pytest.approx(-6.0)
+    assert two["net_w"] == pytest.approx(4.0) and two["absolute_w"] == pytest.approx(16.0)
+    assert two["cancellation"] == pytest.approx(4.0)

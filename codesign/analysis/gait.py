@@ -1,7 +1,9 @@
 """Gait figures of an episode record, for every human controller: speed, cadence, step length, the
 net metabolic rate and cost of transport, the vertical GRF's two humps per stance, and sagittal
 hip / knee / ankle angles over the gait cycle against the reference (the built-in normative gait
-when the task walks it).  Pure functions of (record, meta): no simulation.
+when the task walks it), and the muscles' positive and negative mechanical work rates (W/kg) with
+their cancellation index (``metrics.muscle_power``: how much of the positive work antagonists
+absorb).  Pure functions of (record, meta): no simulation.
 
 Normal ranges quoted with the numbers (docs/reflex-human.md): adults at a self-selected speed walk
 1.2-1.4 m/s with a cadence of 100-120 steps/min and steps of 0.6-0.8 m (Perry & Burnfield 2010);
@@ -164,6 +166,11 @@ def gait_summary(record: Mapping[str, Any], meta: Mapping[str, Any], warmup: flo
         out["net_metabolic_w_per_kg"] = met["mean_w_per_kg"]["net"]
         out["cost_of_transport_j_per_kg_m"] = met["net_cost_of_transport"]
         out["speed_m_s"] = met["speed_m_s"]
+        # the muscles' mechanical work rate, and how much of it antagonists undo (metrics.muscle_power)
+        mp = metrics.muscle_power(rec, meta)
+        out["muscle_positive_w_per_kg"] = mp["positive_w"] / met["body_mass_kg"]
+        out["muscle_negative_w_per_kg"] = mp["negative_w"] / met["body_mass_kg"]
+        out["muscle_cancellation"] = mp["cancellation"]
     except Exception:  # noqa: BLE001 - a record without muscle states (no muscles): no energy figures
         out["speed_m_s"] = metabolics.forward_speed(rec, meta)
     t = np.asarray(rec["t"], float)

@@ -327,6 +327,29 @@ def group_force_summary(record, meta, groups=None, warmup: float = 0.0) -> dict[
     return {g: _fmean(v[m]) for g, v in group_forces(record, meta, groups).items()}
 
 
+def muscle_power(record, meta, warmup: float = 0.0) -> dict[str, Any]:
+    """Mechanical power of each muscle-tendon actuator, force x shortening speed (W; MuJoCo's muscles
+    have rigid tendons, so this is the fibres' power), split into its positive and negative parts.
+
+    Returns ``per_muscle`` {name: {"positive_w", "negative_w"}} (time means after warm-up, negative
+    <= 0), ``positive_w``, ``negative_w`` and ``net_w`` (their sums over muscles), ``absolute_w``
+    (mean over time of sum_i |P_i|) and ``cancellation``: absolute_w over the mean of |sum_i P_i|,
+    1 when every muscle works the same way at each instant, large when some muscles do the
+    positive work others absorb (co-contraction of antagonists)."""
+    m = _mask(record, meta, warmup)
+    p = -np.asarray(record["muscle_force"], float)[m] * np.asarray(record["muscle_velocity"], float)[m]
+    names = list(meta.get("muscles", []))[:p.shape[1]] if p.ndim == 2 else []
+    if p.ndim != 2 or p.shape[0] == 0:
+        return {"per_muscle": {}, "positive_w": 0.0, "negative_w": 0.0, "net_w": 0.0, "absolute_w": 0.0,
+                "cancellation": float("nan")}
+    pos, neg = np.clip(p, 0.0, None).mean(axis=0), np.clip(p, None, 0.0).mean(axis=0)
+    total = float(np.abs(p.sum(axis=1)).mean())
+    absolute = float(np.abs(p).sum(axis=1).mean())
+    return {"per_muscle": {n: {"positive_w": float(pos[i]), "negative_w": float(neg[i])} for i, n in enumerate(names)},
+            "positive_w": float(pos.sum()), "negative_w": float(neg.sum()), "net_w": float(p.sum(axis=1).mean()),
+            "absolute_w": absolute, "cancellation": absolute / total if total > 0 else float("nan")}
+
+
 def _cuff_columns(meta, s: int) -> dict[str, list[int]]:
     groups = list(meta.get("strap_groups", [])) or ["strap"] * s
     out: dict[str, list[int]] = {}
