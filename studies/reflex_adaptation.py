@@ -92,12 +92,14 @@ def walk(human: str, params: str, dose: float, args, label: str) -> dict:
 
 
 def compare(a: dict, b: dict) -> dict | None:
-    """``a`` against ``b``, paired by trial over the trials both walked; the muscles that changed."""
-    both = [(x["net_w_kg"], y["net_w_kg"]) for x, y in zip(a["trials"], b["trials"]) if not (x["fell"] or y["fell"])]
+    """``a`` against ``b``, paired by trial over the trials both walked: the net metabolic rate, and
+    the muscles whose mean power changed most over those same trials."""
+    both = [(x, y) for x, y in zip(a["trials"], b["trials"]) if not (x["fell"] or y["fell"])]
     if len(both) < 2:
         return None
-    pc = paired_change(*np.array(both).T)
-    dm = {k: a["per_muscle_w_mean"][k] - b["per_muscle_w_mean"][k] for k in a["per_muscle_w_mean"]}
+    pc = paired_change([x["net_w_kg"] for x, _ in both], [y["net_w_kg"] for _, y in both])
+    names = both[0][0]["per_muscle_w"]
+    dm = {k: float(np.mean([x["per_muscle_w"][k] - y["per_muscle_w"][k] for x, y in both])) for k in names}
     top = sorted(dm, key=lambda k: -abs(dm[k]))[:TOP_MUSCLES]
     return {"paired_net_metabolic": pc, "muscles_changed_w": {k: dm[k] for k in top},
             "muscles_total_change_w": float(sum(dm.values()))}
@@ -160,15 +162,18 @@ def plot(out: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     for kind, marker in (("frozen", "o"), ("re-fit", "s")):
-        xs, ys, es = [], [], []
+        xs, ys, es, notes = [], [], [], []
         for label, cmp in out["comparisons"].items():
             if label.startswith(kind + " ") and cmp["result"]:
                 p = cmp["result"]["paired_net_metabolic"]
                 xs.append(out["conditions"][label]["dose_Nm_kg"])
                 ys.append(p["mean_pct"])
                 es.append(p["sd_pct"] or 0.0)
+                notes.append(f"{out['conditions'][label]['falls']}/{out['protocol']['trials']} fell")
         if xs:
-            ax.errorbar(xs, ys, yerr=es, marker=marker, capsize=3, label=f"{kind} (vs its own zero torque)")
+            ax.errorbar(xs, ys, yerr=es, marker=marker, capsize=3, label=f"{kind} (paired, vs its zero torque)")
+            for x, y, note in zip(xs, ys, notes):
+                ax.annotate(note, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=6)
     ax.axhline(0.0, color="k", lw=0.6)
     ax.axhline(-10.0, color="grey", ls=":", lw=0.8, label="-10 % (acceptance)")
     ax.set_xlabel("peak ankle torque (N m/kg), generic Zhang-Collins timing")
