@@ -101,3 +101,31 @@ def test_recorded_power_is_torque_times_plantarflexion_speed(legs):
     work = float(np.nansum(power) * dt)
     assert abs(work) > 0.5                                          # J: the torque did work
     assert work == pytest.approx(float(np.nansum(tau * -qd) * dt), rel=0.05)
+
+
+def test_fit_human_refits_under_the_torque_it_is_given_and_joint_searches_it(tmp_path):
+    """``fit-human`` with the ideal torque fixed (protocol 1) evaluates every candidate at the torque
+    given (0.4 N m/kg, not the profile's default); ``--joint`` (protocol 2) searches the profile
+    with the gait and writes it as the device design; ``--joint`` with neither a device nor a
+    device controller is a one-line error, exit 2."""
+    import json
+
+    from conftest import run_cli
+    free = json.dumps({"free": ["alpha0", "c_v"]})
+    common = ("--human", "myolegs", "--device", "none", "--device-controller", "ideal_ankle",
+              "--init", "start", "--human-controller-options", free, "--budget", "3", "--duration", "0.3",
+              "--warmup", "0.1", "--workers", "1", "--quiet")
+    out = tmp_path / "refit"
+    run_cli("fit-human", *common, "--device-controller-options", '{"torque_Nm_kg": 0.4}', "--out", out)
+    rows = [json.loads(r) for r in (out / "evaluations.jsonl").read_text().splitlines()]
+    assert [r["design"]["torque_Nm_kg"] for r in rows] == [0.4] * 3
+    assert len({r["design"]["c_v"] for r in rows}) > 1                 # the gait is searched
+    joint = tmp_path / "joint"
+    run_cli("fit-human", *common, "--joint", "--out", joint)
+    rows = [json.loads(r) for r in (joint / "evaluations.jsonl").read_text().splitlines()]
+    assert len({r["design"]["peak_time"] for r in rows}) > 1             # the profile is searched
+    design = json.loads((joint / "params.json").read_text())["device_design"]
+    assert {"torque_Nm_kg", "peak_time", "rise_time", "fall_time"} <= set(design)
+    bad = run_cli("fit-human", "--human", "myolegs", "--device", "none", "--joint", "--budget", "2",
+                  "--out", tmp_path / "bad", check=False)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "--device-controller" in bad.stderr

@@ -84,8 +84,8 @@ def config(args) -> dict:
     if args.warmup < 0:
         raise CodesignError(f"--warmup must be >= 0, got {args.warmup}")
     spec.task_options.setdefault("trials", args.trials)
-    if args.joint and spec.device is None:
-        raise CodesignError("--joint searches a device's design with the gait: name a --device")
+    if args.joint and spec.device is None and spec.device_controller is None:
+        raise CodesignError("--joint searches a device's design with the gait: name a --device or a --device-controller")
     return {"spec": dataclasses.asdict(spec), "strategy": "joint" if args.joint else "human",
             "budget": FIT_HUMAN_BUDGET if args.budget is None else args.budget, "workers": args.workers,
             "scheduler": args.scheduler, "seed": args.seed, "step0": args.step,
@@ -181,7 +181,7 @@ def write_parameters(out: Path, cfg: dict, extra: str | None, pick: str = "best"
                           "episode": cfg["episode"], "objective": cfg["objective"],
                           "objective_options": cfg["objective_options"],
                           "code_version": code_version(), "date": datetime.date.today().isoformat()}}
-    if cfg["spec"]["device"] and cfg["strategy"] == "joint":
+    if (cfg["spec"]["device"] or cfg["spec"].get("device_controller")) and cfg["strategy"] == "joint":
         doc["device_design"] = {k: v for k, v in design.items() if k not in names}
     paths = ([out / "params.json"] if own else []) + ([Path(extra)] if extra else [])
     for p in paths:
