@@ -101,7 +101,9 @@ def compare(a: dict, b: dict) -> dict | None:
     names = both[0][0]["per_muscle_w"]
     dm = {k: float(np.mean([x["per_muscle_w"][k] - y["per_muscle_w"][k] for x, y in both])) for k in names}
     top = sorted(dm, key=lambda k: -abs(dm[k]))[:TOP_MUSCLES]
-    return {"paired_net_metabolic": pc, "muscles_changed_w": {k: dm[k] for k in top},
+    # the walker picks its own speed (an assisted one walks faster), so the cost per metre as well
+    cot = paired_change([x["cot_j_kg_m"] for x, _ in both], [y["cot_j_kg_m"] for _, y in both])
+    return {"paired_net_metabolic": pc, "paired_cost_of_transport": cot, "muscles_changed_w": {k: dm[k] for k in top},
             "muscles_total_change_w": float(sum(dm.values()))}
 
 
@@ -133,7 +135,8 @@ def parse_refit(items) -> dict[float, str]:
 
 def table(out: dict) -> str:
     lines = ["| condition | falls | net metabolic (W/kg) | CoT (J/kg/m) | speed (m/s) | torque power +/net (W) | "
-             "vs | paired change (%, mean ± sd; median [95 % CI]; lower in) | sign p |", "|---|---|---|---|---|---|---|---|---|"]
+             "vs | net metabolic, paired change (%, mean ± sd; median [95 % CI]; lower in) | sign p | CoT, paired change (%) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     n = out["protocol"]["trials"]
     for label, c in out["conditions"].items():
         cells = [label, f"{c['falls']}/{n}", f"{c['net_w_kg_mean']:.2f}", f"{c['cot_j_kg_m_mean']:.2f}",
@@ -142,10 +145,12 @@ def table(out: dict) -> str:
         if cmp and cmp["result"]:
             p = cmp["result"]["paired_net_metabolic"]
             ci = p["ci_pct"] or [float("nan")] * 2
+            c = cmp["result"]["paired_cost_of_transport"]
             cells += [cmp["vs"], f"{p['mean_pct']:+.1f} ± {p['sd_pct']:.1f}; {p['median_pct']:+.1f} [{ci[0]:+.1f}, "
-                      f"{ci[1]:+.1f}]; {p['n_lower']} of {p['n']}", f"{p['sign_test_p']:.3g}"]
+                      f"{ci[1]:+.1f}]; {p['n_lower']} of {p['n']}", f"{p['sign_test_p']:.3g}",
+                      f"{c['mean_pct']:+.1f} ± {c['sd_pct']:.1f} (lower in {c['n_lower']})"]
         else:
-            cells += [cmp["vs"] if cmp else "-", "-", "-"]
+            cells += [cmp["vs"] if cmp else "-", "-", "-", "-"]
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
     for label, cmp in out["comparisons"].items():

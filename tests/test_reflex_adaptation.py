@@ -23,13 +23,15 @@ def test_bad_input_is_a_one_line_error(tmp_path, capsys):
 def test_compare_pairs_walked_trials_and_names_the_muscles():
     mod = _study()
     def trial(net, fell, sol, ta, vas):
-        return {"net_w_kg": net, "fell": fell, "per_muscle_w": {"soleus_r": sol, "tibant_r": ta, "vaslat_r": vas}}
+        return {"net_w_kg": net, "cot_j_kg_m": net / 1.25, "fell": fell,
+                "per_muscle_w": {"soleus_r": sol, "tibant_r": ta, "vaslat_r": vas}}
     base = {"trials": [trial(10.0, False, 30, 5, 12), trial(20.0, False, 0, 0, 0), trial(10.0, False, 30, 5, 12)]}
     # the fallen trial's muscles (1000 W) must not count: pairs are the trials both walked
     cond = {"trials": [trial(9.0, False, 20, 5.5, 14), trial(5.0, True, 1000, 1000, 1000), trial(9.5, False, 20, 5.5, 14)]}
     out = mod.compare(cond, base)
     pc = out["paired_net_metabolic"]
     assert pc["n"] == 2 and pc["n_lower"] == 2 and pc["pct"] == pytest.approx([-10.0, -5.0])
+    assert out["paired_cost_of_transport"]["pct"] == pytest.approx([-10.0, -5.0])
     assert list(out["muscles_changed_w"]) == ["soleus_r", "vaslat_r", "tibant_r"]     # by |change|
     assert out["muscles_total_change_w"] == pytest.approx(-7.5)
     assert mod.compare({**cond, "trials": cond["trials"][:2]}, base) is None             # one pair: none
