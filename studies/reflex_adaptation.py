@@ -158,6 +158,12 @@ def table(out: dict) -> str:
             mus = ", ".join(f"{k} {v:+.1f}" for k, v in cmp["result"]["muscles_changed_w"].items())
             lines.append(f"* {label} vs {cmp['vs']}: muscles changed most (W): {mus}; all muscles "
                          f"{cmp['result']['muscles_total_change_w']:+.1f} W")
+        both = cmp.get("vs_frozen_0")
+        if both:
+            p, c = both["paired_net_metabolic"], both["paired_cost_of_transport"]
+            lines.append(f"* {label} vs frozen 0 (the re-fit and the torque together): net metabolic "
+                         f"{p['mean_pct']:+.1f} ± {p['sd_pct']:.1f} % (lower in {p['n_lower']} of {p['n']}), "
+                         f"CoT {c['mean_pct']:+.1f} ± {c['sd_pct']:.1f} %")
     return "\n".join(lines) + "\n"
 
 
@@ -225,6 +231,8 @@ def main(argv=None) -> int:
                 continue
             base = f"{kind} 0" if f"{kind} 0" in conds and label != f"{kind} 0" else "frozen 0"
             comparisons[label] = {"vs": base, "result": compare(c, conds[base])}
+            if base != "frozen 0":        # a re-fit against the unassisted file too: fit and torque together
+                comparisons[label]["vs_frozen_0"] = compare(c, conds["frozen 0"])
         out = {"protocol": {"human": args.human, "params": params, "doses_Nm_kg": doses,
                             "refits": {str(k): v for k, v in refits.items()}, "trials": args.trials,
                             "seconds": args.seconds, "warmup_s": args.warmup, "start_noise": args.start_noise,

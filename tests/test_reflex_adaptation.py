@@ -41,11 +41,19 @@ def test_compare_pairs_walked_trials_and_names_the_muscles():
 def test_a_short_run_walks_the_doses_on_the_same_starts(tmp_path):
     mod = _study()
     out = tmp_path / "a"
-    assert mod.main(["--doses", "0.25", "--trials", "2", "--seconds", "2", "--warmup", "0.5",
-                     "--workers", "1", "--out", str(out)]) == 0
+    from codesign_reflex.controller import SHIPPED
+    assert mod.main(["--doses", "0.25", "--trials", "2", "--seconds", "2", "--warmup", "0.5", "--workers", "1",
+                     "--refit", f"0={SHIPPED}", "--refit", f"0.25={SHIPPED}", "--out", str(out)]) == 0
     s = json.loads((out / "summary.json").read_text())
+    # a "re-fit" that is the same file walks the same starts exactly as the frozen condition does
+    for d in ("0", "0.25"):
+        assert [t["net_w_kg"] for t in s["conditions"][f"re-fit {d}"]["trials"]] == \
+            [t["net_w_kg"] for t in s["conditions"][f"frozen {d}"]["trials"]]
+    assert s["comparisons"]["re-fit 0.25"]["vs"] == "re-fit 0" and "vs_frozen_0" in s["comparisons"]["re-fit 0.25"]
+    assert "re-fit 0" in s["comparisons"] and s["comparisons"]["re-fit 0"]["vs"] == "frozen 0"
     zero, dose = s["conditions"]["frozen 0"], s["conditions"]["frozen 0.25"]
     assert zero["torque_power_positive_w_mean"] == 0.0
     assert dose["torque_power_positive_w_mean"] > 1.0            # the torque did positive work
     assert s["comparisons"]["frozen 0.25"]["vs"] == "frozen 0"
-    assert sum(l.startswith("| frozen") for l in (out / "table.md").read_text().splitlines()) == 2 and (out / "dose_response.png").stat().st_size > 0
+    assert sum(l.startswith("| frozen") for l in (out / "table.md").read_text().splitlines()) == 2
+    assert sum(l.startswith("| re-fit") for l in (out / "table.md").read_text().splitlines()) == 2 and (out / "dose_response.png").stat().st_size > 0
