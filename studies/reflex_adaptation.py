@@ -173,15 +173,16 @@ def plot(out: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     for kind, marker in (("frozen", "o"), ("re-fit", "s")):
-        xs, ys, es, notes = [], [], [], []
+        xs, ys, es, notes = [0.0], [0.0], [0.0], [""]          # each curve's own zero torque
         for label, cmp in out["comparisons"].items():
-            if label.startswith(kind + " ") and cmp["result"]:
+            # the control re-fit is the re-fit curve's zero (its change against the frozen file is in the table)
+            if label.startswith(kind + " ") and cmp["result"] and label != "re-fit 0":
                 p = cmp["result"]["paired_net_metabolic"]
                 xs.append(out["conditions"][label]["dose_Nm_kg"])
                 ys.append(p["mean_pct"])
                 es.append(p["sd_pct"] or 0.0)
                 notes.append(f"{out['conditions'][label]['falls']}/{out['protocol']['trials']} fell")
-        if xs:
+        if len(xs) > 1:
             ax.errorbar(xs, ys, yerr=es, marker=marker, capsize=3, label=f"{kind} (paired, vs its zero torque)")
             for x, y, note in zip(xs, ys, notes):
                 ax.annotate(note, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=6)
