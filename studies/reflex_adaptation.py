@@ -40,7 +40,7 @@ from codesign.analysis.statistics import paired_change
 from codesign.errors import CodesignError
 from codesign.progress import Progress
 from codesign.runners.validate import trial_jobs
-from codesign.sim.jobs import run_jobs
+from codesign.sim.jobs import run_jobs, setup_for
 from codesign.sim.setup import SetupSpec
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -71,7 +71,6 @@ def trial_figures(record, meta, warmup: float) -> dict:
 
 def walk(human: str, params: str, dose: float, args, label: str) -> dict:
     spec = spec_for(human, params, dose)
-    from codesign.sim.jobs import setup_for
     refs = setup_for(spec).references
     jobs = trial_jobs(refs, {}, args.trials, args.seconds / float(refs[0].period), warmup=args.warmup,
                       same_start=True, start_noise=args.start_noise, seed=args.seed)

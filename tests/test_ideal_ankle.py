@@ -31,6 +31,8 @@ def test_built_values_are_the_design_defaults(legs):
 def test_bad_torque_is_one_line():
     with pytest.raises(CodesignError, match=r"torque_Nm_kg must lie in \[0, 1\]"):
         registry.create("controllers", "ideal_ankle", torque_Nm_kg=1.5)
+    with pytest.raises(CodesignError, match=r"peak_time must lie in \[40, 60\]"):
+        registry.create("controllers", "ideal_ankle", peak_time=70.0)
     with pytest.raises(CodesignError, match="unknown option"):
         registry.create("controllers", "ideal_ankle", torqe=0.2)
 

@@ -48,13 +48,18 @@ class IdealAnkleTorque(ZhangCollins):
         return tuple(dims)
 
     def set_parameters(self, values):
-        if "torque_Nm_kg" in values:
+        # the profile's bounds (the torque's raised to TORQUE_MAX) checked here, since the values
+        # become the dimensions' defaults: one line, not a dataclass error later
+        bounds = {d.name: (d.lower, d.upper) for d in super().parameter_space()}
+        bounds["torque_Nm_kg"] = (0.0, TORQUE_MAX)
+        for k, v in values.items():
             try:
-                v = float(values["torque_Nm_kg"])
+                x = float(v)
             except (TypeError, ValueError):
-                v = None
-            if v is not None and not 0.0 <= v <= TORQUE_MAX:
-                raise CodesignError(f"{self.name}: torque_Nm_kg must lie in [0, {TORQUE_MAX:g}] N m/kg, got {v:g}")
+                continue                                  # the base class words that error
+            if k in bounds and not bounds[k][0] <= x <= bounds[k][1]:
+                lo, hi = bounds[k]
+                raise CodesignError(f"{self.name}: {k} must lie in [{lo:g}, {hi:g}], got {x:g}")
         super().set_parameters(values)
 
     def reset(self, ctx, data, t0):
