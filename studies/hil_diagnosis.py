@@ -40,7 +40,7 @@ from codesign.interfaces import MAJOR_JOINTS
 from codesign.sim.rollout import rollout
 from codesign.sim.setup import Setup, SetupSpec
 from codesign_openexo_control.controllers import ZhangCollins, reference_percent_gait
-from codesign_openexo_control.ideal import TORQUE_MAX
+from codesign_openexo_control.ideal import TORQUE_MAX, recorded_power
 
 GENERIC = {d.name: d.default for d in ZhangCollins().parameter_space()}
 
@@ -64,8 +64,7 @@ def episode(setup: Setup, trial: int, trials: int, warmup: float, cycles: float,
            "net_w_kg": float(met["mean_w_per_kg"]["net"]), "per_muscle_w": dict(met["per_muscle_mean_w"]),
            "joint_rms_rad": float(metrics.tracking_error(cut, meta, joints=joints)["rms_rad"])}
     if getattr(device_ctrl, "name", None) == "ideal_ankle":       # its power over the whole episode
-        power = sum(np.nan_to_num(np.asarray(record[f"device_power_ankle_{s}"], float)) for s in "rl")
-        out["torque_power_mean_w"] = float(np.mean(power))
+        out["torque_power_mean_w"] = float(np.mean(recorded_power(record)))
     elif "device_percent_gait_r" in record:        # an OpenExo controller: its phase and power
         t = np.asarray(record["t"], float)
         est = np.asarray(record["device_percent_gait_r"], float)

@@ -42,6 +42,7 @@ from codesign.progress import Progress
 from codesign.runners.validate import trial_jobs
 from codesign.sim.jobs import run_jobs, setup_for
 from codesign.sim.setup import SetupSpec
+from codesign_openexo_control.ideal import recorded_power
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reflexkit import run_main  # noqa: E402
@@ -59,14 +60,12 @@ def trial_figures(record, meta, warmup: float) -> dict:
     met = metabolic_rate(record, meta, warmup=warmup)
     t = np.asarray(record["t"], float)
     keep = t >= t[0] + warmup
-    power = [np.asarray(record[f"device_power_ankle_{s}"], float)[keep] for s in "rl"
-             if f"device_power_ankle_{s}" in record]
-    total = np.nansum(power, axis=0) if power else np.zeros(int(keep.sum()))
+    total = recorded_power(record)[keep]
     return {"fell": bool(meta["fell"] or meta["diverged"]), "walked_s": float(meta["duration_s"]),
             "net_w_kg": float(met["mean_w_per_kg"]["net"]), "cot_j_kg_m": float(met["net_cost_of_transport"]),
             "speed_m_s": float(met["speed_m_s"]), "per_muscle_w": {k: float(v) for k, v in met["per_muscle_mean_w"].items()},
-            "torque_power_net_w": float(np.nanmean(total)) if total.size else 0.0,
-            "torque_power_positive_w": float(np.nanmean(np.clip(total, 0.0, None))) if total.size else 0.0}
+            "torque_power_net_w": float(np.mean(total)) if total.size else 0.0,
+            "torque_power_positive_w": float(np.mean(np.clip(total, 0.0, None))) if total.size else 0.0}
 
 
 def walk(human: str, params: str, dose: float, args, label: str) -> dict:

@@ -48,10 +48,9 @@ class IdealAnkleTorque(ZhangCollins):
         return tuple(dims)
 
     def set_parameters(self, values):
-        # the profile's bounds (the torque's raised to TORQUE_MAX) checked here, since the values
+        # the dimensions' bounds (the torque's raised to TORQUE_MAX) checked here, since the values
         # become the dimensions' defaults: one line, not a dataclass error later
-        bounds = {d.name: (d.lower, d.upper) for d in super().parameter_space()}
-        bounds["torque_Nm_kg"] = (0.0, TORQUE_MAX)
+        bounds = {d.name: (d.lower, d.upper) for d in self.parameter_space()}
         for k, v in values.items():
             try:
                 x = float(v)
@@ -87,3 +86,11 @@ class IdealAnkleTorque(ZhangCollins):
             ex[f"torque_ankle_{side}"] = tau
             # plantarflexion speed = -(canonical dorsiflexion speed) = -sign * qvel
             ex[f"power_ankle_{side}"] = tau * -sign * float(data.qvel[dof])
+
+
+def recorded_power(record) -> np.ndarray:
+    """The torque's power over both ankles at each recorded sample (W; a side the record lacks, or a
+    sample before the controller's first call, counts 0)."""
+    sides = [np.nan_to_num(np.asarray(record[k], float)) for k in ("device_power_ankle_r", "device_power_ankle_l")
+             if k in record]
+    return np.sum(sides, axis=0) if sides else np.zeros(len(record["t"]))
