@@ -123,11 +123,14 @@ def test_fit_human_refits_under_the_torque_it_is_given_and_joint_searches_it(tmp
     assert [r["design"]["torque_Nm_kg"] for r in rows] == [0.4] * 3
     assert len({r["design"]["c_v"] for r in rows}) > 1                 # the gait is searched
     joint = tmp_path / "joint"
-    run_cli("fit-human", *common, "--joint", "--out", joint)
+    run_cli("fit-human", *common, "--joint", "--device-step", "0.2", "--out", joint)
     rows = [json.loads(r) for r in (joint / "evaluations.jsonl").read_text().splitlines()]
     assert len({r["design"]["peak_time"] for r in rows}) > 1             # the profile is searched
+    assert json.loads((joint / "run.json").read_text())["device_step0"] == 0.2
     design = json.loads((joint / "params.json").read_text())["device_design"]
     assert {"torque_Nm_kg", "peak_time", "rise_time", "fall_time"} <= set(design)
     bad = run_cli("fit-human", "--human", "myolegs", "--device", "none", "--joint", "--budget", "2",
                   "--out", tmp_path / "bad", check=False)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "--device-controller" in bad.stderr
+    bad = run_cli("fit-human", *common, "--device-step", "0.2", "--out", tmp_path / "bad2", check=False)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "--joint only" in bad.stderr

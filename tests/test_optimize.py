@@ -211,6 +211,15 @@ def test_cma_step_is_the_same_for_every_strategy_size():
         assert asks.std(0).mean() == pytest.approx(STEP0, rel=0.2), (k, asks.std(0).mean())
 
 
+def test_per_coordinate_step_multipliers():
+    """``stds`` (a joint run's ``device_step0``) widens the first generation's step on its coordinates
+    only: the device's few profile parameters step further than the human's many gains."""
+    from codesign.optimize.engine import _make_optimizer
+    opt = _make_optimizer(6, seed=2, workers=1, init=np.full(6, 0.5), step0=0.01, stds=[1, 1, 1, 1, 8, 8])
+    sd = np.array([opt.ask().value for _ in range(120)]).std(0)
+    assert sd[:4].mean() == pytest.approx(0.01, rel=0.25) and sd[4:].mean() == pytest.approx(0.08, rel=0.25), sd
+
+
 def test_run_config_typed_round_trip_and_one_line_errors():
     """run.json reads into RunConfig and writes back unchanged (fixed entries kept); bad entries are
     one-line errors from the one check."""
@@ -227,7 +236,9 @@ def test_run_config_typed_round_trip_and_one_line_errors():
                      ({"episode": {"duration": -1}}, "duration"), ({"episode": {"warmup": -1}}, "--warmup"),
                      ({"episode": {"speed": 1}}, "unknown episode entry"), ({"step0": 0.9}, "step0"),
                      ({"strategy": "co", "stage1_budget": 3}, "staged strategy only"),
-                     ({"workers": 0}, "--workers"), ({"popsize": 2}, "--popsize"), ({"popsize": 8.5}, "--popsize")):
+                     ({"workers": 0}, "--workers"), ({"popsize": 2}, "--popsize"), ({"popsize": 8.5}, "--popsize"),
+                     ({"device_step0": 0.1}, "joint strategy only"),
+                     ({"strategy": "joint", "stage1_budget": None, "device_step0": 0.7}, "--device-step")):
         with pytest.raises(CodesignError, match=msg):
             RunConfig.from_dict({**stored, **bad})
     assert RunConfig.from_dict({**stored, "popsize": 24}).to_dict()["popsize"] == 24

@@ -52,6 +52,9 @@ def add_parser(sub) -> None:
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--joint", action="store_true",
                     help="search the device's design together with the human's parameters")
+    sp.add_argument("--device-step", type=float, default=None,
+                    help="with --joint: the device parameters' initial step, as a fraction of each range "
+                         "(default: --step); a profile's few parameters can step further than tens of gains")
     objective = registry.defaults("fit-human").get("objective")
     sp.add_argument("--objective", default=objective, help=f"objective plugin (default: {objective})")
     sp.add_argument("--objective-options", default=None, metavar="JSON",
@@ -84,12 +87,15 @@ def config(args) -> dict:
     if args.warmup < 0:
         raise CodesignError(f"--warmup must be >= 0, got {args.warmup}")
     spec.task_options.setdefault("trials", args.trials)
+    if args.device_step is not None and not args.joint:
+        raise CodesignError("--device-step applies to --joint only")
     if args.joint and spec.device is None and spec.device_controller is None:
         raise CodesignError("--joint searches a device's design with the gait: name a --device or a --device-controller")
     return {"spec": dataclasses.asdict(spec), "strategy": "joint" if args.joint else "human",
             "budget": FIT_HUMAN_BUDGET if args.budget is None else args.budget, "workers": args.workers,
             "scheduler": args.scheduler, "seed": args.seed, "step0": args.step,
             **({"popsize": args.popsize} if args.popsize is not None else {}),
+            **({"device_step0": args.device_step} if args.device_step is not None else {}),
             **({"cma_diagonal": True} if args.diagonal else {}),
             "episode": {"duration": args.duration, "warmup": args.warmup, "t0": 0.0, "trials": args.trials,
                         "record_every": args.record_every, **({"all_trials": True} if args.all_trials else {}),

@@ -102,6 +102,9 @@ class RunConfig:
     objective: str | None = None
     objective_options: dict = dataclasses.field(default_factory=dict)
     step0: float | None = None
+    #: joint strategy only: the device dimensions' initial step (fraction of each range), where the
+    #: human's tens of gains take small steps (``step0``) and a profile's four parameters must move
+    device_step0: float | None = None
     #: CMA's population (candidates per generation); None: nevergrad's 4 + 3 ln(dimensions)
     popsize: int | None = None
     #: separable (diagonal) CMA instead of the full covariance (engine._make_optimizer)
@@ -113,7 +116,7 @@ class RunConfig:
     #: entries fixed when the run started, and any other key of run.json, kept as they are
     fixed: dict = dataclasses.field(default_factory=dict)
 
-    _OPTIONAL = ("step0", "popsize", "cma_diagonal", "stage1_budget", "pareto", "population", "command")
+    _OPTIONAL = ("step0", "device_step0", "popsize", "cma_diagonal", "stage1_budget", "pareto", "population", "command")
 
     @classmethod
     def from_dict(cls, d: dict) -> "RunConfig":
@@ -161,6 +164,12 @@ class RunConfig:
             _positive_int(self.workers, "--workers")
         if self.step0 is not None and not (_number(self.step0) and 0 < self.step0 <= 0.5):
             raise CodesignError(f"step0 must be within (0, 0.5] of each dimension's range, got {self.step0!r}")
+        if self.device_step0 is not None:
+            if self.strategy != "joint":
+                raise CodesignError("device_step0 (--device-step) applies to the joint strategy only")
+            if not (_number(self.device_step0) and 0 < self.device_step0 <= 0.5):
+                raise CodesignError(f"--device-step must be within (0, 0.5] of each dimension's range, "
+                                    f"got {self.device_step0!r}")
         if self.popsize is not None and not (isinstance(self.popsize, int) and not isinstance(self.popsize, bool)
                                              and 4 <= self.popsize <= 10000):
             raise CodesignError(f"--popsize must be an integer within 4-10000, got {self.popsize!r}")

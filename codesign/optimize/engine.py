@@ -65,18 +65,22 @@ def _vec_key(u) -> tuple:
 
 
 def _make_optimizer(k: int, seed: int, workers: int, init=None, step0: float | None = None,
-                    popsize: int | None = None, diagonal: bool = False):
+                    popsize: int | None = None, diagonal: bool = False, stds=None):
     """CMA over the unit box, its mean starting at ``init`` (the default design, normalized).  Left at
     nevergrad's default, the mean started at the box centre: the gains (defaults at 0.2 of their
     ranges) were searched around 2.5x their defaults, so control-only and co started off the design
     they were compared with.  ``diagonal``: separable CMA (pycma's ``CMA_diagonal``), which learns
     each dimension's own step from the first generations, where the full covariance of k dimensions
     learns at a rate of about 1 / k^2 per generation (Ros & Hansen 2008): for fits of tens of
-    dimensions on budgets of a few hundred generations."""
+    dimensions on budgets of a few hundred generations.  ``stds``: per-coordinate multipliers of the
+    initial step (pycma's ``CMA_stds``), for a joint search whose device dimensions step further
+    than the human's."""
     x0 = np.full(k, 0.5) if init is None else np.clip(np.asarray(init, float), 0.0, 1.0)
     param = ng.p.Array(init=x0, lower=0.0, upper=1.0)
     param.random_state = np.random.RandomState(seed)
-    return ng.optimizers.ParametrizedCMA(scale=_cma_scale(k, step0), popsize=popsize, diagonal=bool(diagonal))(
+    inopts = None if stds is None else {"CMA_stds": [float(x) for x in stds]}
+    return ng.optimizers.ParametrizedCMA(scale=_cma_scale(k, step0), popsize=popsize, diagonal=bool(diagonal),
+                                         inopts=inopts)(
         parametrization=param, budget=None, num_workers=max(1, workers))
 
 
@@ -344,13 +348,23 @@ class _Search:
         self.stage_info.append({"start_id": start, "from_id": prev["id"], "from_cost": prev["total"]})
         return idx, centre, prev
 
+    def _step_multipliers(self, idx):
+        """None, or (joint runs with ``device_step0``) each searched dimension's initial step relative to
+        ``step0``: the device's dimensions ``device_step0 / step0``, the human's 1."""
+        dev = self.cfg.get("device_step0")
+        if dev is None:
+            return None
+        ratio = float(dev) / float(self.cfg.get("step0") or STEP0)
+        return [1.0 if self.space.dims[i].kind == "human" else ratio for i in idx]
+
     def _replayed(self, idx, centre, prev, mine: list[dict]) -> int:
         """A fresh optimizer for the stage, told what the store holds of it (the asks replayed batch by
         batch); returns the next ask's index."""
         opt = self.opt = _make_optimizer(len(idx), _stage_seed(self.seed, self.stage_no), self.workers,
                                          init=centre[idx], step0=self.cfg.get("step0"),
                                          popsize=self.cfg.get("popsize"),
-                                         diagonal=bool(self.cfg.get("cma_diagonal")))
+                                         diagonal=bool(self.cfg.get("cma_diagonal")),
+                                         stds=self._step_multipliers(idx))
         if self.pareto:
             mo.tell_reference(opt, len(self.pareto["terms"]), self.pareto["reference"])
         if self.stage_no == 0:
