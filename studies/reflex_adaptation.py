@@ -14,6 +14,13 @@ timed by the walker's own heel strikes; dose 0 is the walker with no device cont
   the unassisted walker is not at a minimum of its cost, so a re-fit lowers its energy with no
   torque at all, and only the difference between the two re-fits is the adaptation.
 
+* ``joint``: a file from ``codesign fit-human --joint ... --device-controller ideal_ankle`` (``--joint
+  FILE``): the profile searched with the gait (protocol 2), walked with the profile it found (the
+  file's ``device_design``), against the control re-fit;
+* ``worn frozen 0`` / ``worn re-fit 0``: the walker wearing a device (``--wear openexo``) at zero
+  torque (device controller ``zero``), frozen and re-fitted wearing it (``--wear-refit FILE``):
+  the cost of wearing it, each against its unworn counterpart (the device's mass is reported).
+
 Every condition walks the same ``--trials`` held-out starts (the walk task's variant starts, speeds
 perturbed by ``--start-noise`` with validate's seeds for ``--seed``), so conditions are paired by
 trial.  Per condition: falls, the mean net metabolic rate (Umberger 2010, after ``--warmup`` s),
@@ -50,10 +57,27 @@ from reflexkit import run_main  # noqa: E402
 TOP_MUSCLES = 8
 
 
-def spec_for(human: str, params: str, dose: float) -> SetupSpec:
-    dc = {"device_controller": "ideal_ankle", "device_controller_options": {"torque_Nm_kg": float(dose)}} if dose else {}
-    return registry.apply_spec_defaults(SetupSpec(human=human, device=None, human_controller="reflex",
+def spec_for(human: str, params: str, dose: float, device: str | None = None,
+             profile: dict | None = None) -> SetupSpec:
+    """The walker with the ideal torque at ``dose`` (generic timing) or at a fitted ``profile``, or
+    wearing ``device`` at zero torque."""
+    if device:
+        dc = {"device_controller": "zero"}
+    elif profile is not None:
+        dc = {"device_controller": "ideal_ankle", "device_controller_options": dict(profile)}
+    elif dose:
+        dc = {"device_controller": "ideal_ankle", "device_controller_options": {"torque_Nm_kg": float(dose)}}
+    else:
+        dc = {}
+    return registry.apply_spec_defaults(SetupSpec(human=human, device=device or None, human_controller="reflex",
                                                   human_controller_options={"params": params}, **dc))
+
+
+def added_mass_kg(human: str, params: str, device: str) -> float:
+    """The mass a worn device adds to the model (its bodies, cuffs and straps' sites), kg."""
+    worn = float(setup_for(spec_for(human, params, 0.0, device=device)).comp.model.body_mass.sum())
+    bare = float(setup_for(spec_for(human, params, 0.0)).comp.model.body_mass.sum())
+    return worn - bare
 
 
 def trial_figures(record, meta, warmup: float) -> dict:
@@ -68,8 +92,9 @@ def trial_figures(record, meta, warmup: float) -> dict:
             "torque_power_positive_w": float(np.mean(np.clip(total, 0.0, None))) if total.size else 0.0}
 
 
-def walk(human: str, params: str, dose: float, args, label: str) -> dict:
-    spec = spec_for(human, params, dose)
+def walk(human: str, params: str, dose: float, args, label: str, device: str | None = None,
+         profile: dict | None = None) -> dict:
+    spec = spec_for(human, params, dose, device, profile)
     refs = setup_for(spec).references
     jobs = trial_jobs(refs, {}, args.trials, args.seconds / float(refs[0].period), warmup=args.warmup,
                       same_start=True, start_noise=args.start_noise, seed=args.seed)
@@ -82,7 +107,8 @@ def walk(human: str, params: str, dose: float, args, label: str) -> dict:
 
     def mean(key):
         return float(np.mean([p[key] for p in walked])) if walked else float("nan")
-    return {"params": params, "dose_Nm_kg": float(dose), "trials": per, "falls": len(per) - len(walked),
+    return {"params": params, "dose_Nm_kg": float(dose), "device": device, "profile": profile,
+            "trials": per, "falls": len(per) - len(walked),
             **{f"{k}_mean": mean(k) for k in ("net_w_kg", "cot_j_kg_m", "speed_m_s", "torque_power_net_w",
                                                "torque_power_positive_w")},
             "per_muscle_w_mean": {k: float(np.mean([p["per_muscle_w"][k] for p in walked or per]))
@@ -131,6 +157,30 @@ def parse_refit(items) -> dict[float, str]:
     return out
 
 
+def joint_profile(path: str) -> dict:
+    """The profile a joint fit found (its parameter file's ``device_design``)."""
+    try:
+        design = json.loads(Path(path).read_text()).get("device_design")
+    except (OSError, ValueError, AttributeError):
+        design = None
+    if not isinstance(design, dict) or "torque_Nm_kg" not in design:
+        raise CodesignError(f"--joint {path}: no device_design with a torque_Nm_kg (not a file from "
+                            "codesign fit-human --joint --device-controller ideal_ankle)")
+    return {k: float(v) for k, v in design.items()}
+
+
+def baseline(label: str, conds: dict) -> str | None:
+    """What a condition is compared with: the frozen file's zero for the frozen doses and the worn
+    frozen walker; the control re-fit (if walked) for the re-fits, the joint fit and the worn re-fit."""
+    if label == "frozen 0":
+        return None
+    if label.startswith("frozen ") or label == "worn frozen 0" or label == "re-fit 0":
+        return "frozen 0"
+    if "re-fit 0" in conds:
+        return "re-fit 0"
+    return "worn frozen 0" if label == "worn re-fit 0" else "frozen 0"
+
+
 def table(out: dict) -> str:
     lines = ["| condition | falls | net metabolic (W/kg) | CoT (J/kg/m) | speed (m/s) | torque power +/net (W) | "
              "vs | net metabolic, paired change (%, mean ± sd; median [95 % CI]; lower in) | sign p | CoT, paired change (%) |",
@@ -151,6 +201,14 @@ def table(out: dict) -> str:
             cells += [cmp["vs"] if cmp else "-", "-", "-", "-"]
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
+    if out["protocol"].get("wear"):
+        w = out["protocol"]["wear"]
+        lines.append(f"* worn: {w['device']} at zero torque (device controller zero), {w['added_mass_kg']:.2f} kg "
+                     "added to the body")
+    if out["protocol"].get("joint_profile"):
+        j = out["protocol"]["joint_profile"]
+        lines.append(f"* joint: the profile found, peak {j['torque_Nm_kg']:.3f} N m/kg at {j['peak_time']:.1f} % "
+                     f"gait, rise {j['rise_time']:.1f} %, fall {j['fall_time']:.1f} % (generic: 53 / 25 / 10 %)")
     for label, cmp in out["comparisons"].items():
         if cmp["result"]:
             mus = ", ".join(f"{k} {v:+.1f}" for k, v in cmp["result"]["muscles_changed_w"].items())
@@ -184,6 +242,14 @@ def plot(out: dict, path: Path) -> None:
             ax.errorbar(xs, ys, yerr=es, marker=marker, capsize=3, label=f"{kind} (paired, vs its zero torque)")
             for x, y, note in zip(xs, ys, notes):
                 ax.annotate(note, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=6)
+    for label, marker, note in (("joint", "*", "joint fit (profile searched)"),
+                                ("worn re-fit 0", "v", "worn at zero torque, re-fit"),
+                                ("worn frozen 0", "^", "worn at zero torque, frozen")):
+        cmp = out["comparisons"].get(label)
+        if cmp and cmp["result"]:
+            p = cmp["result"]["paired_net_metabolic"]
+            ax.errorbar([out["conditions"][label]["dose_Nm_kg"]], [p["mean_pct"]], yerr=[p["sd_pct"] or 0.0],
+                        marker=marker, ms=9, ls="none", capsize=3, label=f"{note}, vs {cmp['vs']}")
     ax.axhline(0.0, color="k", lw=0.6)
     ax.axhline(-10.0, color="grey", ls=":", lw=0.8, label="-10 % (acceptance)")
     ax.set_xlabel("peak ankle torque (N m/kg), generic Zhang-Collins timing")
@@ -201,6 +267,12 @@ def main(argv=None) -> int:
     p.add_argument("--human", default="myolegs")
     p.add_argument("--doses", default="0,0.1,0.25,0.4", help="peak torques walked frozen, N m/kg")
     p.add_argument("--refit", action="append", metavar="DOSE=FILE", help="a re-fitted parameter file and its dose")
+    p.add_argument("--joint", default=None, metavar="FILE",
+                   help="a joint fit's parameter file (fit-human --joint): walked with the profile it found")
+    p.add_argument("--wear", default=None, metavar="DEVICE",
+                   help="also walk the unassisted file wearing DEVICE (e.g. openexo) at zero torque")
+    p.add_argument("--wear-refit", default=None, metavar="FILE",
+                   help="with --wear: a file re-fitted wearing the device at zero torque")
     p.add_argument("--trials", type=int, default=10)
     p.add_argument("--seconds", type=float, default=30.0)
     p.add_argument("--warmup", type=float, default=1.0)
@@ -214,6 +286,15 @@ def main(argv=None) -> int:
         if args.trials < 2 or args.seconds <= args.warmup:
             raise CodesignError("need --trials >= 2 and --seconds > --warmup")
         doses, refits = parse_doses(args.doses), parse_refit(args.refit)
+        if args.wear_refit and not args.wear:
+            raise CodesignError("--wear-refit needs --wear DEVICE")
+        for flag, f in (("--wear-refit", args.wear_refit),):
+            if f and not Path(f).is_file():
+                raise CodesignError(f"{flag} {f}: no such file")
+        profile = joint_profile(args.joint) if args.joint else None
+        known = registry.names("devices")
+        if args.wear and args.wear not in known:
+            raise CodesignError(f"--wear: unknown device '{args.wear}' (known: {', '.join(known)})")
         params = args.params
         if params == "shipped":
             from codesign_reflex.controller import SHIPPED
@@ -223,19 +304,29 @@ def main(argv=None) -> int:
             conds[f"frozen {d:g}"] = walk(args.human, params, d, args, f"frozen {d:g} N m/kg")
         for d, f in sorted(refits.items()):
             conds[f"re-fit {d:g}"] = walk(args.human, f, d, args, f"re-fit {d:g} N m/kg")
+        if profile is not None:
+            conds["joint"] = walk(args.human, args.joint, profile["torque_Nm_kg"], args, "joint fit", profile=profile)
+        if args.wear:
+            conds["worn frozen 0"] = walk(args.human, params, 0.0, args, f"worn {args.wear}", device=args.wear)
+            if args.wear_refit:
+                conds["worn re-fit 0"] = walk(args.human, args.wear_refit, 0.0, args, f"worn {args.wear} re-fit",
+                                              device=args.wear)
         comparisons = {}
         for label, c in conds.items():
-            kind, d = label.split(" ")
-            if float(d) == 0.0 and kind == "frozen":
+            base = baseline(label, conds)
+            if base is None:
                 continue
-            base = f"{kind} 0" if f"{kind} 0" in conds and label != f"{kind} 0" else "frozen 0"
             comparisons[label] = {"vs": base, "result": compare(c, conds[base])}
             if base != "frozen 0":        # a re-fit against the unassisted file too: fit and torque together
                 comparisons[label]["vs_frozen_0"] = compare(c, conds["frozen 0"])
         out = {"protocol": {"human": args.human, "params": params, "doses_Nm_kg": doses,
                             "refits": {str(k): v for k, v in refits.items()}, "trials": args.trials,
                             "seconds": args.seconds, "warmup_s": args.warmup, "start_noise": args.start_noise,
-                            "seed": args.seed, "profile": "Zhang-Collins generic: peak 53 %, rise 25 %, fall 10 % gait, "
+                            "seed": args.seed, "joint": args.joint, "joint_profile": profile,
+                            "wear": ({"device": args.wear, "refit": args.wear_refit,
+                                      "added_mass_kg": added_mass_kg(args.human, params, args.wear)}
+                                     if args.wear else None),
+                            "profile": "Zhang-Collins generic: peak 53 %, rise 25 %, fall 10 % gait, "
                             "timed by the walker's own heel strikes", "metabolic_model": "Umberger 2010"},
                "conditions": conds, "comparisons": comparisons}
         d = Path(args.out)

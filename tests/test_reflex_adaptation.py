@@ -14,7 +14,9 @@ def test_bad_input_is_a_one_line_error(tmp_path, capsys):
     mod = _study()
     for argv, words in ((["--doses", "0.1,x"], "comma-separated"), (["--doses", "1.5"], "[0, 1]"),
                         (["--refit", "0.25"], "DOSE=FILE"), (["--refit", f"0.25={tmp_path / 'none.json'}"], "no such file"),
-                        (["--trials", "1"], "--trials >= 2")):
+                        (["--trials", "1"], "--trials >= 2"),
+                        (["--wear-refit", str(tmp_path)], "needs --wear"), (["--wear", "nope"], "unknown device"),
+                        (["--joint", str(tmp_path / "none.json")], "no device_design")):
         assert mod.main(["--out", str(tmp_path / "x"), *argv]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and words in err[0], (argv, err)
@@ -42,9 +44,23 @@ def test_a_short_run_walks_the_doses_on_the_same_starts(tmp_path):
     mod = _study()
     out = tmp_path / "a"
     from codesign_reflex.controller import SHIPPED
+    joint = tmp_path / "joint.json"         # a joint fit's file: the shipped gait and the generic profile at 0.25
+    joint.write_text(json.dumps({**json.loads(SHIPPED.read_text()), "device_design": {
+        "torque_Nm_kg": 0.25, "peak_time": 53.0, "rise_time": 25.0, "fall_time": 10.0}}))
     assert mod.main(["--doses", "0.25", "--trials", "2", "--seconds", "2", "--warmup", "0.5", "--workers", "1",
-                     "--refit", f"0={SHIPPED}", "--refit", f"0.25={SHIPPED}", "--out", str(out)]) == 0
+                     "--refit", f"0={SHIPPED}", "--refit", f"0.25={SHIPPED}", "--joint", str(joint),
+                     "--wear", "openexo", "--wear-refit", str(SHIPPED), "--out", str(out)]) == 0
     s = json.loads((out / "summary.json").read_text())
+    # the joint file walks its own profile: here the generic one, so exactly as re-fit 0.25
+    assert [t["net_w_kg"] for t in s["conditions"]["joint"]["trials"]] == \
+        [t["net_w_kg"] for t in s["conditions"]["re-fit 0.25"]["trials"]]
+    assert s["comparisons"]["joint"]["vs"] == "re-fit 0"
+    # worn at zero torque: the device's mass on the body, the same walker as its unworn self otherwise
+    worn = s["conditions"]["worn frozen 0"]
+    assert worn["device"] == "openexo" and worn["torque_power_positive_w_mean"] == 0.0
+    assert 5.0 < s["protocol"]["wear"]["added_mass_kg"] < 9.0          # belt, hip and ankle modules: 7.07 kg
+    assert [t["net_w_kg"] for t in worn["trials"]] != [t["net_w_kg"] for t in s["conditions"]["frozen 0"]["trials"]]
+    assert s["comparisons"]["worn frozen 0"]["vs"] == "frozen 0" and s["comparisons"]["worn re-fit 0"]["vs"] == "re-fit 0"
     # a "re-fit" that is the same file walks the same starts exactly as the frozen condition does
     for d in ("0", "0.25"):
         assert [t["net_w_kg"] for t in s["conditions"][f"re-fit {d}"]["trials"]] == \
