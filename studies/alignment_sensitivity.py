@@ -11,14 +11,18 @@ each design on the same reference trials:
 * ``ankle +D mm``: the ankle strut ``D`` mm longer than the length that puts the hinge on the ankle
   axis (shank_cuff_distance; the rotation stays at the default).
 
-Per design: the neutral-pose alignment (distance, angle) of the right hip and ankle, and per cuff the
-peak and mean strap tension after the warmup, averaged over the trials.  The summary gives each
-hinge's slope (N per mm of axis distance, least squares over its designs) of the cuffs it drives
-against the spread of the same cuff over the trials of one design.
+Per design: the neutral-pose alignment (distance, angle) of the right hip and ankle, per cuff the
+peak and mean strap tension after the warmup, averaged over the trials, and the net metabolic rate
+(Umberger 2010) over the trials that walked.  The summary gives each hinge's slope (N per mm of axis
+distance, least squares over its designs) of the cuffs it drives against the spread of the same
+cuff over the trials of one design, and the metabolic price per mm (W/kg and % of the aligned
+design's rate).  Any human controller walks it (``--human-controller reflex`` with a parameter
+file re-fitted wearing the device; ``--cycles`` then gives it a longer walk).
 
     python studies/alignment_sensitivity.py --out runs/alignment [--human myolegs]
         [--human-options '{"height_m": 1.75, "mass_kg": 75}'] [--device-controller pd] [--trials 2]
-        [--offsets-mm 0,10,20] [--interface-options '{"stiffness": 20000}']
+        [--offsets-mm 0,10,20] [--interface-options '{"stiffness": 20000}'] [--cycles 1]
+        [--human-controller reflex --human-controller-options '{"params": FILE}']
 """
 from __future__ import annotations
 
@@ -29,6 +33,7 @@ import numpy as np
 
 from codesign import registry
 from codesign.analysis import metrics
+from codesign.analysis.metabolics import metabolic_rate
 from codesign.runners.heldout import run_trials
 from codesign.cli.options import json_object, run_study
 from codesign.errors import CodesignError
@@ -66,18 +71,23 @@ def designs(aligned: dict[str, float], offsets_mm) -> list[tuple[str, str, dict]
     return out
 
 
-def walk(spec: SetupSpec, setup: Setup, label: str, structure: dict, trials: int, workers) -> dict:
-    """The design walked on the report's held-out trials (trial i from phase i / trials), one cycle
-    each after the warmup (cut)."""
+def walk(spec: SetupSpec, setup: Setup, label: str, structure: dict, trials: int, workers,
+         cycles: float = 1.0) -> dict:
+    """The design walked on the report's held-out trials (trial i from phase i / trials), ``cycles``
+    gait cycles each after the warmup (cut)."""
     al = setup.device.neutral_alignment(setup.comp.geometry, structure)
     per = []
-    for record, meta in run_trials(spec, structure, trials, 1.0, workers, warmup=WARMUP, label=label):
+    for record, meta in run_trials(spec, structure, trials, cycles, workers, warmup=WARMUP, label=label):
         p = metrics.peak_strap_force(record, meta)
-        per.append({"fell": bool(meta["fell"] or meta["diverged"]), "peak_n": float(p["peak_n"]),
+        fell = bool(meta["fell"] or meta["diverged"])
+        net = float(metabolic_rate(record, meta)["mean_w_per_kg"]["net"]) if len(record["t"]) > 1 else float("nan")
+        per.append({"fell": fell, "peak_n": float(p["peak_n"]), "net_w_kg": net,
                     "per_cuff": {k: {"peak_n": float(v["peak_n"]), "mean_n": float(v["mean_n"])}
                                  for k, v in p["per_cuff"].items()}})
     cuffs = per[0]["per_cuff"]
+    walked = [r["net_w_kg"] for r in per if not r["fell"]]
     return {"structure": structure, "falls": sum(r["fell"] for r in per),
+            "net_w_kg": float(np.mean(walked)) if walked else float("nan"),
             "alignment": {j: {"distance_mm": 1e3 * al[j][0], "angle_deg": float(np.degrees(al[j][1]))}
                           for j in ("hip_flexion_r", "ankle_angle_r")},
             "trials": per,
@@ -103,23 +113,39 @@ def summarize(rows: list[dict]) -> dict:
                                    "peak_slope_n_per_mm": float(np.polyfit(x, peak, 1)[0]),
                                    "mean_slope_n_per_mm": float(np.polyfit(x, mean, 1)[0]),
                                    "trial_spread_n": float(np.mean([r["per_cuff_trial_spread_n"][c] for r in mine]))}
+        met = np.array([r["net_w_kg"] for r in mine])
+        ok = np.isfinite(met)
+        if ok.sum() >= 2 and np.ptp(x[ok]) > 0:
+            slope = float(np.polyfit(x[ok], met[ok], 1)[0])
+            ref = met[int(np.argmin(np.where(ok, x, np.inf)))]       # the best-aligned design that walked
+            out[f"{hinge}/metabolic"] = {"distance_mm": x.tolist(), "net_w_kg": met.tolist(),
+                                         "slope_w_kg_per_mm": slope, "slope_pct_per_mm": 100.0 * slope / ref,
+                                         "falls": [r["falls"] for r in mine]}
     return out
 
 
 def table(out: dict) -> str:
     lines = ["| design | hip distance (mm) | ankle distance (mm) / angle (deg) | peak strap, per trial (N) | "
-             "belt | thigh_r | shank_r | foot_r (peak / mean N) |", "|---|---|---|---|---|---|---|---|"]
+             "belt | thigh_r | shank_r | foot_r (peak / mean N) | net metabolic (W/kg; falls) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in out["designs"]:
         a = r["alignment"]
         cells = " | ".join(f"{r['per_cuff'][c]['peak_n']:.1f} / {r['per_cuff'][c]['mean_n']:.1f}"
                            for c in ("belt", "thigh_r", "shank_r", "foot_r"))
         lines.append(f"| {r['label']} | {a['hip_flexion_r']['distance_mm']:.1f} | "
                      f"{a['ankle_angle_r']['distance_mm']:.1f} / {a['ankle_angle_r']['angle_deg']:.1f} | "
-                     f"{', '.join(format(t['peak_n'], '.1f') for t in r['trials'])} | {cells} |")
+                     f"{', '.join(format(t['peak_n'], '.1f') for t in r['trials'])} | {cells} | "
+                     f"{r.get('net_w_kg', float('nan')):.2f}; {r['falls']} |")
     lines += ["", "| hinge / cuff | peak slope (N/mm) | mean slope (N/mm) | peak spread over trials (N) |",
               "|---|---|---|---|"]
     for k, s in out["summary"].items():
+        if k.endswith("/metabolic"):
+            continue
         lines.append(f"| {k} | {s['peak_slope_n_per_mm']:+.3f} | {s['mean_slope_n_per_mm']:+.3f} | {s['trial_spread_n']:.1f} |")
+    for k, s in out["summary"].items():
+        if k.endswith("/metabolic"):
+            lines.append(f"* {k}: {s['slope_w_kg_per_mm']:+.4f} W/kg per mm ({s['slope_pct_per_mm']:+.3f} % per mm) "
+                         f"over {', '.join(format(d, '.1f') for d in s['distance_mm'])} mm")
     return "\n".join(lines) + "\n"
 
 
@@ -127,6 +153,8 @@ def run(args) -> dict:
     spec = registry.apply_spec_defaults(SetupSpec(
         human=args.human, human_options=json_object(args.human_options, "--human-options"), device="openexo",
         device_controller=args.device_controller, task_options={"trials": args.trials},
+        human_controller=args.human_controller,
+        human_controller_options=json_object(args.human_controller_options, "--human-controller-options"),
         interface_options=json_object(args.interface_options, "--interface-options")))
     setup = setup_for(spec)
     if not hasattr(setup.device, "neutral_alignment") or "hip_module_forward" not in setup.space.names:
@@ -135,13 +163,16 @@ def run(args) -> dict:
     rows = []
     todo = designs(aligned, args.offsets_mm)
     for k, (label, hinge, structure) in enumerate(todo):
-        r = walk(spec, setup, label, structure, args.trials, args.workers)
+        r = walk(spec, setup, label, structure, args.trials, args.workers, args.cycles)
         rows.append({"label": label, "hinge": hinge, **r})
         print(f"[{k + 1}/{len(todo)}] {label}: peak {[round(t['peak_n'], 1) for t in r['trials']]} N"
               f"{' (fell)' if r['falls'] else ''}", file=sys.stderr, flush=True)
     return {"protocol": {"human": args.human, "human_options": spec.human_options, "trials": args.trials,
                          "device_controller": args.device_controller, "interface_options": spec.interface_options,
-                         "warmup_s": WARMUP, "cycles": 1, "aligned_structure": aligned},
+                         "human_controller": spec.human_controller,
+                         "human_controller_options": spec.human_controller_options,
+                         "warmup_s": WARMUP, "cycles": args.cycles, "aligned_structure": aligned,
+                         "metabolic_model": "Umberger 2010"},
             "designs": rows, "summary": summarize(rows)}
 
 
@@ -158,6 +189,8 @@ def parse_offsets(text: str) -> list[float]:
 def check(args) -> None:
     if args.trials < 1:
         raise CodesignError("--trials must be >= 1")
+    if not args.cycles > 0:
+        raise CodesignError(f"--cycles must be > 0, got {args.cycles}")
     args.offsets_mm = parse_offsets(args.offsets_mm)
 
 
@@ -168,7 +201,10 @@ def main(argv=None) -> int:
     ap.add_argument("--human-options", default=None, metavar="JSON")
     ap.add_argument("--device-controller", default="pd")
     ap.add_argument("--interface-options", default=None, metavar="JSON")
+    ap.add_argument("--human-controller", default=None, help="default: the task's (tracking)")
+    ap.add_argument("--human-controller-options", default=None, metavar="JSON")
     ap.add_argument("--trials", type=int, default=2)
+    ap.add_argument("--cycles", type=float, default=1.0, help="gait cycles walked per trial after the warmup")
     ap.add_argument("--offsets-mm", default="0,10,20")
     ap.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
     return run_study(ap, argv, run, table, check)

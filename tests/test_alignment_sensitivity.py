@@ -14,7 +14,8 @@ def test_bad_input_is_a_one_line_error(tmp_path, capsys):
     mod = _study()
     for argv, words in ((["--offsets-mm", "0"], "at least two"), (["--offsets-mm", "0,x"], "comma-separated"),
                         (["--offsets-mm", "0,90"], "between 0 and 60"), (["--trials", "0"], "--trials"),
-                        (["--interface-options", "[1]"], "JSON object")):
+                        (["--interface-options", "[1]"], "JSON object"),
+                        (["--cycles", "0"], "--cycles"), (["--human-controller-options", "[1]"], "JSON object")):
         assert mod.main(["--out", str(tmp_path / "x"), *argv]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and words in err[0], (argv, err)
@@ -23,17 +24,23 @@ def test_bad_input_is_a_one_line_error(tmp_path, capsys):
 def test_slopes_are_least_squares_over_the_hinges_designs():
     mod = _study()
 
-    def row(hinge, dist, thigh, foot):
-        return {"hinge": hinge, "alignment": {"hip_flexion_r": {"distance_mm": dist}, "ankle_angle_r": {"distance_mm": dist}},
+    def row(hinge, dist, thigh, foot, net=3.0, falls=0):
+        return {"hinge": hinge, "net_w_kg": net, "falls": falls, "alignment": {"hip_flexion_r": {"distance_mm": dist}, "ankle_angle_r": {"distance_mm": dist}},
                 "per_cuff": {c: {"peak_n": v, "mean_n": v / 2} for c, v in
                              (("belt", 1.0), ("thigh_r", thigh), ("shank_r", 1.0), ("foot_r", foot))},
                 "per_cuff_trial_spread_n": {"belt": 0.0, "thigh_r": 3.0, "shank_r": 0.0, "foot_r": 1.0}}
-    s = mod.summarize([row("hip", 0.0, 10.0, 5.0), row("hip", 10.0, 12.0, 5.0), row("hip", 20.0, 14.0, 5.0),
+    nan = float("nan")          # a design whose every trial fell has no rate: left out of the slope
+    s = mod.summarize([row("hip", 0.0, 10.0, 5.0, 4.0), row("hip", 10.0, 12.0, 5.0, 4.1), row("hip", 20.0, 14.0, 5.0, 4.2),
+                       row("hip", 30.0, 16.0, 5.0, nan, 2),
                        row("ankle", 0.0, 10.0, 20.0), row("ankle", 5.0, 10.0, 19.0)])
     assert s["hip/thigh_r"]["peak_slope_n_per_mm"] == pytest.approx(0.2)
     assert s["hip/thigh_r"]["mean_slope_n_per_mm"] == pytest.approx(0.1)
     assert s["ankle/foot_r"]["peak_slope_n_per_mm"] == pytest.approx(-0.2)
     assert s["hip/thigh_r"]["trial_spread_n"] == 3.0 and "hip/foot_r" not in s
+    # the metabolic price: 0.01 W/kg per mm, 0.25 % per mm of the aligned design's 4 W/kg
+    assert s["hip/metabolic"]["slope_w_kg_per_mm"] == pytest.approx(0.01)
+    assert s["hip/metabolic"]["slope_pct_per_mm"] == pytest.approx(0.25) and s["hip/metabolic"]["falls"][-1] == 2
+    assert s["ankle/metabolic"]["slope_w_kg_per_mm"] == pytest.approx(0.0)
 
 
 @pytest.mark.slow
