@@ -127,6 +127,7 @@ def test_fit_human_refits_under_the_torque_it_is_given_and_joint_searches_it(tmp
     rows = [json.loads(r) for r in (joint / "evaluations.jsonl").read_text().splitlines()]
     assert len({r["design"]["peak_time"] for r in rows}) > 1             # the profile is searched
     assert json.loads((joint / "run.json").read_text())["device_step0"] == 0.2
+
     design = json.loads((joint / "params.json").read_text())["device_design"]
     assert {"torque_Nm_kg", "peak_time", "rise_time", "fall_time"} <= set(design)
     bad = run_cli("fit-human", "--human", "myolegs", "--device", "none", "--joint", "--budget", "2",
@@ -134,3 +135,23 @@ def test_fit_human_refits_under_the_torque_it_is_given_and_joint_searches_it(tmp
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "--device-controller" in bad.stderr
     bad = run_cli("fit-human", *common, "--device-step", "0.2", "--out", tmp_path / "bad2", check=False)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "--joint only" in bad.stderr
+
+
+def test_joint_control_searches_the_human_and_the_device_controller_only(tmp_path):
+    """``--joint control`` (human-in-the-loop tuning of a profile): the gait and the device
+    controller's parameters are searched, the device's structure stays at its default."""
+    import json
+
+    from conftest import run_cli
+    free = json.dumps({"free": ["alpha0", "c_v"]})
+    out = tmp_path / "jc"
+    run_cli("fit-human", "--human", "myolegs", "--device", "openexo", "--device-controller", "zhang_collins",
+            "--init", "start", "--human-controller-options", free, "--budget", "3", "--duration", "0.2",
+            "--warmup", "0.1", "--workers", "1", "--quiet", "--joint", "control", "--device-step", "0.2", "--out", out)
+    cfg = json.loads((out / "run.json").read_text())
+    assert cfg["strategy"] == "joint_control"
+    assert {"alpha0", "c_v", "torque_Nm_kg", "peak_time"} <= set(cfg["optimized"])
+    assert not any(n.startswith(("hip_module", "shank_cuff")) for n in cfg["optimized"])
+    rows = [json.loads(r) for r in (out / "evaluations.jsonl").read_text().splitlines()]
+    assert len({r["design"]["peak_time"] for r in rows}) > 1 and len({r["design"]["c_v"] for r in rows}) > 1
+    assert len({r["design"]["shank_cuff_distance"] for r in rows}) == 1

@@ -237,7 +237,7 @@ def test_run_config_typed_round_trip_and_one_line_errors():
                      ({"episode": {"speed": 1}}, "unknown episode entry"), ({"step0": 0.9}, "step0"),
                      ({"strategy": "co", "stage1_budget": 3}, "staged strategy only"),
                      ({"workers": 0}, "--workers"), ({"popsize": 2}, "--popsize"), ({"popsize": 8.5}, "--popsize"),
-                     ({"device_step0": 0.1}, "joint strategy only"),
+                     ({"device_step0": 0.1}, "joint strategies only"),
                      ({"strategy": "joint", "stage1_budget": None, "device_step0": 0.7}, "--device-step")):
         with pytest.raises(CodesignError, match=msg):
             RunConfig.from_dict({**stored, **bad})

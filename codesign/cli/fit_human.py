@@ -13,6 +13,7 @@ from pathlib import Path
 
 from .. import registry
 from ..optimize.config import FIT_HUMAN_BUDGET
+from ..optimize.strategies import JOINT
 from ..errors import CodesignError
 from .options import add_execution_args, add_setup_args, json_object, spec_from
 from .run import resume
@@ -50,8 +51,9 @@ def add_parser(sub) -> None:
                     help="separable (diagonal) CMA: learns each parameter's own step within tens of "
                          "generations, where the full covariance of 60 parameters needs thousands")
     sp.add_argument("--seed", type=int, default=0)
-    sp.add_argument("--joint", action="store_true",
-                    help="search the device's design together with the human's parameters")
+    sp.add_argument("--joint", nargs="?", const="all", default=None, choices=("all", "control", "structure"),
+                    help="search the device's design together with the human's parameters: all of it "
+                         "(default), or only its controller (human-in-the-loop tuning of a profile) or structure")
     sp.add_argument("--device-step", type=float, default=None,
                     help="with --joint: the device parameters' initial step, as a fraction of each range "
                          "(default: --step); a profile's few parameters can step further than tens of gains")
@@ -74,6 +76,13 @@ def add_parser(sub) -> None:
     sp.set_defaults(func=run)
 
 
+def joint_strategy(joint: str | None) -> str:
+    """The engine strategy of ``--joint`` [all|control|structure] (none: the human alone)."""
+    if joint is None:
+        return "human"
+    return "joint" if joint == "all" else f"joint_{joint}"
+
+
 def config(args) -> dict:
     spec = spec_from(args)
     if args.init is not None:
@@ -91,7 +100,7 @@ def config(args) -> dict:
         raise CodesignError("--device-step applies to --joint only")
     if args.joint and spec.device is None and spec.device_controller is None:
         raise CodesignError("--joint searches a device's design with the gait: name a --device or a --device-controller")
-    return {"spec": dataclasses.asdict(spec), "strategy": "joint" if args.joint else "human",
+    return {"spec": dataclasses.asdict(spec), "strategy": joint_strategy(args.joint),
             "budget": FIT_HUMAN_BUDGET if args.budget is None else args.budget, "workers": args.workers,
             "scheduler": args.scheduler, "seed": args.seed, "step0": args.step,
             **({"popsize": args.popsize} if args.popsize is not None else {}),
@@ -187,7 +196,7 @@ def write_parameters(out: Path, cfg: dict, extra: str | None, pick: str = "best"
                           "episode": cfg["episode"], "objective": cfg["objective"],
                           "objective_options": cfg["objective_options"],
                           "code_version": code_version(), "date": datetime.date.today().isoformat()}}
-    if (cfg["spec"]["device"] or cfg["spec"].get("device_controller")) and cfg["strategy"] == "joint":
+    if (cfg["spec"]["device"] or cfg["spec"].get("device_controller")) and cfg["strategy"] in JOINT:
         doc["device_design"] = {k: v for k, v in design.items() if k not in names}
     paths = ([out / "params.json"] if own else []) + ([Path(extra)] if extra else [])
     for p in paths:

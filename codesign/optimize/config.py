@@ -11,7 +11,7 @@ import math
 from typing import Any
 
 from ..errors import CodesignError
-from .strategies import STRATEGIES
+from .strategies import JOINT, STRATEGIES
 
 #: evaluations of ``codesign run`` / ``compare`` when no --budget is given (the default design included)
 DEFAULT_BUDGET = 300
@@ -165,8 +165,8 @@ class RunConfig:
         if self.step0 is not None and not (_number(self.step0) and 0 < self.step0 <= 0.5):
             raise CodesignError(f"step0 must be within (0, 0.5] of each dimension's range, got {self.step0!r}")
         if self.device_step0 is not None:
-            if self.strategy != "joint":
-                raise CodesignError("device_step0 (--device-step) applies to the joint strategy only")
+            if self.strategy not in JOINT:
+                raise CodesignError("device_step0 (--device-step) applies to the joint strategies only")
             if not (_number(self.device_step0) and 0 < self.device_step0 <= 0.5):
                 raise CodesignError(f"--device-step must be within (0, 0.5] of each dimension's range, "
                                     f"got {self.device_step0!r}")

@@ -37,6 +37,7 @@ from . import pareto as mo
 from . import population as pop
 from .config import RunConfig
 from .evaluate import evaluate, get_objective, get_setup
+from .strategies import JOINT
 from .store import Store, code_version, coords_of, design_of, read_config, write_json_atomic
 
 
@@ -57,6 +58,9 @@ def dims_for(space, strategy: str) -> list[str]:
         return [d.name for d in space.dims if d.kind != "human"]
     if strategy == "joint":
         return list(space.names)
+    if strategy in JOINT:                       # joint_control / joint_structure: the human and one device kind
+        kind = strategy.split("_", 1)[1]
+        return [d.name for d in space.dims if d.kind in ("human", kind)]
     return space.subset(strategy)
 
 
