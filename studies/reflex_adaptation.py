@@ -19,7 +19,11 @@ timed by the walker's own heel strikes; dose 0 is the walker with no device cont
   file's ``device_design``), against the control re-fit;
 * ``worn frozen 0`` / ``worn re-fit 0``: the walker wearing a device (``--wear openexo``) at zero
   torque (device controller ``zero``), frozen and re-fitted wearing it (``--wear-refit FILE``):
-  the cost of wearing it, each against its unworn counterpart (the device's mass is reported).
+  the cost of wearing it, each against its unworn counterpart (the device's mass is reported);
+* ``worn generic`` / ``worn joint``: human-in-the-loop through the device's own firmware profile
+  (``zhang_collins``): a file re-fitted wearing it under the generic profile (``--wear-generic``),
+  and a joint fit's file with the profile it found (``--wear-joint``, from ``fit-human --joint
+  control``), each against the worn zero-torque re-fit.
 
 Every condition walks the same ``--trials`` held-out starts (the walk task's variant starts, speeds
 perturbed by ``--start-noise`` with validate's seeds for ``--seed``), so conditions are paired by
@@ -43,6 +47,7 @@ import numpy as np
 
 from codesign import registry
 from codesign.analysis.metabolics import metabolic_rate
+from codesign.analysis.metrics import device_power
 from codesign.analysis.statistics import paired_change
 from codesign.errors import CodesignError
 from codesign.progress import Progress
@@ -55,14 +60,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reflexkit import run_main  # noqa: E402
 
 TOP_MUSCLES = 8
+#: the Zhang-Collins generic profile (Zhang et al. 2017): peak N m/kg, peak / rise / fall % gait
+GENERIC = {"torque_Nm_kg": 0.25, "peak_time": 53.0, "rise_time": 25.0, "fall_time": 10.0}
 
 
 def spec_for(human: str, params: str, dose: float, device: str | None = None,
              profile: dict | None = None) -> SetupSpec:
-    """The walker with the ideal torque at ``dose`` (generic timing) or at a fitted ``profile``, or
-    wearing ``device`` at zero torque."""
-    if device:
-        dc = {"device_controller": "zero"}
+    """The walker under the ideal torque at ``dose`` (generic timing) or at a fitted ``profile``; or
+    wearing ``device``: at zero torque (``profile`` None), or driven by its Zhang-Collins firmware
+    profile (``profile`` a dict: {} the generic profile, else a joint fit's parameters)."""
+    if device:          # the worn profile's values are the episodes' design (walk), not options
+        dc = {"device_controller": "zero" if profile is None else "zhang_collins"}
     elif profile is not None:
         dc = {"device_controller": "ideal_ankle", "device_controller_options": dict(profile)}
     elif dose:
@@ -84,7 +92,11 @@ def trial_figures(record, meta, warmup: float) -> dict:
     met = metabolic_rate(record, meta, warmup=warmup)
     t = np.asarray(record["t"], float)
     keep = t >= t[0] + warmup
-    total = recorded_power(record)[keep]
+    if meta.get("pairs") and "device_torque" in record:        # a worn device: its motors' power
+        pairs = device_power(record, meta)["pairs"].values()
+        total = (np.sum([v["power_w"] for v in pairs], axis=0) if pairs else np.zeros(len(t)))[keep]
+    else:                                                       # the ideal torque's
+        total = recorded_power(record)[keep]
     return {"fell": bool(meta["fell"] or meta["diverged"]), "walked_s": float(meta["duration_s"]),
             "net_w_kg": float(met["mean_w_per_kg"]["net"]), "cot_j_kg_m": float(met["net_cost_of_transport"]),
             "speed_m_s": float(met["speed_m_s"]), "per_muscle_w": {k: float(v) for k, v in met["per_muscle_mean_w"].items()},
@@ -96,7 +108,8 @@ def walk(human: str, params: str, dose: float, args, label: str, device: str | N
          profile: dict | None = None) -> dict:
     spec = spec_for(human, params, dose, device, profile)
     refs = setup_for(spec).references
-    jobs = trial_jobs(refs, {}, args.trials, args.seconds / float(refs[0].period), warmup=args.warmup,
+    design = dict(profile) if device and profile else {}
+    jobs = trial_jobs(refs, design, args.trials, args.seconds / float(refs[0].period), warmup=args.warmup,
                       same_start=True, start_noise=args.start_noise, seed=args.seed)
     bar = Progress(args.trials, label, unit="trial")
     done: list[int] = []
@@ -157,16 +170,17 @@ def parse_refit(items) -> dict[float, str]:
     return out
 
 
-def joint_profile(path: str) -> dict:
-    """The profile a joint fit found (its parameter file's ``device_design``)."""
+def joint_profile(path: str, flag: str = "--joint") -> dict:
+    """The Zhang-Collins profile a joint fit found (its parameter file's ``device_design``; the
+    device's structure, held at its default by ``--joint control``, is left out)."""
     try:
         design = json.loads(Path(path).read_text()).get("device_design")
     except (OSError, ValueError, AttributeError):
         design = None
     if not isinstance(design, dict) or "torque_Nm_kg" not in design:
-        raise CodesignError(f"--joint {path}: no device_design with a torque_Nm_kg (not a file from "
-                            "codesign fit-human --joint --device-controller ideal_ankle)")
-    return {k: float(v) for k, v in design.items()}
+        raise CodesignError(f"{flag} {path}: no device_design with a torque_Nm_kg (not a file from "
+                            "codesign fit-human --joint with a Zhang-Collins controller)")
+    return {k: float(design[k]) for k in GENERIC}
 
 
 def baseline(label: str, conds: dict) -> str | None:
@@ -176,6 +190,8 @@ def baseline(label: str, conds: dict) -> str | None:
         return None
     if label.startswith("frozen ") or label == "worn frozen 0" or label == "re-fit 0":
         return "frozen 0"
+    if label in ("worn generic", "worn joint"):        # the HIL through the device: against its zero torque
+        return "worn re-fit 0" if "worn re-fit 0" in conds else "worn frozen 0"
     if "re-fit 0" in conds:
         return "re-fit 0"
     return "worn frozen 0" if label == "worn re-fit 0" else "frozen 0"
@@ -204,11 +220,13 @@ def table(out: dict) -> str:
     if out["protocol"].get("wear"):
         w = out["protocol"]["wear"]
         lines.append(f"* worn: {w['device']} at zero torque (device controller zero), {w['added_mass_kg']:.2f} kg "
-                     "added to the body")
-    if out["protocol"].get("joint_profile"):
-        j = out["protocol"]["joint_profile"]
-        lines.append(f"* joint: the profile found, peak {j['torque_Nm_kg']:.3f} N m/kg at {j['peak_time']:.1f} % "
-                     f"gait, rise {j['rise_time']:.1f} %, fall {j['fall_time']:.1f} % (generic: 53 / 25 / 10 %)")
+                     "added to the body; worn generic / joint: its zhang_collins firmware profile")
+    for key, label in (("joint_profile", "joint"), ("wear_joint_profile", "worn joint")):
+        j = out["protocol"].get(key)
+        if j:
+            lines.append(f"* {label}: the profile found, peak {j['torque_Nm_kg']:.3f} N m/kg at {j['peak_time']:.1f} % "
+                         f"gait, rise {j['rise_time']:.1f} %, fall {j['fall_time']:.1f} % (generic: 0.25 N m/kg, "
+                         "53 / 25 / 10 %)")
     for label, cmp in out["comparisons"].items():
         if cmp["result"]:
             mus = ", ".join(f"{k} {v:+.1f}" for k, v in cmp["result"]["muscles_changed_w"].items())
@@ -244,7 +262,9 @@ def plot(out: dict, path: Path) -> None:
                 ax.annotate(note, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=6)
     for label, marker, note in (("joint", "*", "joint fit (profile searched)"),
                                 ("worn re-fit 0", "v", "worn at zero torque, re-fit"),
-                                ("worn frozen 0", "^", "worn at zero torque, frozen")):
+                                ("worn frozen 0", "^", "worn at zero torque, frozen"),
+                                ("worn generic", "D", "worn, generic profile, re-fit"),
+                                ("worn joint", "P", "worn, joint fit")):
         cmp = out["comparisons"].get(label)
         if cmp and cmp["result"]:
             p = cmp["result"]["paired_net_metabolic"]
@@ -273,6 +293,10 @@ def main(argv=None) -> int:
                    help="also walk the unassisted file wearing DEVICE (e.g. openexo) at zero torque")
     p.add_argument("--wear-refit", default=None, metavar="FILE",
                    help="with --wear: a file re-fitted wearing the device at zero torque")
+    p.add_argument("--wear-generic", default=None, metavar="FILE",
+                   help="with --wear: a file re-fitted wearing it under its generic Zhang-Collins profile")
+    p.add_argument("--wear-joint", default=None, metavar="FILE",
+                   help="with --wear: a joint fit's file wearing it (--joint control): its profile found")
     p.add_argument("--trials", type=int, default=10)
     p.add_argument("--seconds", type=float, default=30.0)
     p.add_argument("--warmup", type=float, default=1.0)
@@ -286,12 +310,14 @@ def main(argv=None) -> int:
         if args.trials < 2 or args.seconds <= args.warmup:
             raise CodesignError("need --trials >= 2 and --seconds > --warmup")
         doses, refits = parse_doses(args.doses), parse_refit(args.refit)
-        if args.wear_refit and not args.wear:
-            raise CodesignError("--wear-refit needs --wear DEVICE")
-        for flag, f in (("--wear-refit", args.wear_refit),):
+        for flag, f in (("--wear-refit", args.wear_refit), ("--wear-generic", args.wear_generic),
+                        ("--wear-joint", args.wear_joint)):
+            if f and not args.wear:
+                raise CodesignError(f"{flag} needs --wear DEVICE")
             if f and not Path(f).is_file():
                 raise CodesignError(f"{flag} {f}: no such file")
         profile = joint_profile(args.joint) if args.joint else None
+        wear_profile = joint_profile(args.wear_joint, "--wear-joint") if args.wear_joint else None
         known = registry.names("devices")
         if args.wear and args.wear not in known:
             raise CodesignError(f"--wear: unknown device '{args.wear}' (known: {', '.join(known)})")
@@ -311,6 +337,12 @@ def main(argv=None) -> int:
             if args.wear_refit:
                 conds["worn re-fit 0"] = walk(args.human, args.wear_refit, 0.0, args, f"worn {args.wear} re-fit",
                                               device=args.wear)
+            if args.wear_generic:
+                conds["worn generic"] = walk(args.human, args.wear_generic, GENERIC["torque_Nm_kg"], args,
+                                             f"worn {args.wear}, generic profile", device=args.wear, profile={})
+            if wear_profile is not None:
+                conds["worn joint"] = walk(args.human, args.wear_joint, wear_profile["torque_Nm_kg"], args,
+                                           f"worn {args.wear}, joint fit", device=args.wear, profile=wear_profile)
         comparisons = {}
         for label, c in conds.items():
             base = baseline(label, conds)
@@ -323,6 +355,8 @@ def main(argv=None) -> int:
                             "refits": {str(k): v for k, v in refits.items()}, "trials": args.trials,
                             "seconds": args.seconds, "warmup_s": args.warmup, "start_noise": args.start_noise,
                             "seed": args.seed, "joint": args.joint, "joint_profile": profile,
+                            "wear_generic": args.wear_generic, "wear_joint": args.wear_joint,
+                            "wear_joint_profile": wear_profile,
                             "wear": ({"device": args.wear, "refit": args.wear_refit,
                                       "added_mass_kg": added_mass_kg(args.human, params, args.wear)}
                                      if args.wear else None),

@@ -47,9 +47,13 @@ def test_a_short_run_walks_the_doses_on_the_same_starts(tmp_path):
     joint = tmp_path / "joint.json"         # a joint fit's file: the shipped gait and the generic profile at 0.25
     joint.write_text(json.dumps({**json.loads(SHIPPED.read_text()), "device_design": {
         "torque_Nm_kg": 0.25, "peak_time": 53.0, "rise_time": 25.0, "fall_time": 10.0}}))
+    worn_joint = tmp_path / "worn_joint.json"   # a joint fit through the device: a later, weaker peak
+    worn_joint.write_text(json.dumps({**json.loads(SHIPPED.read_text()), "device_design": {
+        "torque_Nm_kg": 0.1, "peak_time": 58.0, "rise_time": 25.0, "fall_time": 10.0, "shank_cuff_distance": 0.3}}))
     assert mod.main(["--doses", "0.25", "--trials", "2", "--seconds", "2", "--warmup", "0.5", "--workers", "1",
                      "--refit", f"0={SHIPPED}", "--refit", f"0.25={SHIPPED}", "--joint", str(joint),
-                     "--wear", "openexo", "--wear-refit", str(SHIPPED), "--out", str(out)]) == 0
+                     "--wear", "openexo", "--wear-refit", str(SHIPPED), "--wear-generic", str(SHIPPED),
+                     "--wear-joint", str(worn_joint), "--out", str(out)]) == 0
     s = json.loads((out / "summary.json").read_text())
     # the joint file walks its own profile: here the generic one, so exactly as re-fit 0.25
     assert [t["net_w_kg"] for t in s["conditions"]["joint"]["trials"]] == \
@@ -61,6 +65,12 @@ def test_a_short_run_walks_the_doses_on_the_same_starts(tmp_path):
     assert 5.0 < s["protocol"]["wear"]["added_mass_kg"] < 9.0          # belt, hip and ankle modules: 7.07 kg
     assert [t["net_w_kg"] for t in worn["trials"]] != [t["net_w_kg"] for t in s["conditions"]["frozen 0"]["trials"]]
     assert s["comparisons"]["worn frozen 0"]["vs"] == "frozen 0" and s["comparisons"]["worn re-fit 0"]["vs"] == "re-fit 0"
+    # through the device's firmware profile: the motors work, the joint fit's weaker peak does less
+    gen, jt = (s["conditions"][k]["trials"][0] for k in ("worn generic", "worn joint"))   # walked or not
+    assert gen["torque_power_positive_w"] > jt["torque_power_positive_w"] > 0.0
+    assert s["protocol"]["wear_joint_profile"] == {"torque_Nm_kg": 0.1, "peak_time": 58.0, "rise_time": 25.0,
+                                                   "fall_time": 10.0}
+    assert s["comparisons"]["worn generic"]["vs"] == s["comparisons"]["worn joint"]["vs"] == "worn re-fit 0"
     # a "re-fit" that is the same file walks the same starts exactly as the frozen condition does
     for d in ("0", "0.25"):
         assert [t["net_w_kg"] for t in s["conditions"][f"re-fit {d}"]["trials"]] == \
