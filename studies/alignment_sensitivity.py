@@ -22,7 +22,8 @@ file re-fitted wearing the device; ``--cycles`` then gives it a longer walk).
     python studies/alignment_sensitivity.py --out runs/alignment [--human myolegs]
         [--human-options '{"height_m": 1.75, "mass_kg": 75}'] [--device-controller pd] [--trials 2]
         [--offsets-mm 0,10,20] [--interface-options '{"stiffness": 20000}'] [--cycles 1]
-        [--human-controller reflex --human-controller-options '{"params": FILE}']
+        [--human-controller reflex --human-controller-options '{"params": FILE}' --same-start
+         --start-noise 0.01]
 """
 from __future__ import annotations
 
@@ -72,12 +73,14 @@ def designs(aligned: dict[str, float], offsets_mm) -> list[tuple[str, str, dict]
 
 
 def walk(spec: SetupSpec, setup: Setup, label: str, structure: dict, trials: int, workers,
-         cycles: float = 1.0) -> dict:
-    """The design walked on the report's held-out trials (trial i from phase i / trials), ``cycles``
-    gait cycles each after the warmup (cut)."""
+         cycles: float = 1.0, same_start: bool = False, start_noise: float = 0.0) -> dict:
+    """The design walked on the report's held-out trials (trial i from phase i / trials; with
+    ``same_start`` each from its variant's own start, perturbed by ``start_noise``), ``cycles`` gait
+    cycles each after the warmup (cut)."""
     al = setup.device.neutral_alignment(setup.comp.geometry, structure)
     per = []
-    for record, meta in run_trials(spec, structure, trials, cycles, workers, warmup=WARMUP, label=label):
+    for record, meta in run_trials(spec, structure, trials, cycles, workers, warmup=WARMUP, label=label,
+                                   same_start=same_start, start_noise=start_noise):
         p = metrics.peak_strap_force(record, meta)
         fell = bool(meta["fell"] or meta["diverged"])
         net = float(metabolic_rate(record, meta)["mean_w_per_kg"]["net"]) if len(record["t"]) > 1 else float("nan")
@@ -113,14 +116,16 @@ def summarize(rows: list[dict]) -> dict:
                                    "peak_slope_n_per_mm": float(np.polyfit(x, peak, 1)[0]),
                                    "mean_slope_n_per_mm": float(np.polyfit(x, mean, 1)[0]),
                                    "trial_spread_n": float(np.mean([r["per_cuff_trial_spread_n"][c] for r in mine]))}
-        met = np.array([r["net_w_kg"] for r in mine])
-        ok = np.isfinite(met)
-        if ok.sum() >= 2 and np.ptp(x[ok]) > 0:
-            slope = float(np.polyfit(x[ok], met[ok], 1)[0])
-            ref = met[int(np.argmin(np.where(ok, x, np.inf)))]       # the best-aligned design that walked
+        # paired: the metabolic rate over the trials every design of this hinge walked
+        both = [i for i in range(len(mine[0]["trials"])) if not any(r["trials"][i]["fell"] for r in mine)] \
+            if mine and "trials" in mine[0] else []
+        if len(mine) >= 2 and np.ptp(x) > 0 and both:
+            met = np.array([np.mean([r["trials"][i]["net_w_kg"] for i in both]) for r in mine])
+            slope = float(np.polyfit(x, met, 1)[0])
+            ref = met[int(np.argmin(x))]                             # the best-aligned design
             out[f"{hinge}/metabolic"] = {"distance_mm": x.tolist(), "net_w_kg": met.tolist(),
                                          "slope_w_kg_per_mm": slope, "slope_pct_per_mm": 100.0 * slope / ref,
-                                         "falls": [r["falls"] for r in mine]}
+                                         "paired_trials": both, "falls": [r["falls"] for r in mine]}
     return out
 
 
@@ -145,7 +150,8 @@ def table(out: dict) -> str:
     for k, s in out["summary"].items():
         if k.endswith("/metabolic"):
             lines.append(f"* {k}: {s['slope_w_kg_per_mm']:+.4f} W/kg per mm ({s['slope_pct_per_mm']:+.3f} % per mm) "
-                         f"over {', '.join(format(d, '.1f') for d in s['distance_mm'])} mm")
+                         f"over {', '.join(format(d, '.1f') for d in s['distance_mm'])} mm, paired over the "
+                         f"{len(s['paired_trials'])} trials every design walked")
     return "\n".join(lines) + "\n"
 
 
@@ -163,7 +169,8 @@ def run(args) -> dict:
     rows = []
     todo = designs(aligned, args.offsets_mm)
     for k, (label, hinge, structure) in enumerate(todo):
-        r = walk(spec, setup, label, structure, args.trials, args.workers, args.cycles)
+        r = walk(spec, setup, label, structure, args.trials, args.workers, args.cycles, args.same_start,
+                 args.start_noise)
         rows.append({"label": label, "hinge": hinge, **r})
         print(f"[{k + 1}/{len(todo)}] {label}: peak {[round(t['peak_n'], 1) for t in r['trials']]} N"
               f"{' (fell)' if r['falls'] else ''}", file=sys.stderr, flush=True)
@@ -172,6 +179,7 @@ def run(args) -> dict:
                          "human_controller": spec.human_controller,
                          "human_controller_options": spec.human_controller_options,
                          "warmup_s": WARMUP, "cycles": args.cycles, "aligned_structure": aligned,
+                         "same_start": args.same_start, "start_noise": args.start_noise,
                          "metabolic_model": "Umberger 2010"},
             "designs": rows, "summary": summarize(rows)}
 
@@ -205,6 +213,9 @@ def main(argv=None) -> int:
     ap.add_argument("--human-controller-options", default=None, metavar="JSON")
     ap.add_argument("--trials", type=int, default=2)
     ap.add_argument("--cycles", type=float, default=1.0, help="gait cycles walked per trial after the warmup")
+    ap.add_argument("--same-start", action="store_true",
+                    help="each trial from its variant's own start (a walker that walks by itself, e.g. reflex)")
+    ap.add_argument("--start-noise", type=float, default=0.0, help="SD of the start joint speeds' noise (rad/s)")
     ap.add_argument("--offsets-mm", default="0,10,20")
     ap.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
     return run_study(ap, argv, run, table, check)

@@ -25,21 +25,24 @@ def test_slopes_are_least_squares_over_the_hinges_designs():
     mod = _study()
 
     def row(hinge, dist, thigh, foot, net=3.0, falls=0):
-        return {"hinge": hinge, "net_w_kg": net, "falls": falls, "alignment": {"hip_flexion_r": {"distance_mm": dist}, "ankle_angle_r": {"distance_mm": dist}},
+        # two trials: the first walked at ``net``; the second walked at 10x, or fell in the design that falls
+        trials = [{"net_w_kg": net, "fell": False}, {"net_w_kg": 10 * net, "fell": bool(falls)}]
+        return {"hinge": hinge, "net_w_kg": net, "falls": falls, "trials": trials, "alignment": {"hip_flexion_r": {"distance_mm": dist}, "ankle_angle_r": {"distance_mm": dist}},
                 "per_cuff": {c: {"peak_n": v, "mean_n": v / 2} for c, v in
                              (("belt", 1.0), ("thigh_r", thigh), ("shank_r", 1.0), ("foot_r", foot))},
                 "per_cuff_trial_spread_n": {"belt": 0.0, "thigh_r": 3.0, "shank_r": 0.0, "foot_r": 1.0}}
-    nan = float("nan")          # a design whose every trial fell has no rate: left out of the slope
     s = mod.summarize([row("hip", 0.0, 10.0, 5.0, 4.0), row("hip", 10.0, 12.0, 5.0, 4.1), row("hip", 20.0, 14.0, 5.0, 4.2),
-                       row("hip", 30.0, 16.0, 5.0, nan, 2),
+                       row("hip", 30.0, 16.0, 5.0, 4.3, 1),
                        row("ankle", 0.0, 10.0, 20.0), row("ankle", 5.0, 10.0, 19.0)])
     assert s["hip/thigh_r"]["peak_slope_n_per_mm"] == pytest.approx(0.2)
     assert s["hip/thigh_r"]["mean_slope_n_per_mm"] == pytest.approx(0.1)
     assert s["ankle/foot_r"]["peak_slope_n_per_mm"] == pytest.approx(-0.2)
     assert s["hip/thigh_r"]["trial_spread_n"] == 3.0 and "hip/foot_r" not in s
-    # the metabolic price: 0.01 W/kg per mm, 0.25 % per mm of the aligned design's 4 W/kg
+    # the metabolic price, paired over the trial every hip design walked (the first): 0.01 W/kg per mm,
+    # 0.25 % per mm of the aligned design's 4 W/kg; the ankle's designs walked both trials
+    assert s["hip/metabolic"]["paired_trials"] == [0] and s["ankle/metabolic"]["paired_trials"] == [0, 1]
     assert s["hip/metabolic"]["slope_w_kg_per_mm"] == pytest.approx(0.01)
-    assert s["hip/metabolic"]["slope_pct_per_mm"] == pytest.approx(0.25) and s["hip/metabolic"]["falls"][-1] == 2
+    assert s["hip/metabolic"]["slope_pct_per_mm"] == pytest.approx(0.25) and s["hip/metabolic"]["falls"][-1] == 1
     assert s["ankle/metabolic"]["slope_w_kg_per_mm"] == pytest.approx(0.0)
 
 

@@ -24,9 +24,12 @@ from .validate import trial_jobs
 
 
 def run_trials(spec: SetupSpec, design: dict, trials: int, cycles: float, workers=None, scheduler=None,
-               warmup: float = 0.0, label: str = "trials") -> list[tuple[dict, dict]]:
-    """(record, meta) per trial with the first ``warmup`` s cut, as the run's evaluations measured."""
-    jobs = trial_jobs(setup_for(spec).references, design, trials, cycles, warmup)
+               warmup: float = 0.0, label: str = "trials", same_start: bool = False,
+               start_noise: float = 0.0) -> list[tuple[dict, dict]]:
+    """(record, meta) per trial with the first ``warmup`` s cut, as the run's evaluations measured
+    (``same_start``, ``start_noise``: :func:`codesign.runners.validate.trial_jobs`'s)."""
+    jobs = trial_jobs(setup_for(spec).references, design, trials, cycles, warmup, same_start=same_start,
+                      start_noise=start_noise)
     bar, done = Progress(len(jobs), label, unit="trial"), []
     out = run_jobs(spec, jobs, workers, scheduler, on_done=lambda i, m: (done.append(i), bar.set(len(done))))
     bar.close()
