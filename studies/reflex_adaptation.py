@@ -268,13 +268,18 @@ def plot(out: dict, path: Path) -> None:
         cmp = out["comparisons"].get(label)
         if cmp and cmp["result"]:
             p = cmp["result"]["paired_net_metabolic"]
-            ax.errorbar([out["conditions"][label]["dose_Nm_kg"]], [p["mean_pct"]], yerr=[p["sd_pct"] or 0.0],
+            x = out["conditions"][label]["dose_Nm_kg"]
+            ax.errorbar([x], [p["mean_pct"]], yerr=[p["sd_pct"] or 0.0],
                         marker=marker, ms=9, ls="none", capsize=3, label=f"{note}, vs {cmp['vs']}")
+            ax.annotate(f"{out['conditions'][label]['falls']}/{out['protocol']['trials']} fell", (x, p["mean_pct"]),
+                        textcoords="offset points", xytext=(6, -10), fontsize=6)
     ax.axhline(0.0, color="k", lw=0.6)
     ax.axhline(-10.0, color="grey", ls=":", lw=0.8, label="-10 % (acceptance)")
     ax.set_xlabel("peak ankle torque (N m/kg), generic Zhang-Collins timing")
     ax.set_ylabel("net metabolic change (%)")
-    ax.set_title("reflex walker under an ideal ankle torque", fontsize=9)
+    worn = any(k.startswith("worn") for k in out["conditions"])
+    ax.set_title("reflex walker: ideal ankle torque and a worn device" if worn else
+                 "reflex walker under an ideal ankle torque", fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
