@@ -1,0 +1,68 @@
+"""studies/reflex_strategies.py: bad input is one line, seeds pair only where both walked, the walker's
+own free parameters are searched, and (slow) a tiny comparison runs end to end."""
+import json
+import math
+
+import pytest
+
+from conftest import load_study
+
+
+def _study():
+    return load_study("reflex_strategies")
+
+
+def test_bad_input_is_a_one_line_error(tmp_path, capsys):
+    mod = _study()
+    init = tmp_path / "w.json"
+    init.write_text("{}")
+    for argv, words in ((["--strategies", "co,nope"], "--strategies"), (["--strategies", "co,co"], "each once"),
+                        (["--seeds", "0"], "--seeds >= 1"), (["--budget", "3"], "--budget >= --popsize"),
+                        (["--init", str(tmp_path / "none.json")], "no such file")):
+        full = ["--init", str(init), "--out", str(tmp_path / "x"), *argv]
+        assert mod.main(full) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], (argv, err)
+
+
+def test_seeds_pair_only_where_both_walked():
+    mod = _study()
+    nan = math.nan
+    out = mod.paired_by_seed({"co": [1.0, 2.0, nan, 4.0], "control": [2.0, nan, 3.0, 5.0], "structure": [0.5, 1.5, 2.5, 3.5]})
+    assert out["paired"]["co_vs_control"]["n"] == 2 and out["paired"]["co_vs_control"]["diffs"] == [-1.0, -1.0]
+    assert out["paired"]["co_vs_structure"]["n"] == 3 and out["paired"]["co_vs_structure"]["n_a_better"] == 0
+    assert out["strategies"]["control"]["n"] == 3
+
+
+def test_the_walkers_own_free_parameters_are_searched(tmp_path):
+    mod = _study()
+    from codesign_reflex.controller import SHIPPED
+    f = tmp_path / "w.json"
+    doc = json.loads(SHIPPED.read_text())
+    doc["provenance"] = {"command": 'codesign fit-human --human-controller-options {"free": ["alpha0", "c_v"]} --budget 3'}
+    f.write_text(json.dumps(doc))
+    assert mod.free_of(str(f)) == ["alpha0", "c_v"]
+    doc["provenance"] = {"command": "codesign fit-human --budget 3"}
+    f.write_text(json.dumps(doc))
+    assert mod.free_of(str(f)) == list(doc["parameters"])
+
+
+@pytest.mark.slow
+def test_a_tiny_comparison_runs_and_co_searches_what_the_others_split(tmp_path):
+    mod = _study()
+    from codesign_reflex.controller import SHIPPED
+    out = tmp_path / "s"
+    assert mod.main(["--init", str(SHIPPED), "--seeds", "1", "--budget", "5", "--popsize", "4", "--duration", "0.3",
+                     "--heldout-trials", "2", "--heldout-seconds", "0.5", "--workers", "1", "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    optimized = {lab: set(json.loads((out / f"{lab}_seed0" / "run.json").read_text())["optimized"]) for lab in s["runs"]}
+    assert optimized["control"] | optimized["structure"] == optimized["co"]
+    assert "torque_Nm_kg" in optimized["control"] and "torque_Nm_kg" not in optimized["structure"]
+    assert "shank_cuff_distance" in optimized["structure"] and "alpha0" in optimized["structure"]
+    assert set(s["paired"]["cot_j_kg_m_mean"]["paired"]) == {"co_vs_control", "co_vs_structure"}
+    # a finished run is reused, not re-fitted
+    before = (out / "co_seed0" / "evaluations.jsonl").read_text()
+    assert mod.main(["--init", str(SHIPPED), "--seeds", "1", "--budget", "5", "--popsize", "4", "--duration", "0.3",
+                     "--heldout-trials", "2", "--heldout-seconds", "0.5", "--workers", "1", "--strategies", "co",
+                     "--out", str(out)]) == 0
+    assert (out / "co_seed0" / "evaluations.jsonl").read_text() == before
