@@ -125,6 +125,21 @@ def centroid_file(run: Path) -> tuple[Path, dict]:
     return path, doc["device_design"]
 
 
+def heldout_cached(args, run: Path, label: str) -> dict:
+    """The run's held-out walks, kept in the run (``heldout.json``) and reused while the run and the
+    held-out protocol are unchanged (two instances of the study may split the strategies)."""
+    key = {"evaluations": evaluations(run), "trials": args.heldout_trials, "seconds": args.heldout_seconds}
+    cache = run / "heldout.json"
+    if cache.is_file():
+        kept = json.loads(cache.read_text())
+        if kept.get("key") == key:
+            return kept["result"]
+    params, design = centroid_file(run)
+    result = {"design": design, **heldout(args, params, design, label)}
+    cache.write_text(json.dumps({"key": key, "result": result}, default=float))
+    return result
+
+
 def heldout(args, params: Path, design: dict, label: str) -> dict:
     spec = registry.apply_spec_defaults(SetupSpec(
         human=args.human, device=args.device, device_controller=args.device_controller,
@@ -248,8 +263,8 @@ def main(argv=None) -> int:
             out["runs"][label] = []
             for k in range(args.seeds):
                 run = ensure_run(args, label, k, free)
-                params, design = centroid_file(run)
-                h = heldout(args, params, design, f"{label} seed {k} held-out")
+                h = heldout_cached(args, run, f"{label} seed {k} held-out")
+                design = h.pop("design")
                 out["runs"][label].append({"seed": k, "run": str(run), "fit_cost": fit_cost(run, args.popsize),
                                            "design": design, "heldout": h})
         spec = registry.apply_spec_defaults(SetupSpec(human=args.human, device=args.device,

@@ -60,9 +60,13 @@ def test_a_tiny_comparison_runs_and_co_searches_what_the_others_split(tmp_path):
     assert "torque_Nm_kg" in optimized["control"] and "torque_Nm_kg" not in optimized["structure"]
     assert "shank_cuff_distance" in optimized["structure"] and "alpha0" in optimized["structure"]
     assert set(s["paired"]["cot_j_kg_m_mean"]["paired"]) == {"co_vs_control", "co_vs_structure"}
-    # a finished run is reused, not re-fitted
+    # a finished run is reused, not re-fitted, and its held-out walks with it
     before = (out / "co_seed0" / "evaluations.jsonl").read_text()
+    kept = json.loads((out / "co_seed0" / "heldout.json").read_text())
+    assert kept["key"] == {"evaluations": 5, "trials": 2, "seconds": 0.5}
     assert mod.main(["--init", str(SHIPPED), "--seeds", "1", "--budget", "5", "--popsize", "4", "--duration", "0.3",
                      "--heldout-trials", "2", "--heldout-seconds", "0.5", "--workers", "1", "--strategies", "co",
                      "--out", str(out)]) == 0
     assert (out / "co_seed0" / "evaluations.jsonl").read_text() == before
+    again = json.loads((out / "summary.json").read_text())["runs"]["co"][0]
+    assert again["heldout"] == s["runs"]["co"][0]["heldout"]
