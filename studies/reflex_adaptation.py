@@ -57,7 +57,7 @@ from codesign.sim.setup import SetupSpec
 from codesign_openexo_control.ideal import recorded_power
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from reflexkit import run_main  # noqa: E402
+from reflexkit import run_main, write_study  # noqa: E402
 
 TOP_MUSCLES = 8
 #: the Zhang-Collins generic profile (Zhang et al. 2017): peak N m/kg, peak / rise / fall % gait
@@ -368,13 +368,7 @@ def main(argv=None) -> int:
                             "profile": "Zhang-Collins generic: peak 53 %, rise 25 %, fall 10 % gait, "
                             "timed by the walker's own heel strikes", "metabolic_model": "Umberger 2010"},
                "conditions": conds, "comparisons": comparisons}
-        d = Path(args.out)
-        d.mkdir(parents=True, exist_ok=True)
-        (d / "summary.json").write_text(json.dumps(out, indent=1, default=float))
-        (d / "table.md").write_text(table(out))
-        plot(out, d / "dose_response.png")
-        print(table(out))
-        print(f"wrote {d / 'summary.json'}, table.md, dose_response.png")
+        write_study(args.out, out, table, plot, "dose_response.png")
     return run_main(body)
 
 

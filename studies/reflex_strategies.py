@@ -37,7 +37,7 @@ from codesign.sim.jobs import run_jobs, setup_for
 from codesign.sim.setup import SetupSpec
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from reflexkit import run_main  # noqa: E402
+from reflexkit import run_main, write_study  # noqa: E402
 
 #: label -> fit-human --joint value (co searches every device dimension)
 STRATEGIES = {"co": "all", "control": "control", "structure": "structure"}
@@ -274,13 +274,7 @@ def main(argv=None) -> int:
         out["default_alignment_mm"] = {j: 1e3 * float(al[j][0]) for j in JOINTS}
         out["paired"] = {m: paired_by_seed({lab: [r["heldout"][m] for r in runs] for lab, runs in out["runs"].items()})
                          for m in ("cot_j_kg_m_mean", "net_w_kg_mean")}
-        d = Path(args.out)
-        d.mkdir(parents=True, exist_ok=True)
-        (d / "summary.json").write_text(json.dumps(out, indent=1, default=float))
-        (d / "table.md").write_text(table(out))
-        plot(out, d / "strategies.png")
-        print(table(out))
-        print(f"wrote {d / 'summary.json'}, table.md, strategies.png")
+        write_study(args.out, out, table, plot, "strategies.png")
     return run_main(body)
 
 

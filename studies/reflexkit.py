@@ -50,6 +50,19 @@ def bounded_cma(names, base: dict, budget: int, step: float, popsize: int | None
     return opt, decode
 
 
+def write_study(out_dir, out: dict, table, plot, figure: str) -> None:
+    """A study's ``summary.json``, ``table.md`` (``table(out)``, also printed) and figure
+    (``plot(out, path)``) in ``out_dir``."""
+    from pathlib import Path
+    d = Path(out_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "summary.json").write_text(json.dumps(out, indent=1, default=float))
+    (d / "table.md").write_text(table(out))
+    plot(out, d / figure)
+    print(table(out))
+    print(f"wrote {d / 'summary.json'}, table.md, {figure}")
+
+
 def run_main(body) -> int:
     """``body()``'s exit status, a CodesignError as one line on stderr and exit 2."""
     try:
