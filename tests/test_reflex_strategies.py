@@ -50,7 +50,9 @@ def test_the_walkers_own_free_parameters_are_searched(tmp_path):
 @pytest.mark.slow
 def test_a_tiny_comparison_runs_and_co_searches_what_the_others_split(tmp_path):
     mod = _study()
-    from codesign_reflex.controller import SHIPPED
+    from pathlib import Path
+    # the walker re-fitted wearing OpenExo (the shipped one falls within seconds wearing it)
+    SHIPPED = Path(__file__).resolve().parents[1] / "bench" / "results" / "reflex_refit_X0_g40_params.json"
     out = tmp_path / "s"
     assert mod.main(["--init", str(SHIPPED), "--seeds", "1", "--budget", "5", "--popsize", "4", "--duration", "0.3",
                      "--heldout-trials", "2", "--heldout-seconds", "0.5", "--workers", "1", "--out", str(out)]) == 0
