@@ -11,7 +11,8 @@ generation's centroid (gait and device together) is then walked on held-out pert
 are compared per seed (seed k of one strategy against seed k of another, as ``codesign compare``
 pairs them) on the held-out cost of transport and net metabolic rate, with falls; each design's
 hip and ankle hinge distances from their joints are reported (does the search align them?).
-Runs are resumable: a finished run is reused, a cut one resumed.  Writes ``summary.json``,
+Runs are resumable: a finished run is reused, a cut one resumed; instances started side by side
+on the same ``--out`` share the runs (each claims one at a time).  Writes ``summary.json``,
 ``table.md`` and ``strategies.png``.
 
     python studies/reflex_strategies.py --init bench/results/reflex_refit_X0_g40_params.json \\
@@ -21,8 +22,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -113,6 +116,49 @@ def ensure_run(args, label: str, seed: int, free: list[str]) -> Path:
         raise CodesignError(f"{label} seed {seed}: fit-human failed: "
                             f"{(done.stderr.strip().splitlines() or ['?'])[-1]}")
     return run
+
+
+def _lock(run: Path) -> bool:
+    """Claim ``run`` for this process (``study.lock`` holding its pid; a dead holder's lock is taken
+    over), so that several instances of the study share the runs out between them."""
+    run.mkdir(parents=True, exist_ok=True)
+    lock = run / "study.lock"
+    try:
+        fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+    except FileExistsError:
+        try:
+            holder = int(lock.read_text() or 0)
+            os.kill(holder, 0)
+            return holder == os.getpid()
+        except (ValueError, ProcessLookupError, PermissionError, OSError):
+            lock.unlink(missing_ok=True)                  # its holder is gone
+            return _lock(run)
+    with os.fdopen(fd, "w") as f:
+        f.write(str(os.getpid()))
+    return True
+
+
+def each_run(args, labels, free) -> dict:
+    """(run, held-out result) per (strategy, seed): each run fitted (or resumed) and walked by
+    whichever instance of the study claims it first; the others wait for what they did not claim."""
+    pending = [(label, k) for label in labels for k in range(args.seeds)]
+    done: dict = {}
+    while pending:
+        claimed = False
+        for label, k in list(pending):
+            run = Path(args.out) / f"{label}_seed{k}"
+            if not _lock(run):
+                continue
+            claimed = True
+            try:
+                ensure_run(args, label, k, free)
+                done[(label, k)] = (run, heldout_cached(args, run, f"{label} seed {k} held-out"))
+            finally:
+                (run / "study.lock").unlink(missing_ok=True)
+            pending.remove((label, k))
+        if pending and not claimed:
+            time.sleep(15)                               # another instance holds the rest
+    return done
 
 
 def centroid_file(run: Path) -> tuple[Path, dict]:
@@ -259,11 +305,11 @@ def main(argv=None) -> int:
                "runs": {}}
         out["protocol"].update(free=len(free), fit="fit-human --joint, --fresh-starts --all-trials, gait objective "
                                "(fall_pays effort, w_cycle 0); held-out: perturbed variant starts, seed 0")
+        done = each_run(args, labels, free)
         for label in labels:
             out["runs"][label] = []
             for k in range(args.seeds):
-                run = ensure_run(args, label, k, free)
-                h = heldout_cached(args, run, f"{label} seed {k} held-out")
+                run, h = done[(label, k)]
                 design = h.pop("design")
                 out["runs"][label].append({"seed": k, "run": str(run), "fit_cost": fit_cost(run, args.popsize),
                                            "design": design, "heldout": h})

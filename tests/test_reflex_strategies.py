@@ -34,6 +34,25 @@ def test_seeds_pair_only_where_both_walked():
     assert out["strategies"]["control"]["n"] == 3
 
 
+def test_instances_claim_runs_one_at_a_time(tmp_path):
+    """A run held by a live process is not claimed; a dead holder's lock is taken over."""
+    import os
+    import subprocess
+    import sys
+    mod = _study()
+    run = tmp_path / "co_seed0"
+    assert mod._lock(run) and mod._lock(run)                     # this process holds it (again)
+    (run / "study.lock").unlink()
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        (run / "study.lock").write_text(str(other.pid))
+        assert not mod._lock(run)                                  # a live holder
+    finally:
+        other.kill()
+        other.wait()
+    assert mod._lock(run) and (run / "study.lock").read_text() == str(os.getpid())   # the dead one's
+
+
 def test_the_walkers_own_free_parameters_are_searched(tmp_path):
     mod = _study()
     from codesign_reflex.controller import SHIPPED
