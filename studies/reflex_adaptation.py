@@ -263,7 +263,7 @@ def plot(out: dict, path: Path) -> None:
     for label, marker, note in (("joint", "*", "joint fit (profile searched)"),
                                 ("worn re-fit 0", "v", "worn at zero torque, re-fit"),
                                 ("worn frozen 0", "^", "worn at zero torque, frozen"),
-                                ("worn generic", "D", "worn, generic profile, re-fit"),
+                                ("worn generic", "D", "worn, generic profile"),
                                 ("worn joint", "P", "worn, joint fit")):
         cmp = out["comparisons"].get(label)
         if cmp and cmp["result"]:
@@ -275,7 +275,7 @@ def plot(out: dict, path: Path) -> None:
                         textcoords="offset points", xytext=(6, -10), fontsize=6)
     ax.axhline(0.0, color="k", lw=0.6)
     ax.axhline(-10.0, color="grey", ls=":", lw=0.8, label="-10 % (acceptance)")
-    ax.set_xlabel("peak ankle torque (N m/kg), generic Zhang-Collins timing")
+    ax.set_xlabel("peak ankle torque (N m/kg); timing generic (53 / 25 / 10 %) but for the joint fits")
     ax.set_ylabel("net metabolic change (%)")
     worn = any(k.startswith("worn") for k in out["conditions"])
     ax.set_title("reflex walker: ideal ankle torque and a worn device" if worn else
