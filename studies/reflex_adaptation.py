@@ -50,14 +50,12 @@ from codesign.analysis.metabolics import metabolic_rate
 from codesign.analysis.metrics import device_power
 from codesign.analysis.statistics import paired_change
 from codesign.errors import CodesignError
-from codesign.progress import Progress
-from codesign.runners.validate import trial_jobs
-from codesign.sim.jobs import run_jobs, setup_for
+from codesign.sim.jobs import setup_for
 from codesign.sim.setup import SetupSpec
 from codesign_openexo_control.ideal import recorded_power
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from reflexkit import run_main, write_study  # noqa: E402
+from reflexkit import run_main, walk_trials, write_study  # noqa: E402
 
 TOP_MUSCLES = 8
 #: the Zhang-Collins generic profile (Zhang et al. 2017): peak N m/kg, peak / rise / fall % gait
@@ -107,14 +105,9 @@ def trial_figures(record, meta, warmup: float) -> dict:
 def walk(human: str, params: str, dose: float, args, label: str, device: str | None = None,
          profile: dict | None = None) -> dict:
     spec = spec_for(human, params, dose, device, profile)
-    refs = setup_for(spec).references
     design = dict(profile) if device and profile else {}
-    jobs = trial_jobs(refs, design, args.trials, args.seconds / float(refs[0].period), warmup=args.warmup,
-                      same_start=True, start_noise=args.start_noise, seed=args.seed)
-    bar = Progress(args.trials, label, unit="trial")
-    done: list[int] = []
-    results = run_jobs(spec, jobs, args.workers, None, on_done=lambda i, m: (done.append(i), bar.set(len(done))))
-    bar.close()
+    results = walk_trials(spec, design, args.trials, args.seconds, args.warmup, args.start_noise, args.seed,
+                          args.workers, label)
     per = [trial_figures(r, m, args.warmup) for r, m in results]
     walked = [p for p in per if not p["fell"]]
 

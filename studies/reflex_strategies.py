@@ -34,13 +34,11 @@ from codesign import registry
 from codesign.analysis.metabolics import metabolic_rate
 from codesign.analysis.statistics import summarize_strategies
 from codesign.errors import CodesignError
-from codesign.progress import Progress
-from codesign.runners.validate import trial_jobs
-from codesign.sim.jobs import run_jobs, setup_for
+from codesign.sim.jobs import setup_for
 from codesign.sim.setup import SetupSpec
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from reflexkit import run_main, write_study  # noqa: E402
+from reflexkit import run_main, walk_trials, write_study  # noqa: E402
 
 #: label -> fit-human --joint value (co searches every device dimension)
 STRATEGIES = {"co": "all", "control": "control", "structure": "structure"}
@@ -191,12 +189,7 @@ def heldout(args, params: Path, design: dict, label: str) -> dict:
         human=args.human, device=args.device, device_controller=args.device_controller,
         human_controller="reflex", human_controller_options={"params": str(params)}))
     setup = setup_for(spec)
-    refs = setup.references
-    jobs = trial_jobs(refs, design, args.heldout_trials, args.heldout_seconds / float(refs[0].period),
-                      warmup=1.0, same_start=True, start_noise=0.01, seed=0)
-    bar, done = Progress(len(jobs), label, unit="trial"), []
-    results = run_jobs(spec, jobs, args.workers, None, on_done=lambda i, m: (done.append(i), bar.set(len(done))))
-    bar.close()
+    results = walk_trials(spec, design, args.heldout_trials, args.heldout_seconds, 1.0, 0.01, 0, args.workers, label)
     per = []
     for r, m in results:
         met = metabolic_rate(r, m, warmup=1.0)
@@ -257,11 +250,12 @@ def plot(out: dict, path: Path) -> None:
 
 def fit_cost(run: Path, popsize: int) -> float:
     """The last full generation's median cost over the candidates that walked every trial through."""
+    from codesign.cli.fit_human import generation_of
     rows = [json.loads(line) for line in (run / "evaluations.jsonl").open()]
     gens: dict[int, list] = {}
     for r in rows:
         if r.get("ask_index") is not None:
-            gens.setdefault(1 + r["ask_index"] // popsize, []).append(r)
+            gens.setdefault(generation_of(r, popsize), []).append(r)
     full = [g for g, v in gens.items() if len(v) >= popsize]
     last = gens[max(full)] if full else rows
     walked = [r["total"] for r in last if r.get("survived", 0) >= 0.999]

@@ -50,6 +50,23 @@ def bounded_cma(names, base: dict, budget: int, step: float, popsize: int | None
     return opt, decode
 
 
+def walk_trials(spec, design: dict, trials: int, seconds: float, warmup: float, start_noise: float,
+                seed: int, workers, label: str) -> list:
+    """(record, meta) of ``trials`` held-out walks of ``seconds`` after ``warmup`` s, each from its
+    reference variant's own start with its joint speeds perturbed by ``start_noise`` (validate's
+    seeds for ``seed``): the starts every reflex study pairs its conditions on."""
+    from codesign.progress import Progress
+    from codesign.runners.validate import trial_jobs
+    from codesign.sim.jobs import run_jobs, setup_for
+    refs = setup_for(spec).references
+    jobs = trial_jobs(refs, design, trials, seconds / float(refs[0].period), warmup=warmup,
+                      same_start=True, start_noise=start_noise, seed=seed)
+    bar, done = Progress(len(jobs), label, unit="trial"), []
+    results = run_jobs(spec, jobs, workers, None, on_done=lambda i, m: (done.append(i), bar.set(len(done))))
+    bar.close()
+    return results
+
+
 def write_study(out_dir, out: dict, table, plot, figure: str) -> None:
     """A study's ``summary.json``, ``table.md`` (``table(out)``, also printed) and figure
     (``plot(out, path)``) in ``out_dir``."""
