@@ -400,3 +400,54 @@ def test_fresh_starts_draw_new_perturbations_for_each_generation_and_the_same_wi
         with pytest.raises(RuntimeError):
             run._submit({}, ask)
     assert seen == [0, 1, 1, 2, 3]
+
+
+def test_push_train_is_one_push_per_window_along_the_walk_and_seeded():
+    """``push_train``: one push per ``every_s`` window from ``start_s``, inside its window, +-F N along
+    the horizontal walking direction; the same for one seed (a fit's common random numbers), new for
+    another, and both signs drawn."""
+    from codesign.sim.jobs import push_train
+    fwd = (0.0, -1.0, 0.1)                       # myolegs walks along -y; the vertical part is dropped
+    train = push_train(100.0, 0.2, 4.0, 1.5, 30.5, fwd, seed=7)
+    assert len(train) == 7
+    for k, p in enumerate(train):
+        assert 1.5 + 4.0 * k <= p.start <= 1.5 + 4.0 * (k + 1) - 0.2 and p.duration == 0.2
+        assert p.segment == "pelvis" and p.force[0] == 0.0 and p.force[2] == 0.0
+        assert abs(p.force[1]) == pytest.approx(100.0)
+    assert push_train(100.0, 0.2, 4.0, 1.5, 30.5, fwd, seed=7) == train
+    assert push_train(100.0, 0.2, 4.0, 1.5, 30.5, fwd, seed=8) != train
+    signs = {np.sign(p.force[1]) for s in range(5) for p in push_train(100.0, 0.2, 4.0, 1.5, 30.5, fwd, seed=s)}
+    assert signs == {-1.0, 1.0}
+
+
+def test_fit_pushes_reach_every_walk_and_change_its_terms(monkeypatch):
+    """An episode's ``pushes`` push every walk of an evaluation (seeded as its start noise) and
+    change what it walks; bad values are one-line errors, kept in run.json's round trip."""
+    from codesign.optimize import evaluate as ev
+    from codesign.optimize.config import EpisodeConfig, RunConfig
+    spec = dataclasses.asdict(SetupSpec(human="myolegs", device=None, task="walk", human_controller="reflex",
+                                        task_options={"trials": 1}))
+    ep = {"duration": 1.5, "warmup": 0.0, "t0": 0.0, "trials": 1, "objective": "gait", "repeats": 2,
+          "start_noise": 0.01, "all_trials": True}
+    seen, real = [], ev.run_job
+    monkeypatch.setattr(ev, "run_job", lambda s, job: (seen.append(job.pushes), real(s, job))[1])
+    pushes = {"force_n": 400.0, "duration_s": 0.2, "every_s": 0.25}
+    pushed = ev.evaluate(spec, {}, {**ep, "pushes": pushes})
+    assert len(seen) == 2 and all(len(t) == 2 for t in seen) and seen[0] != seen[1]
+    plain = ev.evaluate(spec, {}, ep)
+    assert seen[2:] == [(), ()]
+    assert pushed["terms"]["speed"] != pytest.approx(plain["terms"]["speed"], rel=1e-6)
+    for bad, msg in (({**pushes, "force_n": 0.0}, "--pushes"), ({**pushes, "duration_s": 2.0}, "--push-duration"),
+                     ({**pushes, "every_s": 0.1}, "--push-every"), ({"force_n": 100.0}, "pushes")):
+        with pytest.raises(CodesignError, match=msg):
+            EpisodeConfig(pushes=bad).check()
+    cfg = RunConfig.from_dict({"spec": spec, "strategy": "human", "episode": {"duration": 1.0, "pushes": pushes}})
+    assert RunConfig.from_dict(cfg.to_dict()).episode.pushes == pushes
+    assert "pushes" not in RunConfig.from_dict({"spec": spec, "strategy": "human"}).to_dict()["episode"]
+
+
+def test_fit_human_push_flags_are_checked(capsys, tmp_path):
+    assert "--pushes" in refused(capsys, "fit-human", "--pushes", "-5", "--out", str(tmp_path / "a"))
+    assert "--pushes only" in refused(capsys, "fit-human", "--push-every", "3", "--out", str(tmp_path / "b"))
+    assert "--push-every" in refused(capsys, "fit-human", "--pushes", "100", "--push-every", "0.1",
+                                     "--out", str(tmp_path / "c"))

@@ -408,6 +408,25 @@ def test_plantarflexion_protection_cuts_the_stance_plantarflexors_past_ank_off(s
         pytest.approx(_replayed(setup, {**stance, ankle_r: -0.4}, group="TA", K_ank_prot=0.0, **gains, **ta), abs=1e-12)
 
 
+def test_tibialis_anterior_has_a_swing_target_and_a_stance_load_cut(setup):
+    """Tibialis anterior's length reflex: in stance it is cut by k_TA_load x the leg's load, in swing
+    its target is ankle_tgt + d_ankle_tgt_sw; each leaves the other phase alone, and both at 0 (the
+    starting values) give one target and gain in every phase."""
+    gains = dict(K_TA=1.0, ankle_tgt=0.1, G_TA_SOL=0.0, G_SOL=0.0, tone_SOL=0.0, K_SOL_L=0.0,
+                 K_SOL_push=0.0, K_stumble=0.0)
+    ankle_r = 10                                   # the sensor row's right ankle column
+    stance = {0: 0.5, 1: 0.5, 2: 0.0, 3: 0.2, ankle_r: -0.2}
+    swing = {0: 0.0, 1: 1.0, 2: 0.0, 3: 0.2, ankle_r: -0.2}
+    def ta(row, **p):
+        return _replayed(setup, row, group="TA", **gains, **p)
+    assert ta(stance) == pytest.approx(0.01 + 0.3, abs=1e-9)
+    assert ta(stance, k_TA_load=0.5) == pytest.approx(0.01 + 0.3 * (1 - 0.5 * 0.5), abs=1e-9)
+    assert ta(stance, d_ankle_tgt_sw=-0.1) == pytest.approx(ta(stance), abs=1e-12)
+    assert ta(swing) == pytest.approx(0.01 + 0.3, abs=1e-9)
+    assert ta(swing, d_ankle_tgt_sw=-0.1) == pytest.approx(0.01 + 0.2, abs=1e-9)
+    assert ta(swing, k_TA_load=0.5) == pytest.approx(ta(swing), abs=1e-12)
+
+
 def test_fitted_initial_state_offsets_the_start_and_keeps_the_feet_on_the_ground(setup):
     """The init_* parameters move the start's sagittal joint angles and hip speeds by their values
     (in the controller's conventions) and the pelvis' speed along its motion, with the feet as deep

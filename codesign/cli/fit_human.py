@@ -42,6 +42,12 @@ def add_parser(sub) -> None:
     sp.add_argument("--fresh-starts", action="store_true",
                     help="perturb every walk (--start-noise) with new draws for each CMA generation, the same "
                          "within one: the fit cannot keep a gait that only survives a few fixed starts")
+    sp.add_argument("--pushes", type=float, default=None, metavar="N",
+                    help="push the pelvis by +-N newtons along the walk during every walk, one push per "
+                         "--push-every s at a random time and sign (SCONE's perturbed gait: 100): "
+                         "robustness fitted in, not hoped for")
+    sp.add_argument("--push-every", type=float, default=None, metavar="S", help="seconds per push (default 4)")
+    sp.add_argument("--push-duration", type=float, default=None, metavar="S", help="seconds each push lasts (default 0.2)")
     sp.add_argument("--budget", type=int, default=None, help=f"evaluations, the start included (default {FIT_HUMAN_BUDGET})")
     sp.add_argument("--step", type=float, default=0.05,
                     help="CMA's initial step per parameter, as a fraction of its range (default 0.05)")
@@ -96,6 +102,11 @@ def config(args) -> dict:
     if args.warmup < 0:
         raise CodesignError(f"--warmup must be >= 0, got {args.warmup}")
     spec.task_options.setdefault("trials", args.trials)
+    if args.pushes is None and (args.push_every is not None or args.push_duration is not None):
+        raise CodesignError("--push-every and --push-duration apply to --pushes only")
+    pushes = None if args.pushes is None else {
+        "force_n": args.pushes, "every_s": 4.0 if args.push_every is None else args.push_every,
+        "duration_s": 0.2 if args.push_duration is None else args.push_duration}
     if args.device_step is not None and not args.joint:
         raise CodesignError("--device-step applies to --joint only")
     if args.joint and spec.device is None and spec.device_controller is None:
@@ -110,7 +121,8 @@ def config(args) -> dict:
                         "record_every": args.record_every, **({"all_trials": True} if args.all_trials else {}),
                         **({"repeats": args.repeats} if args.repeats is not None else {}),
                         **({"start_noise": args.start_noise} if args.start_noise is not None else {}),
-                        **({"fresh_starts": True} if args.fresh_starts else {})},
+                        **({"fresh_starts": True} if args.fresh_starts else {}),
+                        **({"pushes": pushes} if pushes else {})},
             "objective": args.objective, "objective_options": json_object(args.objective_options, "--objective-options"),
             "command": "codesign fit-human " + " ".join(sys.argv[2:] if sys.argv[1:2] == ["fit-human"] else [])}
 

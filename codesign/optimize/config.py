@@ -34,6 +34,22 @@ def check_start_noise(v) -> None:
         raise CodesignError(f"--start-noise must be within 0-1 (rad/s, m/s), got {v!r}")
 
 
+PUSH_KEYS = ("force_n", "duration_s", "every_s")
+
+
+def check_pushes(v) -> None:
+    """A fit's push train (``EpisodeConfig.pushes``): force 0-1000 N, duration 0-1 s, every > duration."""
+    if not isinstance(v, dict) or sorted(v) != sorted(PUSH_KEYS):
+        raise CodesignError(f"episode pushes: expected an object with {', '.join(PUSH_KEYS)}, got {v!r}")
+    f, d, e = (v[k] for k in PUSH_KEYS)
+    if not (_number(f) and 0 < f <= 1000):
+        raise CodesignError(f"--pushes must be a force within 0-1000 N, got {f!r}")
+    if not (_number(d) and 0 < d <= 1):
+        raise CodesignError(f"--push-duration must be within 0-1 s, got {d!r}")
+    if not (_number(e) and e > d):
+        raise CodesignError(f"--push-every must be longer than a push ({d:g} s), got {e!r}")
+
+
 @dataclasses.dataclass
 class EpisodeConfig:
     """One evaluation's episodes: ``duration`` measured seconds per trial (None: ``cycles`` gait
@@ -56,6 +72,10 @@ class EpisodeConfig:
     #: (the same within one, so its candidates are ranked on the same starts): a fit cannot select
     #: a gait that happens to survive a few fixed starts
     fresh_starts: bool = False
+    #: pelvis pushes during every walk (SCONE's perturbed gait): {"force_n": F, "duration_s": d,
+    #: "every_s": T}, one push of +-F N along the walking direction in each T s after the warmup's
+    #: end plus 1 s, at a random time within it (``jobs.push_train``); None: no pushes
+    pushes: dict | None = None
 
     def check(self) -> None:
         d, c, w = self.duration, self.cycles, self.warmup
@@ -81,10 +101,12 @@ class EpisodeConfig:
             raise CodesignError(f"fresh_starts must be true or false, got {self.fresh_starts!r}")
         if self.fresh_starts and not self.start_noise:
             raise CodesignError("--fresh-starts needs --start-noise (the perturbation drawn anew)")
+        if self.pushes is not None:
+            check_pushes(self.pushes)
 
 
 _EPISODE_KEYS = ("duration", "cycles", "warmup", "t0", "trials", "record_every", "all_trials", "repeats",
-                 "start_noise", "fresh_starts")
+                 "start_noise", "fresh_starts", "pushes")
 
 
 @dataclasses.dataclass
@@ -141,7 +163,7 @@ class RunConfig:
                                "workers": self.workers, "scheduler": self.scheduler, "seed": self.seed,
                                "episode": dataclasses.asdict(self.episode), "objective": self.objective,
                                "objective_options": self.objective_options}
-        for k in ("record_every", "all_trials", "repeats", "start_noise", "fresh_starts"):   # left out when unset
+        for k in ("record_every", "all_trials", "repeats", "start_noise", "fresh_starts", "pushes"):   # left out when unset
             if out["episode"][k] is None or out["episode"][k] is False:
                 del out["episode"][k]
         for k in self._OPTIONAL:

@@ -17,7 +17,7 @@ from .. import registry
 from ..analysis import metrics
 from ..sim import jobs
 from ..sim.executors import one_line
-from ..sim.jobs import Job, repeat_seed, run_job, setup_for
+from ..sim.jobs import Job, push_train, repeat_seed, run_job, setup_for
 from ..sim.setup import SetupSpec
 
 _OBJECTIVES: dict[str, Any] = {}
@@ -51,7 +51,8 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
     random numbers, so candidates are ranked on the same starts); with fresh_starts every walk is
     perturbed, with draws new for each ``generation`` (the engine's, in the episode) and the same
     within it (``jobs.repeat_seed``); every walk is one of the
-    averaged trials), objective, objective_options, bodies (a population run's number of bodies:
+    averaged trials), pushes (``jobs.push_train`` from 1 s after the warmup, seeded as the walk's
+    start noise), objective, objective_options, bodies (a population run's number of bodies:
     how many setups a worker keeps).  Returns terms, status ("ok", "fell",
     "diverged", "error"), reason, survived (fraction of the simulated time survived), wall_s, worker."""
     wall0 = time.perf_counter()
@@ -72,12 +73,16 @@ def evaluate(spec: dict, design: dict, episode: dict) -> dict:
         fresh = bool(episode.get("fresh_starts"))
         generation = int(episode.get("generation") or 0) if fresh else None
         walks = [(i, r) for i in range(n) for r in range(repeats)]
+        pushes = episode.get("pushes")
         for i, r in walks:
+            seed = repeat_seed(i, r, generation)
+            train = push_train(pushes["force_n"], pushes["duration_s"], pushes["every_s"], warmup + 1.0,
+                               duration, setup.comp.geometry.forward, seed) if pushes else ()
             record, meta = run_job(SetupSpec(**spec), Job(trial=i, t0=None if t0 is None else float(t0),
                                                          duration=duration, design=design,
                                                          record_every=int(episode.get("record_every") or 5),
                                                          start_noise=noise if (r or fresh) else 0.0,
-                                                         noise_seed=repeat_seed(i, r, generation)))
+                                                         noise_seed=seed, pushes=train))
             sim += float(meta["duration_s"])
             per.append(objective.terms(metrics.after_warmup(record, meta, warmup), meta))
             if (meta["fell"] or meta["diverged"]) and out["status"] == "ok":

@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Callable, Iterable
 
+import numpy as np
+
 from .executors import map_ordered
 from .rollout import Push, rollout
 from .setup import Setup, SetupSpec
@@ -40,6 +42,25 @@ def repeat_seed(trial: int, repeat: int, generation: int | None = None) -> int:
     each."""
     base = 0 if generation is None else FRESH_SEED_BASE * (int(generation) + 1)
     return base + 1000 * int(trial) + int(repeat)
+
+
+def push_train(force_n: float, duration_s: float, every_s: float, start_s: float, end_s: float,
+               forward, seed: int, segment: str = "pelvis") -> tuple[Push, ...]:
+    """Pushes of +-``force_n`` N along the horizontal ``forward`` for ``duration_s`` s on ``segment``:
+    one in each ``every_s`` s window from ``start_s`` while the window ends by ``end_s``, at a
+    uniform time within it and of a random sign (SCONE's perturbed gait: +-100 N, 0.2 s every 4 s),
+    the same for a given ``seed`` (a fit's common random numbers)."""
+    rng = np.random.default_rng(int(seed))
+    f = np.asarray(forward, float).copy()
+    f[2] = 0.0
+    f /= np.linalg.norm(f)
+    out, t = [], float(start_s)
+    while t + every_s <= end_s + 1e-9:
+        at = t + float(rng.uniform(0.0, every_s - duration_s))
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        out.append(Push(segment, tuple(float(x) for x in sign * force_n * f), at, float(duration_s)))
+        t += every_s
+    return tuple(out)
 
 
 def start_of(reference, human_ctrl=None) -> float:

@@ -280,7 +280,10 @@ def law(S, M, L, dS, dK, dT, dF, p, speed, phase, stim, tick_dt):
             prot = p[Q.K_ank_prot] * _pos(p[Q.ank_off] - ankle)
             sol -= prot
             gas -= prot
-        ta = _pos(p[Q.K_TA] * (p[Q.ankle_tgt] - ankle)) - (p[Q.G_TA_SOL] * sol_ta if st else 0.0) + stumble
+        # tibialis anterior: its length reflex on a swing target of its own, and cut by the stance load
+        ta_tgt = p[Q.ankle_tgt] + (p[Q.d_ankle_tgt_sw] if sw else 0.0)
+        ta_len = p[Q.K_TA] * (ta_tgt - ankle) * ((1.0 - p[Q.k_TA_load] * ld) if st else 1.0)
+        ta = _pos(ta_len) - (p[Q.G_TA_SOL] * sol_ta if st else 0.0) + stumble
         o = s * NG
         hip0, ank0 = p[Q.tone_hip], p[Q.tone_SOL]
         stim[o + HAB] = _stim(PRE_STIM + hab3 + hab6)

@@ -59,6 +59,10 @@ _TABLE = (
     ("k_ds_push", "1", 0.0, 0.0, 1.0, "share of the other leg's load by which a trailing leg's plantarflexor stance drive is cut in double support"),
     ("G_TA_SOL", "1", 0.0, 0.5, 3.0, "soleus stimulation inhibiting tibialis anterior in stance"),
     ("K_TA", "1/rad", 0.0, 1.5, 6.0, "tibialis anterior length (ankle angle) feedback"),
+    # tibialis anterior by phase (both 0: one target and gain in every phase, as before): people's TA
+    # is quiet in mid-stance and only lifts the toes in swing, where one target in both phases keeps it on
+    ("d_ankle_tgt_sw", "rad", -0.5, 0.0, 0.2, "tibialis anterior's ankle target in swing, from ankle_tgt"),
+    ("k_TA_load", "1", 0.0, 0.0, 1.0, "share of tibialis anterior's length feedback cut by the stance leg's load"),
     ("K_VAS_knee", "1/rad", 0.0, 2.0, 10.0, "vasti inhibition near knee extension"),
     ("K_BFSH_knee", "1/rad", 0.0, 2.0, 10.0, "biceps short head near knee extension"),
     # stance: trunk balance by the hip muscles, scaled by the leg's load
