@@ -66,8 +66,11 @@ def paired_by_seed(values: dict[str, list[float]]) -> dict:
 
 
 def free_of(init: str) -> list[str]:
-    """The parameters a walker's own fit searched (its provenance's ``free``), else every one."""
+    """The parameters a walker's own fit searched (its provenance's ``free``, or the ``free`` option
+    of its command in files written before provenance kept it), else every one."""
     doc = json.loads(Path(init).read_text())
+    if doc.get("provenance", {}).get("free"):
+        return list(doc["provenance"]["free"])
     cmd = doc.get("provenance", {}).get("command", "")
     marker = '{"free": '
     if marker in cmd:

@@ -585,9 +585,11 @@ def test_fit_human_with_a_free_subset_writes_the_fixed_parameters_too(tmp_path):
     out = tmp_path / "fit"
     run_cli("fit-human", "--init", init, "--human-controller-options", json.dumps({"free": ["alpha0", "c_v"]}),
             "--budget", "3", "--duration", "0.3", "--warmup", "0.1", "--workers", "1", "--quiet", "--out", out)
-    written = json.loads((out / "params.json").read_text())["parameters"]
+    doc = json.loads((out / "params.json").read_text())
+    written = doc["parameters"]
     assert set(written) == set(P.NAMES)
     assert written["alpha_land"] == 0.3 and written["K_TA"] == 2.5
+    assert doc["provenance"]["free"] == ["alpha0", "c_v"]       # what a re-fit of this file searches
 
 
 def test_fit_human_centroid_is_the_mean_of_a_full_generation(tmp_path):

@@ -64,6 +64,9 @@ def test_the_walkers_own_free_parameters_are_searched(tmp_path):
     doc["provenance"] = {"command": "codesign fit-human --budget 3"}
     f.write_text(json.dumps(doc))
     assert mod.free_of(str(f)) == list(doc["parameters"])
+    doc["provenance"] = {"command": "codesign fit-human --budget 3", "free": ["c_d"]}
+    f.write_text(json.dumps(doc))
+    assert mod.free_of(str(f)) == ["c_d"]
 
 
 @pytest.mark.slow

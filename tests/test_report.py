@@ -126,3 +126,80 @@ def test_task_episodes_simulate_the_warmup_and_cut_it(monkeypatch):
     rec, _ = eps["optimized"]
     assert [j.duration for j in seen] == [pytest.approx(0.5)] * 2 and seen[1].design == {"a": 1.0}
     assert rec["t"][0] == pytest.approx(0.2) and len(rec["x"]) == len(rec["t"]) == 4
+
+
+def _fake_run(tmp_path, rows, popsize=2, best=None):
+    d = tmp_path / "run"
+    d.mkdir()
+    (d / "run.json").write_text(json.dumps({"spec": {}, "strategy": "human", "popsize": popsize}))
+    (d / "evaluations.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    if best:
+        (d / "best.json").write_text(json.dumps(best))
+    return d
+
+
+def test_picked_design_is_best_json_else_the_best_stored_row_or_a_generations_mean(tmp_path):
+    from codesign.reports.report import load_run, picked_design
+    rows = [{"id": 0, "design": {"a": 0.0}, "total": 5.0, "status": "ok", "ask_index": None},
+            {"id": 1, "design": {"a": 1.0}, "total": 1.0, "status": "fell", "ask_index": 0},
+            {"id": 2, "design": {"a": 3.0}, "total": 2.0, "status": "ok", "ask_index": 1}]
+    run = load_run(_fake_run(tmp_path, rows))
+    assert picked_design(run)["design"] == {"a": {"value": 3.0}}          # the ok row beats a cheaper fall
+    mean = picked_design(run, "centroid")
+    assert mean["design"] == {"a": {"value": 2.0}} and mean["generation"] == 1
+    run["best"] = {"design": {"a": {"value": 7.0}}}
+    assert picked_design(run)["design"] == {"a": {"value": 7.0}}
+    run["run"]["popsize"] = None
+    with pytest.raises(Exception, match="popsize"):
+        picked_design(run, "centroid")
+
+
+def test_forces_figure_averages_each_group_and_cuff_over_the_cycles(tmp_path):
+    from codesign.reports.report import force_curves, plot_forces
+    t = np.arange(0, 3.0, 0.01)
+    rec = {"t": t, "muscle_force": np.column_stack([np.full_like(t, 100.0), np.full_like(t, 40.0),
+                                                     np.full_like(t, 9.0)]),
+           "strap_tension": (10.0 + 5.0 * np.sin(2 * np.pi * t))[:, None]}
+    meta = {"muscles": ["soleus_r", "tibant_r", "soleus_l"], "strap_groups": ["thigh_r"], "period": 1.0,
+            "record_dt": 0.01}
+    curves = force_curves([(rec, meta)])
+    assert set(curves["muscles"]) == {"soleus_r", "tibant_r"} and curves["muscles"]["soleus_r"].shape[1] == 101
+    assert set(curves["straps"]) == {"thigh_r"}
+    doubled = {"muscles": {k: 2 * v for k, v in curves["muscles"].items()}, "straps": curves["straps"]}
+    numbers = plot_forces(curves, doubled, tmp_path / "forces.png")
+    assert (tmp_path / "forces.png").stat().st_size > 10_000
+    assert numbers["muscles"]["soleus_r"]["default_mean_n"] == pytest.approx(100.0)
+    assert numbers["muscles"]["soleus_r"]["optimized_mean_n"] == pytest.approx(200.0)
+    assert numbers["straps"]["thigh_r"]["default_peak_n"] == pytest.approx(15.0, abs=0.1)
+
+
+def test_a_study_directory_is_checked_before_anything_runs_and_included(tmp_path, capsys):
+    from codesign.reports.report import study_section
+    from conftest import refused
+    run = _fake_run(tmp_path, [{"id": 0, "design": {}, "total": 1.0, "status": "ok", "terms": {}}])
+    assert "not a study directory" in refused(capsys, "report", str(run), "--study", str(tmp_path / "nothing"))
+    study = tmp_path / "hil"
+    study.mkdir()
+    (study / "summary.json").write_text(json.dumps({"x": 1}))
+    (study / "table.md").write_text("# HIL\n\n| a | b |\n| --- | --- |\n| 1 | 2 |\n")
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    plt.figure()
+    plt.savefig(study / "conditions.png")
+    plt.close()
+    out = tmp_path / "rep"
+    out.mkdir()
+    md, summary = study_section(study, out)
+    assert summary == {"x": 1} and (out / "hil_conditions.png").is_file()
+    assert "## Study: hil" in md and "## HIL" in md and "| 1 | 2 |" in md
+
+
+@pytest.mark.slow
+def test_report_on_a_fit_human_run_reports_its_centroid(tmp_path):
+    run_cli("fit-human", "--init", "start", "--budget", "9", "--popsize", "4", "--duration", "0.3",
+            "--warmup", "0.1", "--workers", "1", "--quiet", "--out", tmp_path / "fit")
+    run_cli("report", tmp_path / "fit", "--pick", "centroid", "--trials", "1", "--cycles", "0.3", "--no-render",
+            "--workers", "1", "--out", tmp_path / "rep")
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "the mean design of generation 2 (`--pick centroid`)" in md and "## Held-out trials" in md

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from .. import registry
 from ..optimize.config import FIT_HUMAN_BUDGET
+from ..optimize.generations import centroid, generation_of  # noqa: F401 - studies read them here
 from ..optimize.strategies import JOINT
 from ..errors import CodesignError
 from .options import add_execution_args, add_setup_args, json_object, spec_from
@@ -147,32 +148,6 @@ def run(args) -> int:
     return 0
 
 
-def generation_of(row: dict, popsize: int) -> int:
-    """A stored evaluation's CMA generation, numbered as the engine draws ``--fresh-starts`` for
-    it: 0 the start, then 1 + ask // popsize."""
-    ask = row.get("ask_index")
-    return 0 if ask is None else 1 + int(ask) // int(popsize)
-
-
-def centroid(stored: list[dict], popsize: int, generation: int | None = None) -> tuple[int, dict, list[dict]]:
-    """(generation, mean design, its rows): the mean of one full CMA generation's designs (default
-    the last full one). With fresh starts it is the fit's estimate of the gait; the best row is the
-    luckiest draw on one generation's starts."""
-    gens: dict[int, list[dict]] = {}
-    for r in stored:
-        if r.get("ask_index") is not None:
-            gens.setdefault(generation_of(r, popsize), []).append(r)
-    full = sorted(g for g, rows in gens.items() if len(rows) >= popsize)
-    if not full:
-        raise CodesignError(f"no full generation of {popsize} evaluations stored yet")
-    g = full[-1] if generation is None else generation
-    if g not in full:
-        raise CodesignError(f"generation {g} is not a full one (full: {full[0]}-{full[-1]})")
-    rows = gens[g]
-    keys = rows[0]["design"].keys()
-    return g, {k: sum(float(r["design"][k]) for r in rows) / len(rows) for k in keys}, rows
-
-
 def write_parameters(out: Path, cfg: dict, extra: str | None, pick: str = "best",
                      generation: int | None = None, own: bool = True) -> list[Path]:
     """The human parameters a fit found as a parameter file (params.json in the run unless not
@@ -201,8 +176,10 @@ def write_parameters(out: Path, cfg: dict, extra: str | None, pick: str = "best"
     # the parameters the fit held fixed (a controller's ``free`` subset) are written too: the file
     # must reproduce the walker without the run's options
     values = {**setup_human.parameter_values(), **{k: design[k] for k in names if k in design}}
+    free = (cfg["spec"].get("human_controller_options") or {}).get("free")   # the human parameters searched
     doc = {"parameters": values,
            "provenance": {"command": cfg.get("command", "codesign fit-human"), "run": str(out),
+                          **({"free": list(free)} if free else {}),
                           **picked, "evaluations": len(stored),
                           "human": cfg["spec"]["human"], "device": cfg["spec"]["device"],
                           "episode": cfg["episode"], "objective": cfg["objective"],

@@ -9,11 +9,18 @@ from .options import add_execution_args, json_object
 
 def add_parser(sub) -> None:
     sp = sub.add_parser("report", help="figures and report.md for a run directory")
-    sp.add_argument("run_dir", help="a `codesign run` output directory")
+    sp.add_argument("run_dir", help="a `codesign run` (or `codesign fit-human`) output directory")
     sp.add_argument("--out", default=None, help="output directory (default: RUN_DIR/report)")
     sp.add_argument("--compare", default=None, help="a `codesign compare` directory (strategies figure)")
     sp.add_argument("--tracking", default=None, help="a `codesign validate tracking` directory")
     sp.add_argument("--push", default=None, help="a `codesign validate push` directory")
+    sp.add_argument("--study", action="append", default=None, metavar="DIR",
+                    help="a study's output directory (its summary.json, table.md and figures, e.g. "
+                         "studies/reflex_adaptation.py --out DIR) to include; repeatable")
+    sp.add_argument("--pick", choices=("best", "centroid"), default="best",
+                    help="the optimized design: the best evaluation (default), or the mean design of the "
+                         "last full CMA generation (a --fresh-starts fit's estimate; its best row is the "
+                         "luckiest draw on one generation's starts)")
     sp.add_argument("--trials", type=int, default=10,
                     help="held-out trials for the alignment figure and the paired terms (default 10)")
     sp.add_argument("--cycles", type=float, default=1.0, help="gait cycles per held-out trial")
@@ -30,7 +37,7 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from ..reports.report import make_report   # loads MuJoCo and matplotlib: only when run
     numbers = make_report(args.run_dir, args.out, compare_dir=args.compare, tracking_dir=args.tracking,
-                          push_dir=args.push, trials=args.trials, cycles=args.cycles, workers=args.workers,
+                          push_dir=args.push, study_dirs=args.study or (), pick=args.pick, trials=args.trials, cycles=args.cycles, workers=args.workers,
                           render=not args.no_render, scheduler=args.scheduler,
                           reference_controller=args.reference_controller,
                           reference_controller_options=json_object(args.reference_controller_options,

@@ -6,12 +6,17 @@
   structure-only and co-optimization, from a ``codesign compare`` directory;
 * joint-axis alignment (Fig. 7): distance and angle between paired human/device axes over the gait
   cycle, default vs optimized design, mean ± sd over trials with different start phases;
+* muscle and strap forces over the gait cycle, default vs optimized, from the held-out trials;
 * held-out trials: the default and optimized designs (and, with ``reference_controller``, the
   optimized structure under another device controller, e.g. ``zero``) on ``trials`` start phases
   (all but trial 0 unseen by the optimizer), every objective term per trial and paired changes
   (:mod:`codesign.runners.heldout`);
 * tracking validation (Fig. 4) and push recovery (Fig. 5) from ``codesign validate`` directories;
-* the optimized design beside the default, with units.
+* studies' tables and figures (``study_dirs``: a study's ``summary.json``, ``table.md`` and figures,
+  e.g. the human-in-the-loop conditions of ``studies/reflex_adaptation.py``);
+* the optimized design beside the default, with units: the best evaluation, or with ``pick``
+  "centroid" the last full CMA generation's mean (a ``codesign fit-human --fresh-starts`` run's
+  estimate); a run stopped before its end (no best.json) reports its best stored evaluation.
 Every number in report.md is also written to report.json (the test recomputes one from the store).
 """
 from __future__ import annotations
@@ -33,6 +38,8 @@ from ..runfiles import design_of, read_evaluations
 from ..sim.jobs import Job, keep_setups, run_jobs, setup_for
 from ..sim.rollout import rollout
 from ..sim.setup import SetupSpec
+from ..optimize.generations import centroid
+from ..optimize.strategies import JOINT_AS
 from ..analysis import metrics
 from ..runners import heldout
 from ..runners.heldout import run_trials
@@ -118,6 +125,7 @@ def strategy_curves(compare_dir: Path) -> dict[str, list[np.ndarray]]:
             continue
         run = load_run(sub)
         strategy = run["run"].get("strategy") or sub.name.split("_")[0]
+        strategy = JOINT_AS.get(strategy, strategy)      # a joint fit: the human adapts in the search
         totals = [e["total"] for e in run["evals"]]
         out.setdefault(strategy, []).append(min_so_far(totals) / totals[0])
     if not out:
@@ -303,10 +311,107 @@ def _design_table(run, best) -> list[str]:
     return rows
 
 
+#: muscle groups the forces figure shows: the right leg's largest by the default design's mean force
+FORCE_GROUPS = 6
+
+
+def force_curves(results, groups=None) -> dict[str, dict[str, np.ndarray]]:
+    """Per % gait cycle of the right leg, over every cycle of ``results`` ((record, meta) trials):
+    {"muscles": {group: (cycles, 101) N}, "straps": {cuff: (cycles, 101) N}} (strap tensions only
+    where the episodes record straps); ``groups`` None: the muscle groups of ``metrics.muscle_groups``."""
+    out: dict[str, dict[str, list]] = {"muscles": {}, "straps": {}}
+    for record, meta in results:
+        cycles = metrics.gait_cycles(record, meta, "r")
+        if not cycles:
+            continue
+        g = groups if groups is not None else metrics.muscle_groups(meta)
+        for name, v in metrics.group_forces(record, meta, g).items():
+            if name.endswith("_r"):
+                out["muscles"].setdefault(name, []).append(metrics.normalize_to_cycle(v, cycles))
+        if np.asarray(record.get("strap_tension", np.zeros((1, 0)))).shape[1]:
+            for cuff, c in metrics.strap_force_curve(record, meta, cycles).items():
+                out["straps"].setdefault(cuff, []).append(c)
+    return {k: {n: np.concatenate(v) for n, v in d.items()} for k, d in out.items()}
+
+
+def plot_forces(default, optimized, path: Path) -> dict:
+    """Muscle forces (the right leg's ``FORCE_GROUPS`` largest groups) and strap forces (per cuff)
+    over the gait cycle, default vs optimized, mean ± sd over cycles; returns each curve's mean."""
+    plt = _plt()
+    groups = sorted(default["muscles"], key=lambda g: -float(np.mean(default["muscles"][g])))[:FORCE_GROUPS]
+    panels = [("muscles", g) for g in groups] + [("straps", c) for c in sorted(default["straps"])]
+    cols = 4
+    rows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False)
+    numbers: dict = {"muscles": {}, "straps": {}}
+    for ax, (kind, name) in zip(axes.flat, panels):
+        for k, (label, data) in enumerate((("default", default), ("optimized", optimized))):
+            a = data[kind].get(name)
+            if a is None or not len(a):
+                continue
+            x = np.linspace(0, 100, a.shape[1])
+            m, sd = a.mean(0), a.std(0)
+            ax.fill_between(x, m - sd, m + sd, color=f"C{k}", alpha=0.25, lw=0)
+            ax.plot(x, m, color=f"C{k}", label=f"{label} ({a.shape[0]} cycles)")
+            numbers[kind].setdefault(name, {})[f"{label}_mean_n"] = float(a.mean())
+            numbers[kind][name][f"{label}_peak_n"] = float(m.max())
+        ax.set_title(f"{'muscle group' if kind == 'muscles' else 'strap, cuff'} {name}", fontsize=8)
+        ax.set_xlabel("gait cycle (%)", fontsize=8)
+        ax.set_ylabel("force (N)", fontsize=8)
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(panels):]:
+        ax.set_visible(False)
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle("Muscle and strap forces over the right leg's gait cycle (mean ± sd over cycles)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return numbers
+
+
+def picked_design(run: dict, pick: str = "best") -> dict | None:
+    """The design a report calls optimized, as best.json lays it out: the run's best.json, else (a
+    run stopped before its end) its best stored evaluation, the ``ok`` ones first; or with ``pick``
+    "centroid" the mean design of the last full CMA generation (``generations.centroid``)."""
+    if pick == "centroid":
+        popsize = run["run"].get("popsize")
+        if not popsize:
+            raise CodesignError(f"{run['dir']}: the run has no fixed --popsize, so no generation to average")
+        g, design, _ = centroid(run["evals"], int(popsize))
+        return {"design": {k: {"value": v} for k, v in design.items()}, "id": None, "status": "centroid",
+                "generation": g}
+    if pick != "best":
+        raise CodesignError(f"pick must be 'best' or 'centroid', got {pick!r}")
+    if run["best"] is not None:
+        return run["best"]
+    best = min([r for r in run["evals"] if r.get("status") == "ok"] or run["evals"], key=lambda r: r["total"])
+    return {"design": {k: {"value": v} for k, v in best["design"].items()}, "id": best["id"],
+            "status": best.get("status"), "total": best["total"]}
+
+
+def study_section(study_dir, out: Path) -> tuple[list[str], dict]:
+    """A study's output (``summary.json``, ``table.md``, its figures) as a report section: its table
+    and figures, copied beside the report as ``<study>_<figure>``."""
+    d = Path(study_dir)
+    if not (d / "summary.json").is_file() or not (d / "table.md").is_file():
+        raise CodesignError(f"{d} is not a study directory (no summary.json / table.md)")
+    md = [f"## Study: {d.name}", ""]
+    for png in sorted(d.glob("*.png")):
+        name = f"{d.name}_{png.name}"
+        shutil.copy(png, out / name)
+        md += [f"![{d.name}]({name})", ""]
+    table = (d / "table.md").read_text().strip().splitlines()
+    md += [("#" + line) if line.startswith("#") else line for line in table] + [""]
+    return md, json.loads((d / "summary.json").read_text())
+
+
 def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir=None, trials=10,
                 cycles=1.0, workers=None, render=True, scheduler=None, reference_controller=None,
-                reference_controller_options=None) -> dict:
+                reference_controller_options=None, study_dirs=(), pick="best") -> dict:
     run = load_run(run_dir)
+    for d in study_dirs:          # checked before anything is simulated
+        if not (Path(d) / "summary.json").is_file() or not (Path(d) / "table.md").is_file():
+            raise CodesignError(f"{d} is not a study directory (no summary.json / table.md)")
     out = Path(out or Path(run_dir) / "report")
     out.mkdir(parents=True, exist_ok=True)
     md = [f"# codesign report: {Path(run_dir).name}", ""]
@@ -359,7 +464,7 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
             md.append(f"| {s} | {v['median_final']:.4f} | {', '.join(f'{x:.4f}' for x in v['finals'])} |")
         md.append("")
 
-    best = run["best"]
+    best = picked_design(run, pick)
     if best is not None and cfg.get("spec"):
         spec = SetupSpec(**cfg["spec"])
         best_design = {k: (v["value"] if isinstance(v, dict) else v) for k, v in best["design"].items()}
@@ -388,12 +493,25 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
                           f"{np.rad2deg(v['default']['angle_rad_mean']):.2f} | "
                           f"{np.rad2deg(v['optimized']['angle_rad_mean']):.2f} |")
             md.append("")
+        forces = {k: force_curves(episodes[k]) for k in ("default", "optimized")}
+        if forces["default"]["muscles"] and forces["optimized"]["muscles"]:
+            numbers["forces"] = plot_forces(forces["default"], forces["optimized"], out / "forces.png")
+            md += ["## Muscle and strap forces", "", "![forces](forces.png)", "",
+                   "Over the held-out trials' gait cycles (right leg), mean force over the cycle.", "",
+                   "| force | default mean (N) | optimized mean (N) |", "| --- | --- | --- |"]
+            for kind in ("muscles", "straps"):
+                for name, v in numbers["forces"][kind].items():
+                    md.append(f"| {'muscle group' if kind == 'muscles' else 'strap, cuff'} {name} | "
+                              f"{_fmt(v.get('default_mean_n'))} | {_fmt(v.get('optimized_mean_n'))} |")
+            md.append("")
         if objective is not None:
             per = {k: heldout.terms_per_trial(objective, eps) for k, eps in episodes.items()}
             pairs = [("optimized", "default")] + ([("optimized", reference_controller)] if reference_controller else [])
             numbers["heldout"] = heldout.compare_conditions(per, list(labels), pairs)
             md += heldout.section(numbers["heldout"], labels, cycles, warmup, reference_controller)
-        md += ["## Optimized design", ""] + _design_table(run, best) + [""]
+        what = (f"the mean design of generation {best['generation']} (`--pick centroid`)" if pick == "centroid"
+                else f"evaluation {best.get('id')}")
+        md += ["## Optimized design", "", f"The optimized design is {what}.", ""] + _design_table(run, best) + [""]
         task = setup_for(spec).task                 # the task's own figures (Task.report_figures)
         duration = (cfg.get("episode") or {}).get("duration") or task.default_duration()
         designs = TaskEpisodes(spec, {"default": {}, "optimized": best_design}, duration, workers, scheduler,
@@ -430,6 +548,10 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
                           f"{_fmt(r.get('aid_force_rms_during_push_n'))} | {r['falls']}/{r['trials']} |")
             md.append("")
             numbers["push"] = s["per_force"]
+    for d in study_dirs:
+        section, summary = study_section(d, out)
+        numbers.setdefault("studies", {})[Path(d).name] = summary
+        md += section
     (out / "report.md").write_text("\n".join(md))
     (out / "report.json").write_text(json.dumps(numbers, indent=1, default=float))
     return numbers
