@@ -12,8 +12,10 @@ are compared per seed (seed k of one strategy against seed k of another, as ``co
 pairs them) on the held-out cost of transport and net metabolic rate, with falls; each design's
 hip and ankle hinge distances from their joints are reported (does the search align them?).
 Runs are resumable: a finished run is reused, a cut one resumed; instances started side by side
-on the same ``--out`` share the runs (each claims one at a time).  Writes ``summary.json``,
-``table.md`` and ``strategies.png``.
+on the same ``--out`` share the runs (each claims one at a time).  ``--human-options`` fits and
+walks another body, ``--objective-options`` changes the fits' cost (e.g. ``w_interaction``: the
+straps' force priced beside the metabolic cost).  Writes ``summary.json``, ``table.md`` and
+``strategies.png``.
 
     python studies/reflex_strategies.py --init bench/results/reflex_refit_X0_g40_params.json \\
         --seeds 5 --budget 161 --out runs/reflex_strategies
@@ -33,6 +35,7 @@ import numpy as np
 from codesign import registry
 from codesign.analysis.metabolics import metabolic_rate
 from codesign.analysis.statistics import summarize_strategies
+from codesign.cli.options import json_object
 from codesign.errors import CodesignError
 from codesign.sim.jobs import setup_for
 from codesign.sim.setup import SetupSpec
@@ -84,14 +87,19 @@ def free_of(init: str) -> list[str]:
     return list(doc["parameters"])
 
 
+#: the fits' gait objective options, before --objective-options
+OBJECTIVE = {"fall_pays": "effort", "w_cycle": 0}
+
+
 def fit_command(args, joint: str, seed: int, out: Path, free: list[str]) -> list[str]:
-    return [CODESIGN, "fit-human", "--human", args.human, "--device", args.device,
+    return [CODESIGN, "fit-human", "--human", args.human, "--human-options", json.dumps(args.human_options),
+            "--device", args.device,
             "--device-controller", args.device_controller, "--joint", joint, "--device-step", str(args.device_step),
             "--init", args.init, "--human-controller-options", json.dumps({"free": free}),
             "--budget", str(args.budget), "--duration", str(args.duration), "--warmup", "0.5",
             "--step", str(args.step), "--trials", str(args.trials), "--repeats", "1", "--start-noise", "0.01",
             "--fresh-starts", "--all-trials", "--popsize", str(args.popsize), "--seed", str(seed),
-            "--objective-options", json.dumps({"fall_pays": "effort", "w_cycle": 0}), "--workers", "1",
+            "--objective-options", json.dumps({**OBJECTIVE, **args.objective_options}), "--workers", "1",
             "--quiet", "--out", str(out)]
 
 
@@ -189,8 +197,9 @@ def heldout_cached(args, run: Path, label: str) -> dict:
 
 def heldout(args, params: Path, design: dict, label: str) -> dict:
     spec = registry.apply_spec_defaults(SetupSpec(
-        human=args.human, device=args.device, device_controller=args.device_controller,
-        human_controller="reflex", human_controller_options={"params": str(params)}))
+        human=args.human, human_options=dict(args.human_options), device=args.device,
+        device_controller=args.device_controller, human_controller="reflex",
+        human_controller_options={"params": str(params)}))
     setup = setup_for(spec)
     results = walk_trials(spec, design, args.heldout_trials, args.heldout_seconds, 1.0, 0.01, 0, args.workers, label)
     per = []
@@ -269,8 +278,12 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--init", required=True, help="the walker every fit starts from (a reflex parameter file)")
     p.add_argument("--human", default="myolegs")
+    p.add_argument("--human-options", default="{}", metavar="JSON",
+                   help="the body, e.g. '{\"height_m\": 1.55, \"mass_kg\": 50}' (default: the model's own)")
     p.add_argument("--device", default="openexo")
     p.add_argument("--device-controller", default="zhang_collins")
+    p.add_argument("--objective-options", default="{}", metavar="JSON",
+                   help="gait objective options over fall_pays effort, w_cycle 0, e.g. '{\"w_interaction\": 10}'")
     p.add_argument("--strategies", default="co,control,structure")
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--budget", type=int, default=161, help="evaluations per run, the start included")
@@ -286,6 +299,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
 
     def body():
+        args.human_options = json_object(args.human_options, "--human-options")
+        args.objective_options = json_object(args.objective_options, "--objective-options")
         labels = [s.strip() for s in args.strategies.split(",") if s.strip()]
         bad = [s for s in labels if s not in STRATEGIES]
         if bad or not labels or len(set(labels)) != len(labels):
@@ -296,12 +311,14 @@ def main(argv=None) -> int:
         if not Path(args.init).is_file():
             raise CodesignError(f"--init {args.init}: no such file")
         free = free_of(args.init)
-        out = {"protocol": {k: getattr(args, k) for k in ("init", "human", "device", "device_controller", "seeds",
+        out = {"protocol": {k: getattr(args, k) for k in ("init", "human", "human_options", "device",
+                                                          "device_controller", "objective_options", "seeds",
                                                           "budget", "popsize", "step", "device_step", "duration",
                                                           "trials", "heldout_trials", "heldout_seconds")},
                "runs": {}}
         out["protocol"].update(free=len(free), fit="fit-human --joint, --fresh-starts --all-trials, gait objective "
-                               "(fall_pays effort, w_cycle 0); held-out: perturbed variant starts, seed 0")
+                               f"({json.dumps({**OBJECTIVE, **args.objective_options})}); held-out: perturbed "
+                               "variant starts, seed 0")
         done = each_run(args, labels, free)
         for label in labels:
             out["runs"][label] = []
@@ -310,8 +327,8 @@ def main(argv=None) -> int:
                 design = h.pop("design")
                 out["runs"][label].append({"seed": k, "run": str(run), "fit_cost": fit_cost(run, args.popsize),
                                            "design": design, "heldout": h})
-        spec = registry.apply_spec_defaults(SetupSpec(human=args.human, device=args.device,
-                                                      device_controller=args.device_controller))
+        spec = registry.apply_spec_defaults(SetupSpec(human=args.human, human_options=dict(args.human_options),
+                                                      device=args.device, device_controller=args.device_controller))
         s = setup_for(spec)
         al = s.device.neutral_alignment(s.comp.geometry)
         out["default_alignment_mm"] = {j: 1e3 * float(al[j][0]) for j in JOINTS}

@@ -153,6 +153,15 @@ def test_gait_objective_terms_and_total(monkeypatch):
     assert aid_help(rec, meta) == pytest.approx(0.5 * 140 * 1.25 / 700)   # no mean force; the pushes' work
     helped = Gait(speed_band=(1.1, 1.4), w_speed=10, w_limit=10, w_head=0.5, head_free=1.0, w_aid=20)
     assert helped.total({**terms, "aid_help": 0.15}) == pytest.approx(total + 20 * 0.15)
+    # the interaction: w_interaction x the mean over cuffs of each cuff's peak tension over body weight
+    from codesign_objectives.gait import strap_peak_bw
+    assert np.isnan(terms["strap_peak_bw"])                               # nothing worn
+    rec["strap_tension"] = np.column_stack([np.linspace(0, 140, T), np.full(T, 70.0), np.full(T, 35.0)])
+    meta["strap_groups"] = ["thigh_r", "thigh_r", "shank_r"]
+    assert strap_peak_bw(rec, meta) == pytest.approx((140 + 35) / 2 / 700)
+    pressed = Gait(speed_band=(1.1, 1.4), w_speed=10, w_limit=10, w_head=0.5, head_free=1.0, w_interaction=20)
+    assert pressed.total({**terms, "strap_peak_bw": 0.1}) == pytest.approx(total + 20 * 0.1)
+    assert pressed.total(terms) == pytest.approx(total)                   # no straps: no interaction
 
 
 def test_limit_torque_carries_a_torque_that_pushes_a_joint_into_its_limit():

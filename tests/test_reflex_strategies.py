@@ -18,7 +18,8 @@ def test_bad_input_is_a_one_line_error(tmp_path, capsys):
     init.write_text("{}")
     for argv, words in ((["--strategies", "co,nope"], "--strategies"), (["--strategies", "co,co"], "each once"),
                         (["--seeds", "0"], "--seeds >= 1"), (["--budget", "3"], "--budget >= --popsize"),
-                        (["--init", str(tmp_path / "none.json")], "no such file")):
+                        (["--init", str(tmp_path / "none.json")], "no such file"),
+                        (["--human-options", "[1]"], "--human-options"), (["--objective-options", "{"], "--objective-options")):
         full = ["--init", str(init), "--out", str(tmp_path / "x"), *argv]
         assert mod.main(full) == 2
         err = capsys.readouterr().err.strip().splitlines()
@@ -94,3 +95,17 @@ def test_a_tiny_comparison_runs_and_co_searches_what_the_others_split(tmp_path):
     assert (out / "co_seed0" / "evaluations.jsonl").read_text() == before
     again = json.loads((out / "summary.json").read_text())["runs"]["co"][0]
     assert again["heldout"] == s["runs"]["co"][0]["heldout"]
+
+
+def test_the_body_and_the_objective_options_reach_every_fit():
+    """--human-options (the body) and --objective-options (over fall_pays effort, w_cycle 0) are the
+    fit's, so a study on another body or with the interaction priced fits on them."""
+    import argparse
+    mod = _study()
+    args = argparse.Namespace(human="myolegs", human_options={"height_m": 1.55, "mass_kg": 50.0}, device="openexo",
+                              device_controller="zhang_collins", device_step=0.1, init="w.json", budget=161,
+                              duration=8.0, step=0.01, trials=2, popsize=16, objective_options={"w_interaction": 10})
+    cmd = mod.fit_command(args, "all", 0, mod.Path("out"), ["alpha0"])
+    assert json.loads(cmd[cmd.index("--human-options") + 1]) == {"height_m": 1.55, "mass_kg": 50.0}
+    assert json.loads(cmd[cmd.index("--objective-options") + 1]) == {"fall_pays": "effort", "w_cycle": 0,
+                                                                      "w_interaction": 10}

@@ -26,6 +26,10 @@ weight it carries and the propulsion it gives, plus its mean positive power on t
 weight x 1 m/s, the energy it puts in): under an aid that can carry and pull the body (the reflex
 controller's ``fit_rails``) the cheapest legs would otherwise let it, and an aid's RMS does not tell
 a correction from a carry (``aid_bw``, recorded: its force's and moment's RMS over body weight).
+``w_interaction`` > 0 (default 0) adds ``w_interaction`` x the interaction with a worn device
+(``strap_peak_bw``, always recorded: the mean over cuffs of each cuff's peak strap tension over
+body weight), for a designer's cost of the human's metabolic rate plus the force the device
+presses on it.
 
 A fall ends the episode with a cost above any walking total (``penalty``), lowered by the time
 walked and by ``w_distance`` per metre walked forward before it (``failure_total``; over all the
@@ -59,7 +63,8 @@ DIAGNOSTICS = {"speed": ("mean forward speed", "m/s"), "C_metabolic": ("net meta
                "aid_bw": ("a fitting aid's force and moment, RMS over body weight (x 1 m)", "1"),
                "aid_help": ("a fitting aid's mean force over body weight plus its mean positive power "
                             "over body weight x 1 m/s", "1"),
-               "distance_m": ("distance walked forward (over an evaluation's trials, in all)", "m")}
+               "distance_m": ("distance walked forward (over an evaluation's trials, in all)", "m"),
+               "strap_peak_bw": ("interaction: mean over cuffs of each cuff's peak strap tension, over body weight", "1")}
 #: the most distance a failed evaluation is credited with (m): keeps every failure above any walk
 #: (3000 - 10 x 100 = 2000, above standing still's 1210 and any walking total)
 MAX_CREDIT_M = 100.0
@@ -103,6 +108,17 @@ def aid_help(record: Mapping[str, Any], meta: Mapping[str, Any]) -> float:
     return float(np.linalg.norm(a[:, :3].mean(axis=0)) / bw + np.mean(np.maximum(power, 0.0)) / bw)
 
 
+def strap_peak_bw(record: Mapping[str, Any], meta: Mapping[str, Any]) -> float:
+    """Mean over the cuffs of each cuff's peak strap tension, over body weight (``human_centric``'s
+    ``interaction="cuff_mean"``: every cuff counts, not only the most loaded); NaN without straps."""
+    bw = float(meta.get("body_weight_n") or 0.0)
+    s = np.asarray(record.get("strap_tension", np.zeros((0, 0))), float)
+    if bw <= 0 or s.ndim != 2 or not s.shape[1] or not len(s):
+        return float("nan")
+    per = metrics.peak_strap_force(record, meta)["per_cuff"]
+    return float(np.mean([c["peak_n"] for c in per.values()])) / bw
+
+
 def sagittal_rms(record: Mapping[str, Any], meta: Mapping[str, Any]) -> float:
     """RMS (rad) over time and the sagittal hip / knee / ankle joints of the angle minus the reference."""
     if "ref_q" not in record or "human_q" not in record or not len(record["t"]):
@@ -124,13 +140,15 @@ class Gait(Objective):
 
     def __init__(self, speed_band=(1.1, 1.4), w_speed: float = 10.0, w_limit: float = 10.0,
                  w_head: float = 0.5, head_free: float = 1.0, min_speed: float = 0.3, w_distance: float = 10.0,
-                 w_track: float = 0.0, w_cycle: float = 0.0, w_aid: float = 0.0, fall_pays: str = "posture", cap_credit: bool = True,
+                 w_track: float = 0.0, w_cycle: float = 0.0, w_aid: float = 0.0, w_interaction: float = 0.0,
+                 fall_pays: str = "posture", cap_credit: bool = True,
                  metabolic_model: str = "umberger2010", warmup: float = 0.0):
         try:
             lo, hi = (float(v) for v in speed_band)
             self.w = {k: float(v) for k, v in (("speed", w_speed), ("limit", w_limit), ("head", w_head),
                                                ("distance", w_distance), ("track", w_track),
-                                                               ("cycle", w_cycle), ("aid", w_aid))}
+                                                               ("cycle", w_cycle), ("aid", w_aid),
+                                                               ("interaction", w_interaction))}
             self.head_free, self.min_speed, self.warmup = float(head_free), float(min_speed), float(warmup)
         except (TypeError, ValueError):
             raise CodesignError("gait objective: speed_band is two numbers; the weights, head_free, "
@@ -164,7 +182,8 @@ class Gait(Objective):
                 "speed_violation": viol, "limit_torque": lim, "head_acc": head_acceleration_rms(record),
                 "speed": speed, "C_metabolic": net, "distance_m": distance, "track_rms": sagittal_rms(record, meta),
                 "cycle_rms": gait_analysis.cycle_rms(record, meta) if self.w["cycle"] else float("nan"),
-                "aid_bw": aid_rms_bw(record, meta), "aid_help": aid_help(record, meta)}
+                "aid_bw": aid_rms_bw(record, meta), "aid_help": aid_help(record, meta),
+                "strap_peak_bw": strap_peak_bw(record, meta)}
 
     def total(self, terms, baseline=None) -> float:
         t = {k: float(terms.get(k, float("nan"))) for k in TERMS}
@@ -172,7 +191,15 @@ class Gait(Objective):
             return float("nan")
         return float(t["CoT"] + self.w["speed"] * (t["speed_violation"] / 0.1) ** 2 + self._track(terms)
                      + self.w["limit"] * t["limit_torque"]
-                     + self.w["head"] * max(0.0, t["head_acc"] - self.head_free))
+                     + self.w["head"] * max(0.0, t["head_acc"] - self.head_free) + self._interaction(terms))
+
+    def _interaction(self, terms) -> float:
+        """``w_interaction`` x the straps' peak tension over body weight (0 without straps: nothing
+        worn presses on the body)."""
+        if not self.w["interaction"]:
+            return 0.0
+        v = term_value(terms.get("strap_peak_bw"))
+        return self.w["interaction"] * v if math.isfinite(v) else 0.0
 
     def penalty(self, fraction_survived: float) -> float:
         # base 3000: above any walk's total (standing still costs 10 x 11^2 = 1210 in the speed term
