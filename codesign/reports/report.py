@@ -335,11 +335,12 @@ def force_curves(results, groups=None) -> dict[str, dict[str, np.ndarray]]:
 
 
 def plot_forces(default, optimized, path: Path) -> dict:
-    """Muscle forces (the right leg's ``FORCE_GROUPS`` largest groups) and strap forces (per cuff)
-    over the gait cycle, default vs optimized, mean ± sd over cycles; returns each curve's mean."""
+    """Muscle forces (the right leg's ``FORCE_GROUPS`` largest groups) and strap forces (the right
+    leg's cuffs and the belt) over the gait cycle, default vs optimized, mean ± sd over cycles; returns each curve's mean."""
     plt = _plt()
     groups = sorted(default["muscles"], key=lambda g: -float(np.mean(default["muscles"][g])))[:FORCE_GROUPS]
-    panels = [("muscles", g) for g in groups] + [("straps", c) for c in sorted(default["straps"])]
+    cuffs = [c for c in sorted(default["straps"]) if not c.endswith("_l")]     # the right leg's, and the belt
+    panels = [("muscles", g) for g in groups] + [("straps", c) for c in cuffs]
     cols = 4
     rows = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False)
@@ -364,7 +365,7 @@ def plot_forces(default, optimized, path: Path) -> dict:
     axes.flat[0].legend(fontsize=7)
     fig.suptitle("Muscle and strap forces over the right leg's gait cycle (mean ± sd over cycles)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=90)
     plt.close(fig)
     return numbers
 
