@@ -121,3 +121,35 @@ def read_jsonl(path: Path) -> list[dict]:
 def read_evaluations(run_dir: Path) -> list[dict]:
     """Every complete evaluation of a run directory (see :func:`read_jsonl`)."""
     return read_jsonl(Path(run_dir) / EVAL_FILE)
+
+
+# -- CMA generations of a stored run ------------------------------------------------------------
+#: what each joint strategy (the human's parameters searched with the device's) stands for among the
+#: device strategies: the same split of the device's dimensions, with the human adapting in the search
+JOINT_AS = {"joint": "co", "joint_control": "control", "joint_structure": "structure"}
+
+
+def generation_of(row: dict, popsize: int) -> int:
+    """A stored evaluation's CMA generation, numbered as the engine draws ``--fresh-starts`` for
+    it: 0 the start, then 1 + ask // popsize."""
+    ask = row.get("ask_index")
+    return 0 if ask is None else 1 + int(ask) // int(popsize)
+
+
+def centroid(stored: list[dict], popsize: int, generation: int | None = None) -> tuple[int, dict, list[dict]]:
+    """(generation, mean design, its rows): the mean of one full CMA generation's designs (default
+    the last full one). With fresh starts it is the fit's estimate of the gait; the best row is the
+    luckiest draw on one generation's starts."""
+    gens: dict[int, list[dict]] = {}
+    for r in stored:
+        if r.get("ask_index") is not None:
+            gens.setdefault(generation_of(r, popsize), []).append(r)
+    full = sorted(g for g, rows in gens.items() if len(rows) >= popsize)
+    if not full:
+        raise CodesignError(f"no full generation of {popsize} evaluations stored yet")
+    g = full[-1] if generation is None else generation
+    if g not in full:
+        raise CodesignError(f"generation {g} is not a full one (full: {full[0]}-{full[-1]})")
+    rows = gens[g]
+    keys = rows[0]["design"].keys()
+    return g, {k: sum(float(r["design"][k]) for r in rows) / len(rows) for k in keys}, rows

@@ -451,3 +451,10 @@ def test_fit_human_push_flags_are_checked(capsys, tmp_path):
     assert "--pushes only" in refused(capsys, "fit-human", "--push-every", "3", "--out", str(tmp_path / "b"))
     assert "--push-every" in refused(capsys, "fit-human", "--pushes", "100", "--push-every", "0.1",
                                      "--out", str(tmp_path / "c"))
+
+
+def test_every_joint_strategy_stands_for_a_device_strategy():
+    """The report labels a joint fit by the device strategy it splits the design as (runfiles.JOINT_AS)."""
+    from codesign.optimize.strategies import JOINT, STRATEGIES
+    from codesign.runfiles import JOINT_AS
+    assert set(JOINT_AS) == set(JOINT) and set(JOINT_AS.values()) <= set(STRATEGIES)

@@ -164,13 +164,13 @@ def test_forces_figure_averages_each_group_and_cuff_over_the_cycles(tmp_path):
             "record_dt": 0.01}
     curves = force_curves([(rec, meta)])
     assert set(curves["muscles"]) == {"soleus_r", "tibant_r"} and curves["muscles"]["soleus_r"].shape[1] == 101
-    assert set(curves["straps"]) == {"thigh_r"}
-    doubled = {"muscles": {k: 2 * v for k, v in curves["muscles"].items()}, "straps": curves["straps"]}
+    assert set(curves["cuffs"]) == {"thigh_r"}
+    doubled = {"muscles": {k: 2 * v for k, v in curves["muscles"].items()}, "cuffs": curves["cuffs"]}
     numbers = plot_forces(curves, doubled, tmp_path / "forces.png")
     assert (tmp_path / "forces.png").stat().st_size > 10_000
     assert numbers["muscles"]["soleus_r"]["default_mean_n"] == pytest.approx(100.0)
     assert numbers["muscles"]["soleus_r"]["optimized_mean_n"] == pytest.approx(200.0)
-    assert numbers["straps"]["thigh_r"]["default_peak_n"] == pytest.approx(15.0, abs=0.1)
+    assert numbers["cuffs"]["thigh_r"]["default_peak_n"] == pytest.approx(15.0, abs=0.1)
 
 
 def test_a_study_directory_is_checked_before_anything_runs_and_included(tmp_path, capsys):

@@ -11,5 +11,3 @@ controller or only its structure (human-in-the-loop tuning of a profile is joint
 STRATEGIES = ("co", "control", "structure", "staged", "human", "joint", "joint_control", "joint_structure")
 #: the strategies that search the human's own parameters with the device's
 JOINT = ("joint", "joint_control", "joint_structure")
-#: what each joint strategy is, among the device strategies, with the human adapting in the search
-JOINT_AS = {"joint": "co", "joint_control": "control", "joint_structure": "structure"}

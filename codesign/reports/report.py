@@ -34,12 +34,10 @@ import numpy as np
 from .. import registry
 from ..errors import CodesignError
 from ..interfaces import Controller
-from ..runfiles import design_of, read_evaluations
+from ..runfiles import JOINT_AS, centroid, design_of, read_evaluations
 from ..sim.jobs import Job, keep_setups, run_jobs, setup_for
 from ..sim.rollout import rollout
 from ..sim.setup import SetupSpec
-from ..optimize.generations import centroid
-from ..optimize.strategies import JOINT_AS
 from ..analysis import metrics
 from ..runners import heldout
 from ..runners.heldout import run_trials
@@ -317,9 +315,9 @@ FORCE_GROUPS = 6
 
 def force_curves(results, groups=None) -> dict[str, dict[str, np.ndarray]]:
     """Per % gait cycle of the right leg, over every cycle of ``results`` ((record, meta) trials):
-    {"muscles": {group: (cycles, 101) N}, "straps": {cuff: (cycles, 101) N}} (strap tensions only
+    {"muscles": {group: (cycles, 101) N}, "cuffs": {cuff: (cycles, 101) N}} (strap tensions only
     where the episodes record straps); ``groups`` None: the muscle groups of ``metrics.muscle_groups``."""
-    out: dict[str, dict[str, list]] = {"muscles": {}, "straps": {}}
+    out: dict[str, dict[str, list]] = {"muscles": {}, "cuffs": {}}
     for record, meta in results:
         cycles = metrics.gait_cycles(record, meta, "r")
         if not cycles:
@@ -330,7 +328,7 @@ def force_curves(results, groups=None) -> dict[str, dict[str, np.ndarray]]:
                 out["muscles"].setdefault(name, []).append(metrics.normalize_to_cycle(v, cycles))
         if np.asarray(record.get("strap_tension", np.zeros((1, 0)))).shape[1]:
             for cuff, c in metrics.strap_force_curve(record, meta, cycles).items():
-                out["straps"].setdefault(cuff, []).append(c)
+                out["cuffs"].setdefault(cuff, []).append(c)
     return {k: {n: np.concatenate(v) for n, v in d.items()} for k, d in out.items()}
 
 
@@ -339,12 +337,12 @@ def plot_forces(default, optimized, path: Path) -> dict:
     leg's cuffs and the belt) over the gait cycle, default vs optimized, mean ± sd over cycles; returns each curve's mean."""
     plt = _plt()
     groups = sorted(default["muscles"], key=lambda g: -float(np.mean(default["muscles"][g])))[:FORCE_GROUPS]
-    cuffs = [c for c in sorted(default["straps"]) if not c.endswith("_l")]     # the right leg's, and the belt
-    panels = [("muscles", g) for g in groups] + [("straps", c) for c in cuffs]
+    cuffs = [c for c in sorted(default["cuffs"]) if not c.endswith("_l")]     # the right leg's, and the belt
+    panels = [("muscles", g) for g in groups] + [("cuffs", c) for c in cuffs]
     cols = 4
     rows = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False)
-    numbers: dict = {"muscles": {}, "straps": {}}
+    numbers: dict = {"muscles": {}, "cuffs": {}}
     for ax, (kind, name) in zip(axes.flat, panels):
         for k, (label, data) in enumerate((("default", default), ("optimized", optimized))):
             a = data[kind].get(name)
@@ -500,7 +498,7 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
             md += ["## Muscle and strap forces", "", "![forces](forces.png)", "",
                    "Over the held-out trials' gait cycles (right leg), mean force over the cycle.", "",
                    "| force | default mean (N) | optimized mean (N) |", "| --- | --- | --- |"]
-            for kind in ("muscles", "straps"):
+            for kind in ("muscles", "cuffs"):
                 for name, v in numbers["forces"][kind].items():
                     md.append(f"| {'muscle group' if kind == 'muscles' else 'strap, cuff'} {name} | "
                               f"{_fmt(v.get('default_mean_n'))} | {_fmt(v.get('optimized_mean_n'))} |")
