@@ -458,3 +458,25 @@ def test_every_joint_strategy_stands_for_a_device_strategy():
     from codesign.optimize.strategies import JOINT, STRATEGIES
     from codesign.runfiles import JOINT_AS
     assert set(JOINT_AS) == set(JOINT) and set(JOINT_AS.values()) <= set(STRATEGIES)
+
+
+def test_compare_runs_summarizes_existing_runs_and_labels_joint_fits(tmp_path, capsys):
+    """``compare --runs DIR`` runs nothing: it reads DIR's <strategy>_seed<k> runs (a study's joint
+    fits count as the strategy they split the design as), over the evaluations every run has."""
+    d = tmp_path / "study"
+    for strategy, name, totals in (("joint", "co", [(2.0, 1.5, 1.0), (2.0, 1.9, 1.2)]),
+                                   ("joint_control", "control", [(2.0, 1.8, 1.8, 1.0), (2.0, 2.0, 1.6)])):
+        for k, tot in enumerate(totals):
+            run = d / f"{name}_seed{k}"
+            run.mkdir(parents=True)
+            (run / "run.json").write_text(json.dumps({"spec": {}, "strategy": strategy}))
+            (run / "evaluations.jsonl").write_text("".join(json.dumps({"id": i, "total": t, "status": "ok"}) + "\n"
+                                                           for i, t in enumerate(tot)))
+    out = tmp_path / "cmp"
+    assert cli.main(["compare", "--runs", str(d), "--out", str(out)]) == 0
+    res = json.loads((out / "compare.json").read_text())
+    assert res["budget"] == 3 and set(res["strategies"]) == {"co", "control"}
+    assert res["strategies"]["co"]["curves"]["seed0"] == pytest.approx([1.0, 0.75, 0.5])
+    assert res["strategies"]["control"]["final"] == pytest.approx([0.9, 0.8])
+    assert (out / "compare.png").stat().st_size > 10_000
+    assert "no <strategy>_seed<k>" in refused(capsys, "compare", "--runs", str(tmp_path / "cmp"), "--out", str(out))

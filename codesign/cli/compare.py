@@ -25,8 +25,29 @@ def add_parser(sub) -> None:
     sp.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
     sp.add_argument("--strategies", default=None,
                     help=f"comma-separated, of {','.join(STRATEGIES)} (default: {','.join(DEFAULT_STRATEGIES)})")
+    sp.add_argument("--runs", default=None, metavar="DIR",
+                    help="compare the runs already in DIR (its <strategy>_seed<k> run directories, from "
+                         "`codesign compare` or a study such as studies/reflex_strategies.py, whose joint fits "
+                         "count as the strategy they split the design as) over the evaluations every run has; "
+                         "nothing is run")
     sp.add_argument("--out", required=True, help="output directory")
     sp.set_defaults(func=run)
+
+
+def existing_runs(d: Path) -> dict[str, list[Path]]:
+    """strategy -> its run directories in ``d`` by seed: ``<name>_seed<k>`` holding a run, labelled by
+    the run's own strategy (a joint fit by the device strategy it stands for, runfiles.JOINT_AS)."""
+    from ..runfiles import JOINT_AS
+    found: dict[str, dict[int, Path]] = {}
+    for sub in sorted(Path(d).glob("*_seed*")):
+        stem, _, k = sub.name.rpartition("_seed")
+        if not k.isdigit() or not (sub / "run.json").is_file() or not (sub / "evaluations.jsonl").is_file():
+            continue
+        strategy = json.loads((sub / "run.json").read_text()).get("strategy") or stem
+        found.setdefault(JOINT_AS.get(strategy, strategy), {})[int(k)] = sub
+    if not found:
+        raise CodesignError(f"--runs {d}: no <strategy>_seed<k> run directories in it")
+    return {s: [runs[k] for k in sorted(runs)] for s, runs in found.items()}
 
 
 def _stage_boundary(run_dir: Path) -> int | None:
@@ -37,9 +58,9 @@ def _stage_boundary(run_dir: Path) -> int | None:
 
 
 def run(args) -> int:
-    from ..analysis.statistics import CI_METHOD, format_table, plot_comparison, summarize_strategies
-    from ..optimize.engine import check_config, cost_curve, run_optimization   # only when run
-    from ..optimize.store import read_evaluations, write_json_atomic
+    from ..optimize.engine import check_config, run_optimization   # only when run
+    if args.runs:
+        return summarize(existing_runs(Path(args.runs)), Path(args.out), None)
     if args.seeds <= 0:
         raise CodesignError("--seeds must be > 0")
     strategies = args.strategies.split(",") if args.strategies else list(DEFAULT_STRATEGIES)
@@ -52,11 +73,8 @@ def run(args) -> int:
     for c in cfgs.values():
         check_config(c)
     out = Path(args.out)
-    seeds = [args.seed + k for k in range(args.seeds)]
-    result = {"budget": args.budget, "seeds": seeds, "strategies": {}}
-    curves_of, finals_of, boundaries = {}, {}, {}
+    runs: dict[str, list[Path]] = {}
     for s in strategies:
-        curves, finals = {}, []
         for k in range(args.seeds):
             d = out / f"{s}_seed{k}"
             done = d / "summary.json"
@@ -66,13 +84,34 @@ def run(args) -> int:
                 run_optimization(d, resume=True, show_progress=not args.quiet, overrides={"budget": args.budget})
             else:
                 run_optimization(d, cfgs[(s, k)], show_progress=not args.quiet)
-            curve = cost_curve(read_evaluations(d))[:args.budget]   # equal total evaluations for all
+            runs.setdefault(s, []).append(d)
+    return summarize(runs, out, args.budget, [args.seed + k for k in range(args.seeds)])
+
+
+def summarize(runs: dict[str, list[Path]], out: Path, budget: int | None, seeds=None) -> int:
+    """compare.json, compare.png and the table of ``runs`` (strategy -> run directories by seed) over
+    their first ``budget`` evaluations (None: as many as every run has)."""
+    from ..analysis.statistics import CI_METHOD, format_table, plot_comparison, summarize_strategies
+    from ..optimize.engine import cost_curve
+    from ..optimize.store import read_evaluations, write_json_atomic
+    rows = {d: read_evaluations(d) for ds in runs.values() for d in ds}
+    if budget is None:
+        budget = min(len(r) for r in rows.values())
+    if budget < 1:
+        raise CodesignError("a run to compare holds no evaluation yet")
+    seeds = seeds if seeds is not None else list(range(max(len(ds) for ds in runs.values())))
+    result = {"budget": budget, "seeds": seeds, "strategies": {}}
+    curves_of, finals_of, boundaries = {}, {}, {}
+    for s, dirs in runs.items():
+        curves, finals = {}, []
+        for k, d in enumerate(dirs):
+            curve = cost_curve(rows[d])[:budget]       # equal total evaluations for all
             curves[f"seed{k}"] = curve
             finals.append(curve[-1])
             if s == "staged" and _stage_boundary(d) is not None:
                 boundaries[s] = _stage_boundary(d)
         curves_of[s], finals_of[s] = list(curves.values()), finals
-        result["strategies"][s] = {"curves": curves, "final": finals}
+        result["strategies"][s] = {"curves": curves, "final": finals, "runs": [str(d) for d in dirs]}
     stats = summarize_strategies(finals_of, reference=REFERENCE)
     for s, v in stats["strategies"].items():
         result["strategies"][s].update(median_final_cost=v["median"], ci=v["ci"], ci_level=v["ci_level"],
