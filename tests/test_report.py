@@ -58,6 +58,7 @@ def test_alignment_reported_for_both_designs(dirs):
         for design in ("default", "optimized"):
             v = numbers["alignment"][jt][design]
             assert np.isfinite(v["distance_m_mean"]) and 0 <= v["angle_rad_mean"] < 0.6
+            assert 0 <= v["distance_m_sd"] < 0.05 and 0 <= v["angle_rad_sd"] < 0.6
 
 
 @pytest.mark.slow
@@ -198,8 +199,22 @@ def test_a_study_directory_is_checked_before_anything_runs_and_included(tmp_path
 @pytest.mark.slow
 def test_report_on_a_fit_human_run_reports_its_centroid(tmp_path):
     run_cli("fit-human", "--init", "start", "--budget", "9", "--popsize", "4", "--duration", "0.3",
-            "--warmup", "0.1", "--workers", "1", "--quiet", "--out", tmp_path / "fit")
+            "--warmup", "0.1", "--start-noise", "0.01", "--fresh-starts", "--workers", "1", "--quiet",
+            "--out", tmp_path / "fit")
     run_cli("report", tmp_path / "fit", "--pick", "centroid", "--trials", "1", "--cycles", "0.3", "--no-render",
             "--workers", "1", "--out", tmp_path / "rep")
     md = (tmp_path / "rep" / "report.md").read_text()
     assert "the mean design of generation 2 (`--pick centroid`)" in md and "## Held-out trials" in md
+    assert "from the walker's own initial state" in md       # walked from perturbed starts, as graded
+
+
+def test_heldout_section_says_how_the_trials_started():
+    from codesign.runners import heldout
+    per = {"default": [{"x": 1.0, "fell": False}, {"x": 2.0, "fell": True}],
+           "optimized": [{"x": 0.5, "fell": False}, {"x": 1.5, "fell": False}]}
+    result = heldout.compare_conditions(per, ["x"], [("optimized", "default")])
+    assert result["conditions"]["default"]["falls"] == 1
+    phases = "\n".join(heldout.section(result, {}, 8, 0.5, None))
+    own = "\n".join(heldout.section(result, {}, 8, 0.5, None, start_noise=0.01))
+    assert "from phase i/2" in phases and "own initial state" not in phases
+    assert "own initial state" in own and "SD 0.01" in own and "phase i/" not in own

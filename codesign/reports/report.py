@@ -196,6 +196,8 @@ def plot_alignment(default, optimized, path: Path) -> dict:
                 ax.fill_between(x, m - s, m + s, color=f"C{k}", alpha=0.25, lw=0)
                 ax.plot(x, m, color=f"C{k}", label=f"{name} (mean ± sd, {a.shape[0]} trials)")
                 numbers[jt].setdefault(name, {})[f"{key}_mean"] = float(np.nanmean(data[jt][key]))
+                # the spread between trials: sd of each trial's mean over the cycle
+                numbers[jt][name][f"{key}_sd"] = float(np.nanstd(np.nanmean(data[jt][key], 1)))
             ax.set_title(f"{jt}: {label}", fontsize=9)
             ax.set_ylabel(f"{label} ({unit})")
             ax.set_xlabel("gait cycle (%)")
@@ -467,18 +469,25 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
     if best is not None and cfg.get("spec"):
         spec = SetupSpec(**cfg["spec"])
         best_design = {k: (v["value"] if isinstance(v, dict) else v) for k, v in best["design"].items()}
-        warmup = float((cfg.get("episode") or {}).get("warmup") or 0.0)     # as the run measured
+        episode = cfg.get("episode") or {}
+        warmup = float(episode.get("warmup") or 0.0)     # as the run measured
+        # a run graded on perturbed starts of its own initial state (a walker that walks by itself,
+        # e.g. a `fit-human` run) is walked from such starts: starting it mid-stride in a
+        # reference's pose would be gait initiation from a state it never met
+        noise = float(episode.get("start_noise") or 0.0)
+        starts = {"same_start": noise > 0, "start_noise": noise}
         has_axes = bool(setup_for(spec).comp.ctx.pairs)   # a device joint meant to sit on a human joint
         if reference_controller:       # built first: a bad name fails before anything is simulated
             keep_setups(2)             # and kept beside the run's own, so neither is built twice
             ref_spec, ref_design = heldout.reference_condition(spec, best_design, reference_controller,
                                                                reference_controller_options)
-        episodes = {"default": run_trials(spec, {}, trials, cycles, workers, scheduler, warmup, "report: default"),
+        episodes = {"default": run_trials(spec, {}, trials, cycles, workers, scheduler, warmup, "report: default",
+                                          **starts),
                     "optimized": run_trials(spec, best_design, trials, cycles, workers, scheduler, warmup,
-                                            "report: optimized")}
+                                            "report: optimized", **starts)}
         if reference_controller:
             episodes[reference_controller] = run_trials(ref_spec, ref_design, trials, cycles, workers,
-                                                        scheduler, warmup, f"report: {reference_controller}")
+                                                        scheduler, warmup, f"report: {reference_controller}", **starts)
         default = alignment_over_cycle(episodes["default"]) if has_axes else {}
         optimized = alignment_over_cycle(episodes["optimized"]) if has_axes else {}
         if default:
@@ -487,10 +496,12 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
                    "| joint | default distance (mm) | optimized distance (mm) | default angle (deg) | optimized angle (deg) |",
                    "| --- | --- | --- | --- | --- |"]
             for jt, v in numbers["alignment"].items():
-                md.append(f"| {jt} | {1e3 * v['default']['distance_m_mean']:.2f} | "
-                          f"{1e3 * v['optimized']['distance_m_mean']:.2f} | "
-                          f"{np.rad2deg(v['default']['angle_rad_mean']):.2f} | "
-                          f"{np.rad2deg(v['optimized']['angle_rad_mean']):.2f} |")
+                cells = [f"{scale * v[name][key + '_mean']:.2f} ± {scale * v[name][key + '_sd']:.2f}"
+                         for key, scale in (("distance_m", 1e3), ("angle_rad", np.rad2deg(1)))
+                         for name in ("default", "optimized")]
+                md.append(f"| {jt} | " + " | ".join(cells) + " |")
+            n = next(iter(default.values()))["distance_m"].shape[0]
+            md.append(f"\nMean over the gait cycle ± sd of the {n} trials' means.")
             md.append("")
         forces = {k: force_curves(episodes[k]) for k in ("default", "optimized")}
         if forces["default"]["muscles"] and forces["optimized"]["muscles"]:
@@ -507,7 +518,8 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
             per = {k: heldout.terms_per_trial(objective, eps) for k, eps in episodes.items()}
             pairs = [("optimized", "default")] + ([("optimized", reference_controller)] if reference_controller else [])
             numbers["heldout"] = heldout.compare_conditions(per, list(labels), pairs)
-            md += heldout.section(numbers["heldout"], labels, cycles, warmup, reference_controller)
+            md += heldout.section(numbers["heldout"], labels, cycles, warmup, reference_controller,
+                                  start_noise=noise)
         what = (f"the mean design of generation {best['generation']} (`--pick centroid`)" if pick == "centroid"
                 else f"evaluation {best.get('id')}")
         md += ["## Optimized design", "", f"The optimized design is {what}.", ""] + _design_table(run, best) + [""]

@@ -78,14 +78,19 @@ def compare_conditions(per_condition: dict[str, list[dict]], terms, pairs) -> di
     return out
 
 
-def section(result: dict, labels: dict, cycles: float, warmup: float, reference: str | None) -> list[str]:
-    """report.md lines of :func:`compare_conditions`'s result."""
+def section(result: dict, labels: dict, cycles: float, warmup: float, reference: str | None,
+            start_noise: float = 0.0) -> list[str]:
+    """report.md lines of :func:`compare_conditions`'s result (``start_noise`` > 0: the trials
+    started from the walker's own initial state with that noise, as the run was graded)."""
     conds = result["conditions"]
     n = next(iter(conds.values()))["trials"]
+    starts = (f"{n} trials from the walker's own initial state, each with its own draw of start-speed "
+              f"noise (SD {start_noise:g}), as the run's starts were made but not the run's draws"
+              if start_noise > 0 else
+              f"{n} trials, trial i from phase i/{n} of the cycle on reference variant i (trial 0, from phase 0, "
+              "is the run's own trial when it evaluated one trial from t0 = 0; the others it never saw)")
     md = ["## Held-out trials", "",
-          f"{n} trials, trial i from phase i/{n} of the cycle on reference variant i (trial 0, from phase 0, "
-          "is the run's own trial when it evaluated one trial from t0 = 0; the others it never saw), "
-          f"{cycles:g} gait cycles each after the run's {warmup:.3g} s warmup; terms as the run's "
+          f"{starts}, {cycles:g} gait cycles each after the run's {warmup:.3g} s warmup; terms as the run's "
           "objective measures them, mean ± sd over the trials that walked"
           + (f"; `{reference}`: the optimized structure with that device controller" if reference else "")
           + ".", "",
