@@ -262,14 +262,12 @@ def plot(out: dict, path: Path) -> None:
 
 def fit_cost(run: Path, popsize: int) -> float:
     """The last full generation's median cost over the candidates that walked every trial through."""
-    from codesign.cli.fit_human import generation_of
-    rows = [json.loads(line) for line in (run / "evaluations.jsonl").open()]
-    gens: dict[int, list] = {}
-    for r in rows:
-        if r.get("ask_index") is not None:
-            gens.setdefault(generation_of(r, popsize), []).append(r)
-    full = [g for g, v in gens.items() if len(v) >= popsize]
-    last = gens[max(full)] if full else rows
+    from codesign.runfiles import centroid, read_evaluations
+    rows = read_evaluations(run)
+    try:
+        _, _, last = centroid(rows, popsize)
+    except CodesignError:            # no full generation yet: every row
+        last = rows
     walked = [r["total"] for r in last if r.get("survived", 0) >= 0.999]
     return float(np.median(walked)) if walked else float("nan")
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from .. import registry
 from ..optimize.config import FIT_HUMAN_BUDGET
-from ..runfiles import centroid, generation_of  # noqa: F401 - studies read them here
+from ..runfiles import centroid, generation_of
 from ..optimize.strategies import JOINT
 from ..errors import CodesignError
 from .options import add_execution_args, add_setup_args, json_object, spec_from

@@ -373,7 +373,7 @@ def plot_forces(default, optimized, path: Path) -> dict:
 def picked_design(run: dict, pick: str = "best") -> dict | None:
     """The design a report calls optimized, as best.json lays it out: the run's best.json, else (a
     run stopped before its end) its best stored evaluation, the ``ok`` ones first; or with ``pick``
-    "centroid" the mean design of the last full CMA generation (``generations.centroid``)."""
+    "centroid" the mean design of the last full CMA generation (``runfiles.centroid``)."""
     if pick == "centroid":
         popsize = run["run"].get("popsize")
         if not popsize:
@@ -390,12 +390,18 @@ def picked_design(run: dict, pick: str = "best") -> dict | None:
             "status": best.get("status"), "total": best["total"]}
 
 
-def study_section(study_dir, out: Path) -> tuple[list[str], dict]:
-    """A study's output (``summary.json``, ``table.md``, its figures) as a report section: its table
-    and figures, copied beside the report as ``<study>_<figure>``."""
-    d = Path(study_dir)
+def study_dir(d) -> Path:
+    """``d`` as a study's output directory, or a one-line error if it holds no summary.json / table.md."""
+    d = Path(d)
     if not (d / "summary.json").is_file() or not (d / "table.md").is_file():
         raise CodesignError(f"{d} is not a study directory (no summary.json / table.md)")
+    return d
+
+
+def study_section(study, out: Path) -> tuple[list[str], dict]:
+    """A study's output (``summary.json``, ``table.md``, its figures) as a report section: its table
+    and figures, copied beside the report as ``<study>_<figure>``."""
+    d = study_dir(study)
     md = [f"## Study: {d.name}", ""]
     for png in sorted(d.glob("*.png")):
         name = f"{d.name}_{png.name}"
@@ -411,8 +417,7 @@ def make_report(run_dir, out=None, compare_dir=None, tracking_dir=None, push_dir
                 reference_controller_options=None, study_dirs=(), pick="best") -> dict:
     run = load_run(run_dir)
     for d in study_dirs:          # checked before anything is simulated
-        if not (Path(d) / "summary.json").is_file() or not (Path(d) / "table.md").is_file():
-            raise CodesignError(f"{d} is not a study directory (no summary.json / table.md)")
+        study_dir(d)
     out = Path(out or Path(run_dir) / "report")
     out.mkdir(parents=True, exist_ok=True)
     md = [f"# codesign report: {Path(run_dir).name}", ""]
