@@ -38,6 +38,9 @@ def test_bad_population_files(tmp_path, capsys):
     assert "foot_contact" in bad([{"human": "myolegs", "human_options": {"foot_contact": "box"}}])
     assert "entry 1" in bad([{"human": "myolegs", "human_options": {"no_such": 1}}])
     assert "human_options must be an object" in bad([{"human": "myolegs", "human_options": [1]}])
+    assert "task_options must be an object" in bad([{"human": "myolegs", "task_options": 3}])
+    assert "entry 2: walk task: ground must be an object" in bad(
+        [{"human": "myolegs"}, {"human": "myolegs", "task_options": {"ground": {"tilt": 3}}}])
     assert "same body twice" in bad([{"human": "myolegs"}, {"human": "myolegs", "human_options": {}}])
     assert "--population-combine must be one of mean, worst" in bad(BODIES, "--population-combine", "median")
     assert "drop --human-options" in bad(BODIES, "--human-options", "{}")
@@ -177,3 +180,25 @@ def test_setup_cache_keeps_the_most_recent(monkeypatch):
     finally:
         jobs.keep_setups(1)
     assert list(jobs._SETUPS.values()) == [y]
+
+
+def test_fit_human_grades_each_body_on_its_own_ground(tmp_path):
+    """``fit-human --humans``: a body's ``task_options`` are its own ground (the run's task options
+    otherwise), every candidate walks every entry, and run.json keeps the population."""
+    humans = tmp_path / "humans.json"
+    humans.write_text(json.dumps([{"human": "myolegs", "label": "flat"},
+                                  {"human": "myolegs", "task_options": {"ground": {"at_m": 0.0, "step_m": -0.05}},
+                                   "label": "step down"}]))
+    assert pop.body_specs({"task_options": {"trials": 2}}, {"humans": pop.check_humans(json.loads(humans.read_text()))}
+                          )[1]["task_options"] == {"trials": 2, "ground": {"at_m": 0.0, "step_m": -0.05}}
+    out = tmp_path / "fit"
+    assert cli.main(["fit-human", "--device", "none", "--humans", str(humans), "--budget", "2", "--duration", "0.4",
+                     "--warmup", "0", "--popsize", "4", "--workers", "1", "--quiet", "--out", str(out)]) == 0
+    rows = read_evaluations(out)
+    assert len(rows) == 2 and all([b["label"] for b in r["bodies"]] == ["flat", "step down"] for r in rows)
+    flat, down = rows[0]["bodies"]
+    assert "task_options" in down and "task_options" not in flat
+    # the same design and start on two grounds: the 5 cm drop under the start changes the walk
+    assert flat["terms"]["speed"] != down["terms"]["speed"]
+    cfg = json.loads((out / "run.json").read_text())
+    assert cfg["population"]["humans"][1]["task_options"] == {"ground": {"at_m": 0.0, "step_m": -0.05}}

@@ -17,7 +17,7 @@ from ..runfiles import centroid, generation_of
 from ..optimize.strategies import JOINT
 from ..errors import CodesignError
 from .options import add_execution_args, add_setup_args, json_object, spec_from
-from .run import resume
+from .run import add_population_args, population_from, resume
 
 
 def add_parser(sub) -> None:
@@ -49,6 +49,7 @@ def add_parser(sub) -> None:
                          "robustness fitted in, not hoped for")
     sp.add_argument("--push-every", type=float, default=None, metavar="S", help="seconds per push (default 4)")
     sp.add_argument("--push-duration", type=float, default=None, metavar="S", help="seconds each push lasts (default 0.2)")
+    add_population_args(sp)
     sp.add_argument("--budget", type=int, default=None, help=f"evaluations, the start included (default {FIT_HUMAN_BUDGET})")
     sp.add_argument("--step", type=float, default=0.05,
                     help="CMA's initial step per parameter, as a fraction of its range (default 0.05)")
@@ -91,7 +92,13 @@ def joint_strategy(joint: str | None) -> str:
 
 
 def config(args) -> dict:
-    spec = spec_from(args)
+    spec = spec_from(args, defaults=False)      # defaults below, once the population has named the body
+    population = population_from(args)
+    if population:
+        # the run's spec names the first body (reports, the parameter file's provenance)
+        first = population["humans"][0]
+        spec.human, spec.human_options = first["human"], dict(first["human_options"])
+    registry.apply_spec_defaults(spec)
     if args.init is not None:
         spec.human_controller_options["params"] = args.init
     if args.speed is not None:
@@ -118,6 +125,7 @@ def config(args) -> dict:
             **({"popsize": args.popsize} if args.popsize is not None else {}),
             **({"device_step0": args.device_step} if args.device_step is not None else {}),
             **({"cma_diagonal": True} if args.diagonal else {}),
+            **({"population": population} if population else {}),
             "episode": {"duration": args.duration, "warmup": args.warmup, "t0": 0.0, "trials": args.trials,
                         "record_every": args.record_every, **({"all_trials": True} if args.all_trials else {}),
                         **({"repeats": args.repeats} if args.repeats is not None else {}),

@@ -28,12 +28,17 @@ def add_episode_args(p) -> None:
     p.add_argument("--weights", default=None, help="objective weights, comma-separated (the objective's own, see its README)")
     p.add_argument("--objective-options", default=None, metavar="JSON",
                    help="options of the objective as a JSON object, e.g. '{\"metabolic_weight\": 1}'")
+    add_population_args(p)
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def add_population_args(p) -> None:
     p.add_argument("--humans", default=None, metavar="FILE",
-                   help="population co-design: a JSON list of bodies, each {\"human\": NAME, \"human_options\": "
-                        "{...}[, \"label\": TEXT]}; every design is evaluated on each (replaces --human)")
+                   help="population: a JSON list of bodies, each {\"human\": NAME, \"human_options\": "
+                        "{...}[, \"task_options\": {...}][, \"label\": TEXT]} (task_options: that body's ground, "
+                        "e.g. {\"ground\": {\"slope_deg\": 3}}); every design is evaluated on each (replaces --human)")
     p.add_argument("--population-combine", default=None, metavar="HOW",
                    help="with --humans: how the bodies' normalized costs combine, mean or worst (default: mean)")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
 def _task_objective(task: str) -> str:
@@ -57,7 +62,7 @@ def config(args, strategy: str, seed: int) -> dict:
         except ValueError:
             raise CodesignError(f"--weights must be comma-separated numbers, got '{args.weights}'") from None
     objective = args.objective or _task_objective(spec.task)
-    population = _population(args)
+    population = population_from(args)
     if population:
         first = population["humans"][0]          # the run's spec names the first body (reports, tools)
         spec.human, spec.human_options = first["human"], dict(first["human_options"])
@@ -75,7 +80,8 @@ def config(args, strategy: str, seed: int) -> dict:
     return cfg
 
 
-def _population(args) -> dict | None:
+def population_from(args) -> dict | None:
+    """The population of ``--humans FILE`` [``--population-combine HOW``] (None without it), checked."""
     from ..optimize.population import check_humans, combiner, read_humans
     combine = getattr(args, "population_combine", None)
     if not getattr(args, "humans", None):

@@ -45,7 +45,7 @@ def check_config(cfg) -> RunConfig:
     """The configuration typed and checked (:class:`RunConfig`), then what needs the plugins: the
     population's bodies and the Pareto terms against the objective."""
     rc = cfg if isinstance(cfg, RunConfig) else RunConfig.from_dict(cfg)
-    pop.check_population(rc.population)
+    pop.check_population(rc.population, rc.spec)
     if rc.pareto is not None:
         name = rc.objective or registry.default("objective")
         mo.resolve(rc.pareto, get_objective(name, rc.objective_options), name)

@@ -2,8 +2,10 @@
 each of several bodies, and the bodies' costs are combined into the one the optimizer sees.
 
 A body is a human plugin and its options, as :class:`codesign.sim.spec.SetupSpec` names them
-(``{"human": "myolegs", "human_options": {...}}``, optionally a ``label``); the rest of the setup
-(device, interface, task, controllers) is the run's.  Each body's cost is normalized by that body's
+(``{"human": "myolegs", "human_options": {...}}``, optionally a ``label``), and optionally
+``task_options`` that update the run's for that body alone (the ground it walks on: ``{"ground":
+{"slope_deg": 3}}``), so that a fit can grade one design on several bodies and grounds at once; the
+rest of the setup (device, interface, task, controllers) is the run's.  Each body's cost is normalized by that body's
 own default-design evaluation (the run's first), then the costs are combined: ``mean`` (default) or
 ``worst`` (the largest).  A design that fails on any body costs the worst failed body's penalty, so
 it ranks below every design that works on all of them, whatever the combination."""
@@ -20,7 +22,7 @@ from ..errors import CodesignError
 from ..sim.executors import one_line
 
 COMBINE = ("mean", "worst")
-ENTRY_KEYS = ("human", "human_options", "label")
+ENTRY_KEYS = ("human", "human_options", "task_options", "label")
 
 
 def combiner(how: str):
@@ -49,8 +51,11 @@ def read_humans(path) -> list[dict]:
 
 
 def _label(entry: dict) -> str:
-    opts = entry.get("human_options") or {}
-    return entry["human"] + (json.dumps(opts, sort_keys=True, separators=(",", ":")) if opts else "")
+    out = entry["human"]
+    for key in ("human_options", "task_options"):
+        opts = entry.get(key) or {}
+        out += json.dumps(opts, sort_keys=True, separators=(",", ":")) if opts else ""
+    return out
 
 
 def check_humans(humans) -> list[dict]:
@@ -72,6 +77,9 @@ def check_humans(humans) -> list[dict]:
             raise CodesignError(f"--humans entry {i}: 'human' must name a human plugin, got {name!r}")
         if not isinstance(opts, dict):
             raise CodesignError(f"--humans entry {i}: human_options must be an object, got {type(opts).__name__}")
+        task_opts = e.get("task_options") or {}
+        if not isinstance(task_opts, dict):
+            raise CodesignError(f"--humans entry {i}: task_options must be an object, got {type(task_opts).__name__}")
         label = e.get("label")
         if label is not None and (not isinstance(label, str) or not label):
             raise CodesignError(f"--humans entry {i}: label must be a non-empty string, got {label!r}")
@@ -81,7 +89,8 @@ def check_humans(humans) -> list[dict]:
             raise CodesignError(f"--humans entry {i}: {exc}") from None
         except Exception as exc:  # noqa: BLE001 - e.g. TypeError for an option the plugin does not take
             raise CodesignError(f"--humans entry {i}: bad human_options for '{name}': {one_line(exc)}") from None
-        out.append({"human": name, "human_options": dict(opts), "label": label or _label(e)})
+        out.append({"human": name, "human_options": dict(opts), **({"task_options": dict(task_opts)} if task_opts else {}),
+                    "label": label or _label(e)})
     labels = [e["label"] for e in out]
     twice = sorted({x for x in labels if labels.count(x) > 1})
     if twice:
@@ -89,20 +98,35 @@ def check_humans(humans) -> list[dict]:
     return out
 
 
-def check_population(pop) -> None:
+def check_population(pop, spec: dict | None = None) -> None:
+    """The population's shape and bodies, and with the run's ``spec`` each body's task options
+    against the run's task (its plugin checks them: a bad ground fails here, not in every evaluation)."""
     if pop is None:
         return
     if not isinstance(pop, dict) or "humans" not in pop:
         raise CodesignError(f"population must be an object with humans and combine, got {pop!r}")
-    check_humans(pop["humans"])
+    humans = check_humans(pop["humans"])
     combiner(pop.get("combine", "mean"))
+    if spec is None:
+        return
+    for i, (e, s) in enumerate(zip(humans, body_specs(spec, {"humans": humans})), 1):
+        if "task_options" not in e:
+            continue
+        try:
+            registry.create("tasks", s.get("task") or registry.default("task"), **(s.get("task_options") or {}))
+        except CodesignError as exc:
+            raise CodesignError(f"--humans entry {i}: {exc}") from None
+        except Exception as exc:  # noqa: BLE001 - e.g. TypeError for an option the task does not take
+            raise CodesignError(f"--humans entry {i}: bad task_options: {one_line(exc)}") from None
 
 
 def body_specs(spec: dict, pop: dict | None) -> list[dict]:
-    """The run's spec once per body (human and human_options replaced); the spec alone without one."""
+    """The run's spec once per body (human and human_options replaced, task_options updated by the
+    body's); the spec alone without one."""
     if not pop:
         return [spec]
-    return [{**spec, "human": e["human"], "human_options": dict(e.get("human_options") or {})}
+    return [{**spec, "human": e["human"], "human_options": dict(e.get("human_options") or {}),
+             "task_options": {**(spec.get("task_options") or {}), **(e.get("task_options") or {})}}
             for e in pop["humans"]]
 
 
@@ -135,7 +159,8 @@ def total(objective, results: list[dict], baselines: list[dict], combine, body_t
 
 def body_rows(pop: dict, results: list[dict], per_body_totals: list[float]) -> list[dict]:
     """The per-body record of one stored evaluation."""
-    return [{"label": e["label"], "human": e["human"], "human_options": e["human_options"], "terms": r["terms"],
+    return [{"label": e["label"], "human": e["human"], "human_options": e["human_options"],
+             **({"task_options": e["task_options"]} if e.get("task_options") else {}), "terms": r["terms"],
              "total": t, "status": r["status"], "reason": r["reason"], "survived": r.get("survived"),
              "wall_s": r.get("wall_s"), "worker": r.get("worker")}
             for e, r, t in zip(pop["humans"], results, per_body_totals)]
