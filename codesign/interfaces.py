@@ -126,6 +126,12 @@ class Human(abc.ABC):
         root_body = model.jnt_bodyid[model.joint(self.root_joint).id]
         return float(model.body_subtreemass[root_body] * -model.opt.gravity[2])
 
+    def muscle_masses(self, model) -> Mapping[str, float]:
+        """Muscle (actuator name) -> its mass in kg where the human knows it from anatomy, on the
+        compiled ``model`` (a scaled body's own).  The metabolic model's heat terms scale with these
+        masses; a muscle not named gets the model's formula (``metabolics.muscle_parameters``)."""
+        return {}
+
     def info(self) -> dict[str, Any]:
         return {"name": self.name}
 

@@ -47,6 +47,27 @@ def test_parameters_and_mass_formula():
     assert mb.slow_twitch_ratio("soleus_r", {"soleus": 0.9}) == 0.9
 
 
+def test_a_humans_anatomical_masses_come_first_and_can_be_turned_off():
+    """``muscle_mass_kg`` in the meta (the human's anatomy) replaces the formula where it is finite;
+    ``human_masses=False`` is the formula again; an explicit ``muscle_mass`` overrides both."""
+    _, meta = one_muscle(0, 0, 1, 0)
+    given = dict(meta, muscle_mass_kg=[0.4])
+    p = mb.muscle_parameters(given)
+    assert p["mass"][0] == 0.4 and p["mass_from_human"][0]
+    p = mb.muscle_parameters(given, human_masses=False)
+    assert p["mass"][0] == pytest.approx(MASS) and not p["mass_from_human"][0]
+    assert mb.muscle_parameters(dict(meta, muscle_mass_kg=[float("nan")]))["mass"][0] == pytest.approx(MASS)
+    p = mb.muscle_parameters(given, muscle_mass={"soleus_r": 0.3})
+    assert p["mass"][0] == 0.3 and not p["mass_from_human"][0]
+    # the heat terms scale with the mass: at rest-free activation the muscle's rate halves with it
+    rec, _ = one_muscle(0.5, 0.5, 1, 0)
+    full = mb.metabolic_rate(rec, dict(meta, muscle_mass_kg=[0.8]))["mean_w"]["activation_maintenance"]
+    half = mb.metabolic_rate(rec, dict(meta, muscle_mass_kg=[0.4]))["mean_w"]["activation_maintenance"]
+    assert half == pytest.approx(full / 2)
+    assert mb.metabolic_rate(rec, dict(meta, muscle_mass_kg=[0.4]), human_masses=False)["muscle_mass_kg"][0] \
+        == pytest.approx(MASS)
+
+
 def test_mujoco_curves_match_mujoco():
     import mujoco
     prm = np.array(GAIN, float)
@@ -207,5 +228,6 @@ def test_walking_episode_rate_finite_and_positive():
         assert w["net"] > 0 and w["total"] > w["basal"] == pytest.approx(1.2)
         assert w["net"] == pytest.approx(sum(w[c] for c in mb.COMPONENTS))
         assert len(r["per_muscle_mean_w"]) == 80 and min(r["per_muscle_mean_w"].values()) >= 0
+        assert r["muscle_mass_from_human"].all()        # myolegs' 80 leg muscles: Rajagopal's anatomy
     c = mb.metabolic_cost(rec, meta, warmup=0.2)
     assert np.isfinite(c) and c > 0

@@ -139,11 +139,14 @@ def mujoco_fp(L, lmax, fpmax):
 
 def muscle_parameters(meta: Mapping[str, Any], specific_tension: float = SPECIFIC_TENSION,
                       density: float = DENSITY, slow_twitch: Mapping[str, float] | None = None,
-                      muscle_mass: Mapping[str, float] | None = None) -> dict[str, np.ndarray]:
+                      muscle_mass: Mapping[str, float] | None = None,
+                      human_masses: bool = True) -> dict[str, np.ndarray]:
     """Per-muscle parameters from the recorded MuJoCo muscle parameters (arrays of length M).
 
-    ``mass = F0 / specific_tension * density * L0`` (OpenSim ``setMuscleMass``) unless
-    ``muscle_mass`` gives a muscle's mass (kg) by name."""
+    A muscle's mass is, first found: ``muscle_mass`` (kg by name); with ``human_masses`` the human's
+    anatomical mass recorded in the meta (``muscle_mass_kg``, from ``Human.muscle_masses``); else
+    ``F0 / specific_tension * density * L0`` (OpenSim ``setMuscleMass``).  ``mass_from_human``
+    marks the muscles whose mass is the human's."""
     for k in ("muscles", "muscle_gainprm", "muscle_lengthrange", "muscle_acc0"):
         if k not in meta:
             raise CodesignError(f"metabolics: episode meta lacks {k!r} (record the episode with the "
@@ -162,14 +165,20 @@ def muscle_parameters(meta: Mapping[str, Any], specific_tension: float = SPECIFI
         raise CodesignError(f"metabolics: muscle(s) with no length range (L0 <= 0): {bad[:5]}")
     F0 = np.where(g[:, 2] > 0, g[:, 2], g[:, 3] / np.maximum(1e-15, acc0))
     mass = F0 / specific_tension * density * L0
+    from_human = np.zeros(len(names), bool)
+    if human_masses and meta.get("muscle_mass_kg") is not None:
+        given = np.asarray(meta["muscle_mass_kg"], float).reshape(len(names))
+        from_human = np.isfinite(given) & (given > 0)
+        mass = np.where(from_human, given, mass)
     if muscle_mass:
         for i, n in enumerate(names):
             if n in muscle_mass:
                 mass[i] = float(muscle_mass[n])
+                from_human[i] = False
     st = np.array([slow_twitch_ratio(n, slow_twitch) for n in names])
     if np.any((st < 0) | (st > 1)):
         raise CodesignError("metabolics: slow-twitch ratios must lie in [0, 1]")
-    return {"names": names, "L0": L0, "LT": lr[:, 0] - r0 * L0, "F0": F0, "mass": mass,
+    return {"names": names, "L0": L0, "LT": lr[:, 0] - r0 * L0, "F0": F0, "mass": mass, "mass_from_human": from_human,
             "slow_twitch": st, "lmin": g[:, 4], "lmax": g[:, 5], "vmax": g[:, 6],
             "fpmax": g[:, 7], "fvmax": g[:, 8]}
 
@@ -305,7 +314,7 @@ MODELS: dict[str, tuple[Callable, dict]] = {
     "bhargava2004": (_bhargava, {}),
 }
 
-_COMMON = {"specific_tension", "density", "slow_twitch", "muscle_mass", "basal_coefficient",
+_COMMON = {"specific_tension", "density", "slow_twitch", "muscle_mass", "human_masses", "basal_coefficient",
            "basal_exponent", "body_mass", "warmup"}
 _MODEL_OPTS = {
     "umberger2010": {"include_negative_work", "aerobic_factor", "recruitment",
@@ -358,7 +367,8 @@ def metabolic_rate(record: Mapping[str, Any], meta: Mapping[str, Any], model: st
 
     ``params``: ``specific_tension`` (Pa, 0.25e6), ``density`` (kg/m^3, 1059.7), ``slow_twitch``
     (name/stem/regex -> slow-twitch fraction, over :data:`SLOW_TWITCH_TABLE`), ``muscle_mass``
-    (name -> kg), ``basal_coefficient`` (1.2 W/kg) and ``basal_exponent`` (1.0), ``body_mass`` (kg,
+    (name -> kg), ``human_masses`` (True: the human's anatomical masses where the meta has them;
+    False: the formula for every muscle, the default before 2026-12-25), ``basal_coefficient`` (1.2 W/kg) and ``basal_exponent`` (1.0), ``body_mass`` (kg,
     default from meta), ``warmup`` (s ignored at the start for the means, 0) and the model's options
     (Umberger: ``aerobic_factor`` 1.5, ``recruitment`` True, ``forbid_negative_total_power`` True,
     ``min_heat_rate`` "active", ``vmax`` None = the muscle's own, ``include_negative_work``;
@@ -376,7 +386,7 @@ def metabolic_rate(record: Mapping[str, Any], meta: Mapping[str, Any], model: st
     opts.update({k: v for k, v in params.items() if k in _MODEL_OPTS[model]})
     p = muscle_parameters(meta, params.get("specific_tension", SPECIFIC_TENSION),
                           params.get("density", DENSITY), params.get("slow_twitch"),
-                          params.get("muscle_mass"))
+                          params.get("muscle_mass"), bool(params.get("human_masses", True)))
     s = muscle_states(record, p)
     per = fn(s, p, **opts)
     T = s["act"].shape[0]
@@ -402,7 +412,7 @@ def metabolic_rate(record: Mapping[str, Any], meta: Mapping[str, Any], model: st
     speed = forward_speed(record, meta, mask)
     net = mean_w["net"] / mb
     return {"model": model, "t": t, "body_mass_kg": mb, "muscles": p["names"],
-            "muscle_mass_kg": p["mass"], "slow_twitch": p["slow_twitch"],
+            "muscle_mass_kg": p["mass"], "muscle_mass_from_human": p["mass_from_human"], "slow_twitch": p["slow_twitch"],
             "rate_w": rate, "rate_w_per_kg": {k: v / mb for k, v in rate.items()},
             "mean_w": mean_w, "mean_w_per_kg": {k: v / mb for k, v in mean_w.items()},
             "per_muscle_mean_w": {n: float(x) for n, x in

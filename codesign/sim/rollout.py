@@ -13,7 +13,7 @@ import dataclasses
 import json
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Mapping
 
 import mujoco
 import numpy as np
@@ -44,15 +44,21 @@ class Push:
 
 
 
-def muscle_meta(m: mujoco.MjModel, muscles) -> dict:
+def muscle_meta(m: mujoco.MjModel, muscles, masses: Mapping[str, float] | None = None) -> dict:
     """The episode meta's muscle entries for actuator ids ``muscles``: names and MuJoCo's muscle
     parameters (gainprm: range0, range1, force, scale, lmin, lmax, vmax, fpmax, fvmax; the
-    muscle-tendon unit's lengthrange; acc0), what ``codesign.analysis.metabolics`` reads."""
+    muscle-tendon unit's lengthrange; acc0), what ``codesign.analysis.metabolics`` reads; with the
+    human's anatomical ``masses`` (``Human.muscle_masses``) also ``muscle_mass_kg`` (NaN where it
+    names none)."""
     muscles = np.asarray(muscles, int)
-    return {"muscles": [m.actuator(a).name for a in muscles],
-            "muscle_gainprm": m.actuator_gainprm[muscles, :9].tolist(),
-            "muscle_lengthrange": m.actuator_lengthrange[muscles].tolist(),
-            "muscle_acc0": m.actuator_acc0[muscles].tolist()}
+    names = [m.actuator(a).name for a in muscles]
+    out = {"muscles": names,
+           "muscle_gainprm": m.actuator_gainprm[muscles, :9].tolist(),
+           "muscle_lengthrange": m.actuator_lengthrange[muscles].tolist(),
+           "muscle_acc0": m.actuator_acc0[muscles].tolist()}
+    if masses:
+        out["muscle_mass_kg"] = [float(masses.get(n, float("nan"))) for n in names]
+    return out
 
 
 class Recorder:
@@ -247,7 +253,7 @@ class Recorder:
     def meta(self) -> dict:
         comp, m = self.comp, self.comp.model
         return {"human_joints": self.joints, "pairs": [p.canonical for p in self.pairs],
-                **muscle_meta(m, self.muscles),
+                **muscle_meta(m, self.muscles, comp.human.muscle_masses(m)),
                 "strap_groups": comp.interface.groups() if comp.interface else [],
                 "load_joints": [n for n, *_ in self.loads],
                 "upper_load_joints": [n for n, *_ in self.upper_loads],

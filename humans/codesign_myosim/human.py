@@ -23,6 +23,16 @@ from codesign.interfaces import Human, Pose
 
 from . import scale
 
+@functools.lru_cache(maxsize=1)
+def rajagopal_muscles() -> tuple[dict, float]:
+    """(muscle stem -> {max_isometric_force_n, optimal_fiber_length_m}, specific tension Pa) of
+    Rajagopal et al. 2016's model file (data/rajagopal2016_muscles.json, its provenance there)."""
+    import json
+    from pathlib import Path
+    d = json.loads((Path(__file__).parent / "data" / "rajagopal2016_muscles.json").read_text())
+    return d["muscles"], float(d["specific_tension_pa"])
+
+
 # OpenSim axes (x forward, y up, z right) expressed in the MuJoCo world (model faces -y).
 C = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 
@@ -228,6 +238,29 @@ class MyoSimHuman(Human):
     @functools.cached_property
     def _compiled(self):
         return self.build_spec().compile()
+
+    def muscle_masses(self, model) -> Mapping[str, float]:
+        """The leg muscles' masses from their anatomy: Rajagopal et al. (2016) computed each leg
+        muscle's peak force from its MRI volume at a specific tension of 0.6 MPa, and myo_sim's legs
+        are that model's 80 muscles, so ``F0 x L_opt / 0.6 MPa x 1059.7 kg/m^3`` with Rajagopal's
+        optimal fibre length L_opt (scaled with the body) is the muscle's mass (14.4 kg for myolegs'
+        legs).  MuJoCo's own L0 (its length range over the muscle's ``range``) is up to 2.4 times
+        L_opt (vasti, rectus femoris, semimembranosus, gluteus maximus), and at OpenSim's default
+        0.25 MPa the legs weighed 44.7 kg (docs/metabolics.md).  Other muscles (the full body's trunk
+        and arms): none, the energy model's formula."""
+        from codesign.api import metabolics      # the energy model's density, 1059.7 kg/m^3 (OpenSim's)
+        table, tension = rajagopal_muscles()
+        length = self.factors.length if self.factors is not None else 1.0
+        out = {}
+        for i in range(model.nu):
+            name = model.actuator(i).name
+            row = table.get(name[:-2]) if name[-2:] in ("_r", "_l") else None
+            if row is None or model.actuator_gaintype[i] != mujoco.mjtGain.mjGAIN_MUSCLE:
+                continue
+            f0 = float(model.actuator_gainprm[i, 2])
+            if f0 > 0:
+                out[name] = f0 * row["optimal_fiber_length_m"] * length / tension * metabolics.DENSITY
+        return out
 
     @property
     def joint_map(self) -> Mapping[str, str]:
