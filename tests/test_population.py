@@ -182,6 +182,17 @@ def test_setup_cache_keeps_the_most_recent(monkeypatch):
     assert list(jobs._SETUPS.values()) == [y]
 
 
+def test_fit_human_refuses_a_bad_population(tmp_path, capsys):
+    out = str(tmp_path / "fit")
+    assert "no such file" in refused(capsys, "fit-human", "--humans", str(tmp_path / "none.json"), "--out", out)
+    f = tmp_path / "humans.json"
+    f.write_text(json.dumps(BODIES))
+    assert "drop --human-options" in refused(capsys, "fit-human", "--humans", str(f), "--human-options", "{}",
+                                             "--out", out)
+    assert "needs --humans" in refused(capsys, "fit-human", "--population-combine", "worst", "--out", out)
+    assert not Path(out).exists()
+
+
 def test_fit_human_grades_each_body_on_its_own_ground(tmp_path):
     """``fit-human --humans``: a body's ``task_options`` are its own ground (the run's task options
     otherwise), every candidate walks every entry, and run.json keeps the population."""
