@@ -54,3 +54,12 @@ def test_the_episode_meta_carries_the_masses_and_other_humans_keep_the_formula()
     assert len(meta["muscle_mass_kg"]) == len(ids)
     assert meta["muscle_mass_kg"][ids.index(m.actuator("soleus_r").id)] == pytest.approx(h.muscle_masses(m)["soleus_r"])
     assert "muscle_mass_kg" not in muscle_meta(m, ids, {})
+
+
+def test_the_full_body_weighs_its_legs_by_anatomy_and_nothing_else():
+    h = registry.create("humans", "myofullbody")
+    m = h.build_spec().compile()
+    masses = h.muscle_masses(m)
+    legs, _ = _human()
+    assert set(masses) == set(legs.muscle_masses(legs.build_spec().compile()))   # the same 80 leg muscles
+    assert m.nu > 400                                                           # its trunk and arms: the formula
