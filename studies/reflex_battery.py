@@ -53,6 +53,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
 
     def body():
+        import codesign
         from codesign import cli
         from codesign.errors import CodesignError
         if not Path(a.params).is_file():
@@ -63,8 +64,7 @@ def main(argv=None) -> int:
         only = None if a.only is None else {s.strip() for s in a.only.split(",") if s.strip()}
         opts = f"{BASE} --human-controller-options {shlex.quote(json.dumps({'params': a.params}))}"
         workers = [] if a.workers is None else ["--workers", str(a.workers)]
-        result = {"params": a.params, "measured": f"{datetime.date.today()}, codesign "
-                  f"{__import__('codesign').__version__}",
+        result = {"params": a.params, "measured": f"{datetime.date.today()}, codesign {codesign.__version__}",
                   "command": "codesign validate tracking|push " + BASE + " --human-controller-options "
                              "'{\"params\": FILE}' ...; per entry", "validations": {}, "push": None}
         for name, check in CHECKS:

@@ -93,11 +93,7 @@ def joint_strategy(joint: str | None) -> str:
 
 def config(args) -> dict:
     spec = spec_from(args, defaults=False)      # defaults below, once the population has named the body
-    population = population_from(args)
-    if population:
-        # the run's spec names the first body (reports, the parameter file's provenance)
-        first = population["humans"][0]
-        spec.human, spec.human_options = first["human"], dict(first["human_options"])
+    population = population_from(args, spec)
     registry.apply_spec_defaults(spec)
     if args.init is not None:
         spec.human_controller_options["params"] = args.init

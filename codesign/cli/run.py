@@ -62,10 +62,7 @@ def config(args, strategy: str, seed: int) -> dict:
         except ValueError:
             raise CodesignError(f"--weights must be comma-separated numbers, got '{args.weights}'") from None
     objective = args.objective or _task_objective(spec.task)
-    population = population_from(args)
-    if population:
-        first = population["humans"][0]          # the run's spec names the first body (reports, tools)
-        spec.human, spec.human_options = first["human"], dict(first["human_options"])
+    population = population_from(args, spec)
     registry.apply_spec_defaults(spec)
     cfg = {"spec": dataclasses.asdict(spec), "strategy": strategy, "budget": args.budget,
            "workers": args.workers, "scheduler": args.scheduler, "seed": seed,
@@ -80,8 +77,10 @@ def config(args, strategy: str, seed: int) -> dict:
     return cfg
 
 
-def population_from(args) -> dict | None:
-    """The population of ``--humans FILE`` [``--population-combine HOW``] (None without it), checked."""
+def population_from(args, spec) -> dict | None:
+    """The population of ``--humans FILE`` [``--population-combine HOW``] (None without it), checked;
+    with one, ``spec`` (before its defaults are applied) names its first body, as the run's spec does
+    for reports and tools."""
     from ..optimize.population import check_humans, combiner, read_humans
     combine = getattr(args, "population_combine", None)
     if not getattr(args, "humans", None):
@@ -91,7 +90,10 @@ def population_from(args) -> dict | None:
     if args.human_options:
         raise CodesignError("--humans gives each body's options; drop --human-options")
     combiner(combine or "mean")
-    return {"humans": check_humans(read_humans(args.humans)), "combine": combine or "mean"}
+    population = {"humans": check_humans(read_humans(args.humans)), "combine": combine or "mean"}
+    first = population["humans"][0]
+    spec.human, spec.human_options = first["human"], dict(first["human_options"])
+    return population
 
 
 def _pareto(args) -> dict | None:

@@ -23,6 +23,7 @@ from codesign.interfaces import Human, Pose
 
 from . import scale
 
+
 @functools.lru_cache(maxsize=1)
 def rajagopal_muscles() -> tuple[dict, float]:
     """(muscle stem -> {max_isometric_force_n, optimal_fiber_length_m}, specific tension Pa) of
