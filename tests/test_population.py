@@ -182,6 +182,26 @@ def test_setup_cache_keeps_the_most_recent(monkeypatch):
     assert list(jobs._SETUPS.values()) == [y]
 
 
+def test_setup_cache_sees_a_rewritten_parameter_file(monkeypatch, tmp_path):
+    """A spec naming a file whose content changed is built anew (a study that rewrites a parameter
+    file between walks walks the new one); an unchanged file keeps the cached Setup."""
+    import os
+    from codesign.sim import jobs
+    from codesign.sim.spec import SetupSpec
+    built = []
+    monkeypatch.setattr(jobs, "Setup", lambda spec: built.append(spec) or object())
+    monkeypatch.setattr(jobs, "_SETUPS", {})
+    f = tmp_path / "p.json"
+    f.write_text('{"parameters": {"a": 1}}')
+    spec = SetupSpec(human="a", human_controller_options={"params": str(f)})
+    first = jobs.setup_for(spec)
+    assert jobs.setup_for(spec) is first and len(built) == 1
+    f.write_text('{"parameters": {"a": 22}}')
+    st = os.stat(f)
+    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))   # a later write, whatever the clock
+    assert jobs.setup_for(spec) is not first and len(built) == 2
+
+
 def test_fit_human_refuses_a_bad_population(tmp_path, capsys):
     out = str(tmp_path / "fit")
     assert "no such file" in refused(capsys, "fit-human", "--humans", str(tmp_path / "none.json"), "--out", out)

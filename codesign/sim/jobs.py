@@ -3,7 +3,8 @@ per-process cache of built setups that makes a worker compile its model once for
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable, Iterable
+import os
+from typing import Any, Callable, Iterable
 
 import numpy as np
 
@@ -80,9 +81,23 @@ def keep_setups(n: int) -> None:
         _SETUPS.pop(next(iter(_SETUPS)))
 
 
+def _file_stamps(value: Any) -> list:
+    """(path, mtime, size) of every string in ``value`` (nested options) that names a file: a spec
+    whose parameter file was rewritten is a new spec, not the cached one."""
+    if isinstance(value, dict):
+        return [x for v in value.values() for x in _file_stamps(v)]
+    if isinstance(value, (list, tuple)):
+        return [x for v in value for x in _file_stamps(v)]
+    if isinstance(value, str) and len(value) < 4096 and os.path.isfile(value):
+        st = os.stat(value)
+        return [(value, st.st_mtime_ns, st.st_size)]
+    return []
+
+
 def setup_for(spec: SetupSpec) -> Setup:
     """The Setup of ``spec``, built once per process (the ``keep_setups`` most recent are kept)."""
-    key = repr(dataclasses.asdict(spec))
+    fields = dataclasses.asdict(spec)
+    key = repr(fields) + repr(_file_stamps(fields))
     if key in _SETUPS:
         _SETUPS[key] = _SETUPS.pop(key)
     else:
