@@ -592,6 +592,27 @@ def test_fit_human_with_a_free_subset_writes_the_fixed_parameters_too(tmp_path):
     assert doc["provenance"]["free"] == ["alpha0", "c_v"]       # what a re-fit of this file searches
 
 
+def test_a_file_carries_the_posture_gains_it_was_fitted_with(tmp_path):
+    """fit-human writes the controller options a walker was fitted with (not its free list nor
+    its start file) into the file's provenance; the controller takes the posture gains from the
+    file unless it is given its own."""
+    out = tmp_path / "fit"
+    posture = {"tone": 0.05, "k_length": 20.0, "k_velocity": 2.0}
+    run_cli("fit-human", "--init", "start", "--human-controller-options",
+            json.dumps({"free": ["alpha0", "c_v"], "posture": posture}),
+            "--budget", "2", "--duration", "0.3", "--warmup", "0.1", "--workers", "1", "--quiet", "--out", out)
+    prov = json.loads((out / "params.json").read_text())["provenance"]
+    assert prov["controller_options"] == {"posture": posture}
+    assert ReflexController(params=out / "params.json").posture == posture
+    own = {"tone": 0.02, "k_length": 4.0, "k_velocity": 0.3}
+    assert ReflexController(params=out / "params.json", posture=own).posture == own
+    assert ReflexController(params=SHIPPED).posture == own                 # the shipped file: the defaults
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"parameters": dict(P.START), "provenance": {"controller_options": {"posture": {"tone": -1}}}}))
+    with pytest.raises(CodesignError, match="posture"):
+        ReflexController(params=bad)
+
+
 def test_fit_human_centroid_is_the_mean_of_a_full_generation(tmp_path):
     """--pick centroid writes the mean design of the last full CMA generation (start = generation
     0, then 1 + ask // popsize), the fixed parameters kept; studies/fit_centroid.py reads any full

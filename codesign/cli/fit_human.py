@@ -180,10 +180,14 @@ def write_parameters(out: Path, cfg: dict, extra: str | None, pick: str = "best"
     # the parameters the fit held fixed (a controller's ``free`` subset) are written too: the file
     # must reproduce the walker without the run's options
     values = {**setup_human.parameter_values(), **{k: design[k] for k in names if k in design}}
-    free = (cfg["spec"].get("human_controller_options") or {}).get("free")   # the human parameters searched
+    hco = cfg["spec"].get("human_controller_options") or {}
+    free = hco.get("free")                       # the human parameters searched
+    # the options the walker was fitted with (e.g. posture gains), which a controller may take from its file
+    fitted_with = {k: v for k, v in hco.items() if k not in ("free", "params")}
     doc = {"parameters": values,
            "provenance": {"command": cfg.get("command", "codesign fit-human"), "run": str(out),
                           **({"free": list(free)} if free else {}),
+                          **({"controller_options": fitted_with} if fitted_with else {}),
                           **picked, "evaluations": len(stored),
                           "human": cfg["spec"]["human"], "device": cfg["spec"]["device"],
                           "episode": cfg["episode"], "objective": cfg["objective"],

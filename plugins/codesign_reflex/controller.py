@@ -241,6 +241,19 @@ class ReflexController(Controller):
                 raise CodesignError(f"reflex controller: free names unknown parameter(s) {', '.join(bad[:5])}")
         #: the parameters a fit searches (``parameter_space``); None: all
         self.free = list(free) if free is not None else None
+        if params is None and SHIPPED.exists():
+            params = SHIPPED
+        if params is None or params == "start":
+            values, self.provenance = dict(P.START), {"source": "starting values (unfitted)"}
+        elif isinstance(params, dict):
+            values, self.provenance = P.check(params), {"source": "given values"}
+        else:
+            values, self.provenance = P.load(params)
+            self.provenance = {"file": str(params), **self.provenance}
+        # a file fitted with posture gains of its own (a full body's) walks with them unless given
+        fitted = self.provenance.get("controller_options") or {}
+        if posture is None and isinstance(fitted, dict):
+            posture = fitted.get("posture")
         self.posture = dict(POSTURE)
         if posture is not None:
             if not isinstance(posture, dict) or set(posture) - set(POSTURE):
@@ -271,15 +284,6 @@ class ReflexController(Controller):
             raise CodesignError(f"reflex controller: speed must be within 0.2-2.5 m/s, got {self.speed:g}")
         if not (0.5 <= self.period_ms <= 20.0) or len(self.delays_ms) != 3 or min(self.delays_ms) < 0:
             raise CodesignError("reflex controller: period_ms in 0.5-20 and three delays_ms >= 0 needed")
-        if params is None and SHIPPED.exists():
-            params = SHIPPED
-        if params is None or params == "start":
-            values, self.provenance = dict(P.START), {"source": "starting values (unfitted)"}
-        elif isinstance(params, dict):
-            values, self.provenance = P.check(params), {"source": "given values"}
-        else:
-            values, self.provenance = P.load(params)
-            self.provenance = {"file": str(params), **self.provenance}
         #: the parameters by name; ``self.p.vec`` is what the compiled circuit reads
         self.p = P.Values(values)
 
