@@ -613,6 +613,37 @@ def test_a_file_carries_the_posture_gains_it_was_fitted_with(tmp_path):
         ReflexController(params=bad)
 
 
+def test_a_controller_given_no_file_takes_the_humans_own_at_its_first_reset(tmp_path, monkeypatch):
+    """No file given: the shipped (myolegs) one, and at the first reset the file the plugin ships
+    for that human, with the posture gains it was fitted with; not once parameters were set (a
+    fit's design), nor when a file or posture was given."""
+    import codesign_reflex.controller as C
+    monkeypatch.setattr(C, "SHIPPED", tmp_path / "myolegs_walk.json")
+    P.save(tmp_path / "myolegs_walk.json", {**P.START, "K_TA": 1.0})
+    posture = {"tone": 0.05, "k_length": 20.0, "k_velocity": 2.0}
+    P.save(tmp_path / "myofullbody_walk.json", {**P.START, "K_TA": 2.0},
+           {"controller_options": {"posture": posture}})
+    assert ReflexController.own_file("myolegs") is None and ReflexController.own_file("ms_human_700") is None
+    c = ReflexController()
+    assert c.p["K_TA"] == 1.0
+    c._take_own_file("myofullbody")
+    assert c.p["K_TA"] == 2.0 and c.posture == posture and c.provenance["file"].endswith("myofullbody_walk.json")
+    c.set_parameters({"K_TA": 3.0})
+    c._take_own_file("myofullbody")                                  # once only
+    assert c.p["K_TA"] == 3.0
+    c = ReflexController()
+    c.set_parameters({"K_TA": 3.0})                                  # a fit's design: kept
+    c._take_own_file("myofullbody")
+    assert c.p["K_TA"] == 3.0
+    c = ReflexController(params=tmp_path / "myolegs_walk.json")      # a file given: kept
+    c._take_own_file("myofullbody")
+    assert c.p["K_TA"] == 1.0
+    own = {"tone": 0.01, "k_length": 1.0, "k_velocity": 0.1}
+    c = ReflexController(posture=own)                                # its posture given: kept
+    c._take_own_file("myofullbody")
+    assert c.p["K_TA"] == 2.0 and c.posture == own
+
+
 def test_fit_human_centroid_is_the_mean_of_a_full_generation(tmp_path):
     """--pick centroid writes the mean design of the last full CMA generation (start = generation
     0, then 1 + ask // popsize), the fixed parameters kept; studies/fit_centroid.py reads any full

@@ -62,6 +62,22 @@ G = {g: i for i, g in enumerate(GROUPS)}
 NG = len(GROUPS)
 
 
+def _posture_gains(posture) -> dict[str, float]:
+    """The posture reflex's gains: ``POSTURE`` updated by ``posture`` (None: as they are), checked."""
+    out = dict(POSTURE)
+    if posture is None:
+        return out
+    if not isinstance(posture, dict) or set(posture) - set(POSTURE):
+        raise CodesignError(f"reflex controller: posture must map {', '.join(POSTURE)} to numbers")
+    try:
+        out.update({k: float(v) for k, v in posture.items()})
+    except (TypeError, ValueError):
+        raise CodesignError("reflex controller: posture values must be numbers") from None
+    if min(out.values()) < 0:
+        raise CodesignError("reflex controller: posture values must be >= 0")
+    return out
+
+
 def _body_hinge(m, body: str | None) -> int | None:
     """The first hinge joint of ``body`` (None without the body or a hinge)."""
     if body is None:
@@ -241,6 +257,10 @@ class ReflexController(Controller):
                 raise CodesignError(f"reflex controller: free names unknown parameter(s) {', '.join(bad[:5])}")
         #: the parameters a fit searches (``parameter_space``); None: all
         self.free = list(free) if free is not None else None
+        #: no file given: the shipped one, or at the first reset the human's own (``own_file``)
+        self._default_file = params is None
+        self._given_posture = posture is not None
+        self._changed = False
         if params is None and SHIPPED.exists():
             params = SHIPPED
         if params is None or params == "start":
@@ -250,20 +270,7 @@ class ReflexController(Controller):
         else:
             values, self.provenance = P.load(params)
             self.provenance = {"file": str(params), **self.provenance}
-        # a file fitted with posture gains of its own (a full body's) walks with them unless given
-        fitted = self.provenance.get("controller_options") or {}
-        if posture is None and isinstance(fitted, dict):
-            posture = fitted.get("posture")
-        self.posture = dict(POSTURE)
-        if posture is not None:
-            if not isinstance(posture, dict) or set(posture) - set(POSTURE):
-                raise CodesignError(f"reflex controller: posture must map {', '.join(POSTURE)} to numbers")
-            try:
-                self.posture.update({k: float(v) for k, v in posture.items()})
-            except (TypeError, ValueError):
-                raise CodesignError("reflex controller: posture values must be numbers") from None
-            if min(self.posture.values()) < 0:
-                raise CodesignError("reflex controller: posture values must be >= 0")
+        self.posture = _posture_gains(posture if posture is not None else self._fitted_posture())
         self.fit_aid_nm = _aid_option("fit_aid_nm", fit_aid_nm, 100.0, " N m")
         self.fit_planar = _aid_option("fit_planar", fit_planar, 1.0, "")
         self.fit_rails = _aid_option("fit_rails", fit_rails, 1.0, "")
@@ -292,7 +299,33 @@ class ReflexController(Controller):
         dims = P.dimensions(self.p)
         return dims if self.free is None else [d for d in dims if d.name in self.free]
 
+    def _fitted_posture(self):
+        """The posture gains the loaded file was fitted with (None: the defaults)."""
+        fitted = self.provenance.get("controller_options") or {}
+        return fitted.get("posture") if isinstance(fitted, dict) else None
+
+    @staticmethod
+    def own_file(human_name: str) -> Path | None:
+        """The file fitted for this human, if the plugin ships one other than myolegs' (e.g.
+        ``data/myofullbody_walk.json``): a walker given no file walks a body with its own legs' fit."""
+        own = SHIPPED.with_name(f"{human_name}_walk.json")
+        return own if own != SHIPPED and own.exists() else None
+
+    def _take_own_file(self, human_name: str) -> None:
+        """At the first reset of a controller given no file and no parameters since: the human's own."""
+        if not self._default_file:
+            return
+        self._default_file = False
+        own = None if self._changed else self.own_file(human_name)
+        if own is None:
+            return
+        values, prov = P.load(own)
+        self.p, self.provenance = P.Values(values), {"file": str(own), **prov}
+        if not self._given_posture:
+            self.posture = _posture_gains(self._fitted_posture())
+
     def set_parameters(self, values):
+        self._changed = True
         # only the given ones change (a fit over some parameters keeps the others)
         self.p.update(P.check({k: v for k, v in values.items() if k in P.NAMES}, fill=False))
 
@@ -316,6 +349,7 @@ class ReflexController(Controller):
 
     def reset(self, ctx, data, t0: float) -> None:
         m, h = ctx.model, ctx.human
+        self._take_own_file(getattr(h, "name", ""))
         muscles = np.asarray(ctx.human_actuators, int)
         self._muscles = muscles
         idx, _left_out = assign([m.actuator(a).name for a in muscles])
