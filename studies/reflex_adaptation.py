@@ -55,7 +55,7 @@ from codesign.sim.setup import SetupSpec
 from codesign_openexo_control.ideal import recorded_power
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from reflexkit import run_main, walk_trials, write_study  # noqa: E402
+from reflexkit import run_main, walk_arguments, walk_trials, write_study  # noqa: E402
 
 TOP_MUSCLES = 8
 #: the Zhang-Collins generic profile (Zhang et al. 2017): peak N m/kg, peak / rise / fall % gait
@@ -281,8 +281,6 @@ def plot(out: dict, path: Path) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--params", default="shipped", help="the unassisted parameter file (default: the shipped one)")
-    p.add_argument("--human", default="myolegs")
     p.add_argument("--doses", default="0,0.1,0.25,0.4", help="peak torques walked frozen, N m/kg")
     p.add_argument("--refit", action="append", metavar="DOSE=FILE", help="a re-fitted parameter file and its dose")
     p.add_argument("--joint", default=None, metavar="FILE",
@@ -295,13 +293,7 @@ def main(argv=None) -> int:
                    help="with --wear: a file re-fitted wearing it under its generic Zhang-Collins profile")
     p.add_argument("--wear-joint", default=None, metavar="FILE",
                    help="with --wear: a joint fit's file wearing it (--joint control): its profile found")
-    p.add_argument("--trials", type=int, default=10)
-    p.add_argument("--seconds", type=float, default=30.0)
-    p.add_argument("--warmup", type=float, default=1.0)
-    p.add_argument("--start-noise", type=float, default=0.01)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=None)
-    p.add_argument("--out", required=True)
+    walk_arguments(p, trials=10, seconds=30.0)
     args = p.parse_args(argv)
 
     def body():

@@ -19,14 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from codesign import registry
 from codesign.analysis.metabolics import metabolic_rate
 from codesign.errors import CodesignError
-from codesign.sim.setup import SetupSpec
 from codesign_reflex.groups import GROUPS, PATTERNS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from reflexkit import run_main, walk_trials, write_study  # noqa: E402
+from reflexkit import reflex_spec, run_main, walk_arguments, walk_trials, write_study  # noqa: E402
 
 
 def group_of(name: str) -> str | None:
@@ -100,25 +98,13 @@ def plot(out: dict, path) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--params", default="shipped", help="a reflex parameter file (default: the shipped one)")
-    p.add_argument("--human", default="myolegs")
-    p.add_argument("--trials", type=int, default=5)
-    p.add_argument("--seconds", type=float, default=10.0)
-    p.add_argument("--warmup", type=float, default=1.0)
-    p.add_argument("--start-noise", type=float, default=0.01)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=None)
-    p.add_argument("--out", required=True)
+    walk_arguments(p, trials=5, seconds=10.0)
     args = p.parse_args(argv)
 
     def body():
         if args.trials < 1 or args.seconds <= args.warmup:
             raise CodesignError("need --trials >= 1 and --seconds > --warmup")
-        if args.params != "shipped" and not Path(args.params).is_file():
-            raise CodesignError(f"--params {args.params}: no such file")
-        hco = {} if args.params == "shipped" else {"params": args.params}
-        spec = registry.apply_spec_defaults(SetupSpec(human=args.human, device=None, human_controller="reflex",
-                                                      human_controller_options=hco))
+        spec = reflex_spec(args.human, args.params)
         results = walk_trials(spec, {}, args.trials, args.seconds, args.warmup, args.start_noise, args.seed,
                               args.workers, "energy")
         per = [trial_groups(r, m, args.warmup) for r, m in results if not (m["fell"] or m["diverged"])]

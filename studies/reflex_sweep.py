@@ -19,13 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from codesign import registry
 from codesign.analysis.metabolics import metabolic_rate
 from codesign.errors import CodesignError
-from codesign.sim.setup import SetupSpec
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from reflexkit import run_main, walk_trials  # noqa: E402
+from reflexkit import reflex_spec, run_main, walk_arguments, walk_trials  # noqa: E402
 
 
 def parse_set(text: str) -> list[dict]:
@@ -39,8 +37,7 @@ def parse_set(text: str) -> list[dict]:
 
 
 def walk(file: str, args) -> dict:
-    spec = registry.apply_spec_defaults(SetupSpec(human=args.human, device=None, human_controller="reflex",
-                                                  human_controller_options={"params": file}))
+    spec = reflex_spec(args.human, file)
     results = walk_trials(spec, {}, args.trials, args.seconds, args.warmup, args.start_noise, args.seed,
                           args.workers, "sweep")
     walked = [(r, m) for r, m in results if not (m["fell"] or m["diverged"])]
@@ -64,16 +61,8 @@ def table(out: dict) -> str:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--params", default="shipped", help="a reflex parameter file (default: the shipped one)")
     p.add_argument("--set", required=True, help="a JSON list of parameter changes, each walked on its own")
-    p.add_argument("--human", default="myolegs")
-    p.add_argument("--trials", type=int, default=4)
-    p.add_argument("--seconds", type=float, default=12.0)
-    p.add_argument("--warmup", type=float, default=1.0)
-    p.add_argument("--start-noise", type=float, default=0.01)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=None)
-    p.add_argument("--out", required=True)
+    walk_arguments(p, trials=4, seconds=12.0)
     args = p.parse_args(argv)
 
     def body():

@@ -31,6 +31,34 @@ def walker_command(sub, name: str, changes: bool = True):
     return p
 
 
+def walk_arguments(p, trials: int, seconds: float) -> None:
+    """The held-out walks' arguments every reflex study that walks trials shares: ``--params``,
+    ``--human``, ``--trials``, ``--seconds``, ``--warmup``, ``--start-noise``, ``--seed``,
+    ``--workers`` and ``--out``."""
+    p.add_argument("--params", default="shipped", help="a reflex parameter file (default: the shipped one)")
+    p.add_argument("--human", default="myolegs")
+    p.add_argument("--trials", type=int, default=trials)
+    p.add_argument("--seconds", type=float, default=seconds)
+    p.add_argument("--warmup", type=float, default=1.0)
+    p.add_argument("--start-noise", type=float, default=0.01)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--out", required=True)
+
+
+def reflex_spec(human: str, params: str = "shipped"):
+    """The unassisted reflex walker on ``human``: ``params`` a parameter file, or "shipped" for the
+    controller's own (the human's own file where the plugin ships one)."""
+    from pathlib import Path
+    from codesign import registry
+    from codesign.sim.setup import SetupSpec
+    if params != "shipped" and not Path(params).is_file():
+        raise CodesignError(f"--params {params}: no such file")
+    hco = {} if params == "shipped" else {"params": params}
+    return registry.apply_spec_defaults(SetupSpec(human=human, device=None, human_controller="reflex",
+                                                  human_controller_options=hco))
+
+
 def bounded_cma(names, base: dict, budget: int, step: float, popsize: int | None = None, seed: int = 0):
     """(optimizer, decode): CMA-ES over ``names`` scaled to [0, 1] by their bounds, started at
     ``base``; ``decode(candidate)`` gives ``base`` with those names set."""

@@ -18,14 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from codesign import registry
 from codesign.analysis.metabolics import metabolic_rate
 from codesign.analysis.tendon import series_elastic_record, tendon_work
 from codesign.errors import CodesignError
-from codesign.sim.setup import SetupSpec
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from reflexkit import run_main, walk_trials, write_study  # noqa: E402
+from reflexkit import reflex_spec, run_main, walk_arguments, walk_trials, write_study  # noqa: E402
 
 TERMS = ("activation_maintenance", "shortening_lengthening", "mechanical_work")
 TOP_MUSCLES = 8
@@ -93,16 +91,8 @@ def plot(out: dict, path) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--params", default="shipped", help="a reflex parameter file (default: the shipped one)")
-    p.add_argument("--human", default="myolegs")
     p.add_argument("--strains", default="0.033,0.049", help="tendon strains at the peak isometric force")
-    p.add_argument("--trials", type=int, default=5)
-    p.add_argument("--seconds", type=float, default=10.0)
-    p.add_argument("--warmup", type=float, default=1.0)
-    p.add_argument("--start-noise", type=float, default=0.01)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=None)
-    p.add_argument("--out", required=True)
+    walk_arguments(p, trials=5, seconds=10.0)
     args = p.parse_args(argv)
 
     def body():
@@ -112,9 +102,7 @@ def main(argv=None) -> int:
             raise CodesignError(f"--strains {args.strains!r}: not a comma-separated list of numbers") from None
         if not strains or args.trials < 1 or args.seconds <= args.warmup:
             raise CodesignError("need --strains, --trials >= 1 and --seconds > --warmup")
-        hco = {} if args.params == "shipped" else {"params": args.params}
-        spec = registry.apply_spec_defaults(SetupSpec(human=args.human, device=None, human_controller="reflex",
-                                                      human_controller_options=hco))
+        spec = reflex_spec(args.human, args.params)
         results = walk_trials(spec, {}, args.trials, args.seconds, args.warmup, args.start_noise, args.seed,
                               args.workers, "tendon")
         conds = [{"label": "rigid (MuJoCo)", "strain_at_f0": 0.0, **condition(results, args.warmup, None)}]
