@@ -373,6 +373,10 @@ class Controller(abc.ABC):
         fixed: what a parameter file must hold to reproduce this controller."""
         return {d.name: float(d.default) for d in self.parameter_space()}
 
+    def bind(self, human) -> None:
+        """Called once by the setup with the human a human controller will drive, before its design
+        space is read: a controller may choose defaults for that body (a reflex walker its file)."""
+
     @abc.abstractmethod
     def reset(self, ctx: SimContext, data, t0: float) -> None: ...
 

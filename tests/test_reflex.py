@@ -561,6 +561,25 @@ def test_shipped_parameters_walk_thirty_seconds_from_a_perturbed_start_with_no_a
 
 
 @pytest.mark.slow
+def test_the_full_body_walks_on_the_legs_fitted_for_it():
+    """myofullbody given no file takes the one shipped for it (its legs fitted on the full body, with
+    its posture gains) and walks 8 s from its start with no aid; on the myolegs file, with the
+    default posture, it falls within 3 s."""
+    from codesign.sim.rollout import rollout
+    s = Setup(SetupSpec(human="myofullbody", device=None, task="walk", human_controller="reflex"))
+    assert s.human_ctrl.provenance["file"].endswith("myofullbody_walk.json")
+    assert s.human_ctrl.posture["k_length"] > 10
+    rec, meta = rollout(s.comp, s.human_ctrl, None, 8.0, record_every=20)
+    assert not meta["fell"], meta["reason"]
+    assert (rec["root_pos"][-1] - rec["root_pos"][0]) @ np.array(meta["forward"]) > 6.0
+    assert not np.any(rec["aid"])
+    legs = Setup(SetupSpec(human="myofullbody", device=None, task="walk", human_controller="reflex",
+                           human_controller_options={"params": str(SHIPPED)}))
+    _, meta = rollout(legs.comp, legs.human_ctrl, None, 3.0, record_every=20)
+    assert meta["fell"]
+
+
+@pytest.mark.slow
 def test_fit_human_writes_a_loadable_parameter_file_and_resumes(tmp_path):
     out = tmp_path / "fit"
     run_cli("fit-human", "--init", "start", "--budget", "3", "--duration", "0.3", "--warmup", "0.1",
@@ -613,34 +632,36 @@ def test_a_file_carries_the_posture_gains_it_was_fitted_with(tmp_path):
         ReflexController(params=bad)
 
 
-def test_a_controller_given_no_file_takes_the_humans_own_at_its_first_reset(tmp_path, monkeypatch):
-    """No file given: the shipped (myolegs) one, and at the first reset the file the plugin ships
-    for that human, with the posture gains it was fitted with; not once parameters were set (a
-    fit's design), nor when a file or posture was given."""
+def test_a_controller_given_no_file_takes_the_file_shipped_for_its_human(tmp_path, monkeypatch):
+    """No file given: the shipped (myolegs) one, and once bound to a human the plugin ships a file
+    for (the setup binds it before reading the design space), that file with the posture gains it
+    was fitted with; not when a file or posture was given, and only once."""
+    import types
     import codesign_reflex.controller as C
     monkeypatch.setattr(C, "SHIPPED", tmp_path / "myolegs_walk.json")
     P.save(tmp_path / "myolegs_walk.json", {**P.START, "K_TA": 1.0})
     posture = {"tone": 0.05, "k_length": 20.0, "k_velocity": 2.0}
     P.save(tmp_path / "myofullbody_walk.json", {**P.START, "K_TA": 2.0},
            {"controller_options": {"posture": posture}})
+    full, legs = types.SimpleNamespace(name="myofullbody"), types.SimpleNamespace(name="myolegs")
     assert ReflexController.own_file("myolegs") is None and ReflexController.own_file("ms_human_700") is None
     c = ReflexController()
     assert c.p["K_TA"] == 1.0
-    c._take_own_file("myofullbody")
-    assert c.p["K_TA"] == 2.0 and c.posture == posture and c.provenance["file"].endswith("myofullbody_walk.json")
-    c.set_parameters({"K_TA": 3.0})
-    c._take_own_file("myofullbody")                                  # once only
-    assert c.p["K_TA"] == 3.0
+    c.bind(legs)
+    assert c.p["K_TA"] == 1.0
     c = ReflexController()
-    c.set_parameters({"K_TA": 3.0})                                  # a fit's design: kept
-    c._take_own_file("myofullbody")
+    c.bind(full)
+    assert c.p["K_TA"] == 2.0 and c.posture == posture and c.provenance["file"].endswith("myofullbody_walk.json")
+    assert {d.name: d.default for d in c.parameter_space()}["K_TA"] == 2.0     # a fit's defaults
+    c.set_parameters({"K_TA": 3.0})
+    c.bind(full)                                                     # once only
     assert c.p["K_TA"] == 3.0
     c = ReflexController(params=tmp_path / "myolegs_walk.json")      # a file given: kept
-    c._take_own_file("myofullbody")
+    c.bind(full)
     assert c.p["K_TA"] == 1.0
     own = {"tone": 0.01, "k_length": 1.0, "k_velocity": 0.1}
     c = ReflexController(posture=own)                                # its posture given: kept
-    c._take_own_file("myofullbody")
+    c.bind(full)
     assert c.p["K_TA"] == 2.0 and c.posture == own
 
 

@@ -34,6 +34,7 @@ class Setup:
         if getattr(self.human_ctrl, "role", "human") != "human":
             raise CodesignError(f"controller '{spec.human_controller}' is a {self.human_ctrl.role} controller, "
                                 "not a human controller")
+        self.human_ctrl.bind(self.human)
         dc = spec.device_controller or (self.device.default_controller if self.device else None)
         self.device_ctrl = registry.create("controllers", dc, **spec.device_controller_options) if dc else None
         if self.device_ctrl is not None and getattr(self.device_ctrl, "role", "device") != "device":

@@ -260,7 +260,6 @@ class ReflexController(Controller):
         #: no file given: the shipped one, or at the first reset the human's own (``own_file``)
         self._default_file = params is None
         self._given_posture = posture is not None
-        self._changed = False
         if params is None and SHIPPED.exists():
             params = SHIPPED
         if params is None or params == "start":
@@ -311,12 +310,13 @@ class ReflexController(Controller):
         own = SHIPPED.with_name(f"{human_name}_walk.json")
         return own if own != SHIPPED and own.exists() else None
 
-    def _take_own_file(self, human_name: str) -> None:
-        """At the first reset of a controller given no file and no parameters since: the human's own."""
+    def bind(self, human) -> None:
+        """A controller given no file drives a body with the file shipped for it, if there is one
+        (read before the setup reads the design space, so a fit's defaults are that file's)."""
         if not self._default_file:
             return
         self._default_file = False
-        own = None if self._changed else self.own_file(human_name)
+        own = self.own_file(getattr(human, "name", ""))
         if own is None:
             return
         values, prov = P.load(own)
@@ -325,7 +325,6 @@ class ReflexController(Controller):
             self.posture = _posture_gains(self._fitted_posture())
 
     def set_parameters(self, values):
-        self._changed = True
         # only the given ones change (a fit over some parameters keeps the others)
         self.p.update(P.check({k: v for k, v in values.items() if k in P.NAMES}, fill=False))
 
@@ -349,7 +348,6 @@ class ReflexController(Controller):
 
     def reset(self, ctx, data, t0: float) -> None:
         m, h = ctx.model, ctx.human
-        self._take_own_file(getattr(h, "name", ""))
         muscles = np.asarray(ctx.human_actuators, int)
         self._muscles = muscles
         idx, _left_out = assign([m.actuator(a).name for a in muscles])
