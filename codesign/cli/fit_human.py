@@ -176,6 +176,8 @@ def write_parameters(out: Path, cfg: dict, extra: str | None, pick: str = "best"
         raise CodesignError(f"pick must be 'best' or 'centroid', got {pick!r}")
     setup_human = registry.create("controllers", cfg["spec"]["human_controller"],
                                   **cfg["spec"]["human_controller_options"])
+    # bound to the run's human as the run's setups were, so the parameters it held fixed are theirs
+    setup_human.bind(registry.create("humans", cfg["spec"]["human"], **(cfg["spec"].get("human_options") or {})))
     names = [d.name for d in setup_human.parameter_space()]
     # the parameters the fit held fixed (a controller's ``free`` subset) are written too: the file
     # must reproduce the walker without the run's options

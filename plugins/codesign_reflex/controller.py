@@ -257,7 +257,7 @@ class ReflexController(Controller):
                 raise CodesignError(f"reflex controller: free names unknown parameter(s) {', '.join(bad[:5])}")
         #: the parameters a fit searches (``parameter_space``); None: all
         self.free = list(free) if free is not None else None
-        #: no file given: the shipped one, or at the first reset the human's own (``own_file``)
+        #: no file given: the shipped one, or once bound to its human that human's own (``bind``)
         self._default_file = params is None
         self._given_posture = posture is not None
         if params is None and SHIPPED.exists():
