@@ -55,7 +55,7 @@ from codesign.sim.setup import SetupSpec
 from codesign_openexo_control.ideal import recorded_power
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from reflexkit import run_main, walk_arguments, walk_trials, write_study  # noqa: E402
+from reflexkit import run_main, shipped_file, walk_arguments, walk_trials, write_study  # noqa: E402
 
 TOP_MUSCLES = 8
 #: the Zhang-Collins generic profile (Zhang et al. 2017): peak N m/kg, peak / rise / fall % gait
@@ -313,8 +313,7 @@ def main(argv=None) -> int:
             raise CodesignError(f"--wear: unknown device '{args.wear}' (known: {', '.join(known)})")
         params = args.params
         if params == "shipped":
-            from codesign_reflex.controller import SHIPPED
-            params = str(SHIPPED)
+            params = shipped_file(args.human)
         conds: dict[str, dict] = {}
         for d in doses:
             conds[f"frozen {d:g}"] = walk(args.human, params, d, args, f"frozen {d:g} N m/kg")

@@ -13,7 +13,6 @@ antagonists; a group on through both phases is co-contracting. Writes ``summary.
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from pathlib import Path
 
@@ -21,22 +20,16 @@ import numpy as np
 
 from codesign.analysis.metabolics import metabolic_rate
 from codesign.errors import CodesignError
-from codesign_reflex.groups import GROUPS, PATTERNS
+from codesign_reflex.groups import GROUPS, group_of
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reflexkit import reflex_spec, run_main, walk_arguments, walk_trials, write_study  # noqa: E402
 
 
-def group_of(name: str) -> str | None:
-    for pat, g in PATTERNS:
-        if re.match(pat, name):
-            return g
-    return None
-
-
 def trial_groups(rec, meta, warmup: float) -> dict:
     """Per group: right-leg stance / swing activation, W (metabolic, positive and net fibre power)."""
     names = list(meta["muscles"])
+    sides = [group_of(n) for n in names]        # (group, side) of each leg muscle, the controller's own
     M = len(names)
     t = np.asarray(rec["t"], float)
     keep = t >= t[0] + warmup
@@ -46,8 +39,8 @@ def trial_groups(rec, meta, warmup: float) -> dict:
     met = metabolic_rate(rec, meta, warmup=warmup)
     out = {}
     for g in GROUPS:
-        idx = [i for i, n in enumerate(names) if group_of(n) == g]
-        right = [i for i in idx if names[i].endswith("_r")]
+        idx = [i for i, gs in enumerate(sides) if gs and gs[0] == g]
+        right = [i for i in idx if sides[i][1] == 0]
         if not idx:
             continue
         a = act[:, right].mean(axis=1) if right else np.full(t.size, np.nan)

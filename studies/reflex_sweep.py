@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +22,7 @@ from codesign.analysis.metabolics import metabolic_rate
 from codesign.errors import CodesignError
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from reflexkit import reflex_spec, run_main, walk_arguments, walk_trials  # noqa: E402
+from reflexkit import reflex_spec, run_main, shipped_file, walk_arguments, walk_trials  # noqa: E402
 
 
 def parse_set(text: str) -> list[dict]:
@@ -36,8 +35,8 @@ def parse_set(text: str) -> list[dict]:
     return changes
 
 
-def walk(file: str, args) -> dict:
-    spec = reflex_spec(args.human, file)
+def walk(params, args) -> dict:
+    spec = reflex_spec(args.human, params)
     results = walk_trials(spec, {}, args.trials, args.seconds, args.warmup, args.start_noise, args.seed,
                           args.workers, "sweep")
     walked = [(r, m) for r, m in results if not (m["fell"] or m["diverged"])]
@@ -67,24 +66,19 @@ def main(argv=None) -> int:
 
     def body():
         from codesign_reflex import params as P
-        from codesign_reflex.controller import SHIPPED
         changes = parse_set(args.set)
         if args.trials < 1 or args.seconds <= args.warmup:
             raise CodesignError("need --trials >= 1 and --seconds > --warmup")
-        source = str(SHIPPED) if args.params == "shipped" else args.params
+        source = shipped_file(args.human) if args.params == "shipped" else args.params
         if not Path(source).is_file():
             raise CodesignError(f"--params {source}: no such file")
         base, _ = P.load(source)
+        variants = [P.check({**base, **change}) for change in changes]   # names and bounds, before walking
         rows = [{"change": {}, **walk(source, args)}]
-        with tempfile.TemporaryDirectory() as tmp:
-            for i, change in enumerate(changes):
-                values = P.check({**base, **change})       # names and bounds checked
-                f = Path(tmp) / f"change_{i}.json"
-                f.write_text(json.dumps({"parameters": values,
-                                         "provenance": {"made_from": source, "change": change}}))
-                rows.append({"change": change, **walk(str(f), args)})
-                print(table({"params": args.params, "trials": args.trials, "seconds": args.seconds, "rows": rows[-1:]})
-                      .splitlines()[-1], flush=True)
+        for change, values in zip(changes, variants):
+            rows.append({"change": change, **walk(values, args)})
+            print(table({"params": args.params, "trials": args.trials, "seconds": args.seconds, "rows": rows[-1:]})
+                  .splitlines()[-1], flush=True)
         out = {"params": args.params, "human": args.human, "trials": args.trials, "seconds": args.seconds,
                "warmup_s": args.warmup, "start_noise": args.start_noise, "seed": args.seed, "rows": rows,
                "metabolic_model": "umberger2010, anatomical muscle masses"}

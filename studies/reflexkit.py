@@ -46,13 +46,20 @@ def walk_arguments(p, trials: int, seconds: float) -> None:
     p.add_argument("--out", required=True)
 
 
-def reflex_spec(human: str, params: str = "shipped"):
-    """The unassisted reflex walker on ``human``: ``params`` a parameter file, or "shipped" for the
-    controller's own (the human's own file where the plugin ships one)."""
+def shipped_file(human: str) -> str:
+    """The parameter file the reflex controller walks ``human`` with when given none: the one the
+    plugin ships for that human, else myolegs'."""
+    from codesign_reflex.controller import SHIPPED, ReflexController
+    return str(ReflexController.own_file(human) or SHIPPED)
+
+
+def reflex_spec(human: str, params="shipped"):
+    """The unassisted reflex walker on ``human``: ``params`` a parameter file, "shipped" for the
+    controller's own (the human's own file where the plugin ships one), or a dict of values."""
     from pathlib import Path
     from codesign import registry
     from codesign.sim.setup import SetupSpec
-    if params != "shipped" and not Path(params).is_file():
+    if isinstance(params, str) and params != "shipped" and not Path(params).is_file():
         raise CodesignError(f"--params {params}: no such file")
     hco = {} if params == "shipped" else {"params": params}
     return registry.apply_spec_defaults(SetupSpec(human=human, device=None, human_controller="reflex",

@@ -30,6 +30,18 @@ def tendon_stretch(force, F0, LT, strain_at_f0: float):
     return np.clip(np.asarray(force, float), 0.0, None) * (strain_at_f0 * np.asarray(LT) / np.asarray(F0))
 
 
+def _tensions(record, meta):
+    """(muscle parameters, t, recorded tensions T x M) of an episode."""
+    if "muscle_force" not in record or "t" not in record:
+        raise CodesignError("tendon: the episode record lacks muscle_force or t (record it with the "
+                            "current codesign.sim.rollout)")
+    p = muscle_parameters(meta)
+    t = np.asarray(record["t"], float)
+    if t.size < 2:
+        raise CodesignError("tendon: the episode record has fewer than two samples")
+    return p, t, np.asarray(record["muscle_force"], float).reshape(-1, len(p["names"]))
+
+
 def series_elastic_record(record: Mapping[str, Any], meta: Mapping[str, Any],
                           strain_at_f0: float = 0.049) -> dict[str, Any]:
     """A copy of ``record`` whose ``muscle_length`` and ``muscle_velocity`` are the fibre's (plus
@@ -38,17 +50,10 @@ def series_elastic_record(record: Mapping[str, Any], meta: Mapping[str, Any],
     fibre velocity = unit velocity - d(stretch)/dt."""
     if not 0.0 <= float(strain_at_f0) < 0.2:
         raise CodesignError(f"tendon strain at F0 must lie in [0, 0.2), got {strain_at_f0}")
-    if "muscle_force" not in record or "t" not in record:
-        raise CodesignError("tendon: the episode record lacks muscle_force or t (record it with the "
-                            "current codesign.sim.rollout)")
-    p = muscle_parameters(meta)
+    p, t, force = _tensions(record, meta)
     M = len(p["names"])
-    t = np.asarray(record["t"], float)
-    force = np.asarray(record["muscle_force"], float).reshape(-1, M)
     length = np.asarray(record["muscle_length"], float).reshape(-1, M)
     vel = np.asarray(record["muscle_velocity"], float).reshape(-1, M)
-    if t.size < 2:
-        raise CodesignError("tendon: the episode record has fewer than two samples")
     stretch = tendon_stretch(force, p["F0"], p["LT"], strain_at_f0)
     out = dict(record)
     out["muscle_length"] = (length - stretch).ravel().tolist()
@@ -60,10 +65,7 @@ def tendon_work(record: Mapping[str, Any], meta: Mapping[str, Any], strain_at_f0
                 warmup: float = 0.0) -> dict[str, float]:
     """Mean power (W) the tendons would take up and give back: ``stored`` (stretching) and
     ``returned`` (recoiling), over t >= t0 + warmup; a periodic gait returns what it stores."""
-    p = muscle_parameters(meta)
-    M = len(p["names"])
-    t = np.asarray(record["t"], float)
-    force = np.asarray(record["muscle_force"], float).reshape(-1, M)
+    p, t, force = _tensions(record, meta)
     power = force * np.gradient(tendon_stretch(force, p["F0"], p["LT"], strain_at_f0), t, axis=0)
     keep = t >= t[0] + warmup - 1e-12
     return {"stored_w": float(np.clip(power[keep], 0, None).sum(axis=1).mean()),
